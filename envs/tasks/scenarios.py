@@ -1,0 +1,371 @@
+"""Named, frozen, serialisable scenarios and their registry.
+
+A scenario is data: vehicles, initial conditions, the target (boundaries, slots,
+reference trajectory), controller gains, timing and disturbances. Envs and the
+evaluation CLI look scenarios up by name and accept overrides of any field::
+
+    get_scenario("ismail2012", model_mismatch=0.3, current="sinusoid")
+
+Gain profiles (``MATH.md`` section 7): ``paper`` is [A section 4] as printed (diverges
+with metre-scale region functions, kept for reference); ``gentle`` keeps every force
+small and ``V(t)`` strictly decreasing but is slow; ``tuned`` (the default) converges
+in well under a minute with no force saturation in the nominal case, chosen for this
+implementation (normalised region functions and the smooth radial bound on the
+potential part of the reference velocity, which keeps the Lyapunov decrease).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
+from .task import UnionBoundaryTask
+from .trajectories import Line
+
+Vec3 = tuple[float, float, float]
+
+#: Gain profiles: region gains ``k_out`` (k_p of [A 7]), ``k_in`` (k_s), ``k_d`` (edge),
+#: ``k_att`` (attitude band), ``alpha`` [A 19], ``k_v`` (diagonal of K_v [A 24]),
+#: ``adaptation_gain`` (L_d = gain * I [A 25]) and ``max_reference_speed`` (m/s and
+#: rad/s, bound on the potential part of the reference velocity; ``inf`` = none) and
+#: ``potential_scale`` (``P_0`` of the normalisation ``psi`` in :mod:`.task`; ``inf`` = none).
+GAIN_PROFILES: dict[str, dict[str, Any]] = {
+    "paper": {
+        "k_out": 218.0, "k_in": 15.4, "k_d": 15.4, "k_att": 15.4, "alpha": 1.0,
+        "k_v": (2.08, 2.08, 2.08, 1.1, 1.1, 1.1), "adaptation_gain": 0.0,
+        "max_reference_speed": math.inf, "potential_scale": math.inf,
+    },
+    "gentle": {
+        "k_out": 0.5, "k_in": 0.5, "k_d": 0.5, "k_att": 0.5, "alpha": 0.2,
+        "k_v": (2.08, 2.08, 2.08, 1.1, 1.1, 1.1), "adaptation_gain": 0.0,
+        "max_reference_speed": math.inf, "potential_scale": math.inf,
+    },
+    "tuned": {
+        "k_out": 2.0, "k_in": 2.0, "k_d": 2.0, "k_att": 2.0, "alpha": 0.5,
+        "k_v": (100.0, 100.0, 100.0, 10.0, 10.0, 10.0), "adaptation_gain": 0.0,
+        "max_reference_speed": 0.3, "potential_scale": 1.0,
+    },
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class BoundarySpec:
+    """One boundary of the union: ``shape`` ``"sphere"`` (``size = (radius,)``) or
+    ``"ellipsoid"`` (``size = semi-axes``), shell ``thickness`` (m) and ``center`` offset
+    from the common reference (m)."""
+
+    shape: str
+    size: tuple[float, ...]
+    thickness: float
+    center: Vec3 = (0.0, 0.0, 0.0)
+
+    def build(self, k_out: float, k_in: float) -> Boundary:
+        if self.shape == "sphere":
+            return Boundary.sphere_shell(self.size[0], self.thickness, k_out, k_in)
+        if self.shape == "ellipsoid":
+            return Boundary.ellipsoid_shell(tuple(self.size), self.thickness, k_out, k_in)
+        raise ValueError(
+            f"BoundarySpec.shape: expected 'sphere' or 'ellipsoid', got {self.shape!r}"
+        )
+
+
+CURRENTS = ("none", "constant", "sinusoid", "gauss-markov", "sinusoid+gauss-markov")
+THRUSTER_FAULTS = ("none", "weakened", "stuck")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, serialisable configuration of the multi-AUV task.
+
+    Geometry is in NED metres; the target's common reference point ``eta_d(t)`` moves
+    on a straight line from ``reference_start`` at ``reference_velocity``; slots and
+    boundary centres are offsets from it. Disturbances (all off in the nominal case):
+    ``model_mismatch`` (each nominal-model parameter scaled by ``U[1 - m, 1 + m]``, seeded
+    per episode), ``current`` (one of ``CURRENTS``; the sinusoid is [B 98]),
+    ``saturation`` (forces pass through the thruster allocation and per-thruster limits),
+    ``sensor_noise`` (multiplies the standard deviations ``0.02 m``, ``0.01 rad``,
+    ``0.02 m/s``, ``0.01 rad/s`` of the measurement the controller sees) and
+    ``thruster_fault``. ``band_form`` is the form of the slot and attitude band
+    functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
+    ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
+    """
+
+    name: str
+    description: str
+    vehicle: str = "odin"
+    initial_positions: tuple[Vec3, ...] = ()
+    initial_euler: tuple[Vec3, ...] | None = None
+    reference_start: Vec3 = (0.0, 0.0, 0.0)
+    reference_velocity: Vec3 = (0.0, 0.0, 0.0)
+    boundaries: tuple[BoundarySpec, ...] = ()
+    slots: tuple[Vec3, ...] = ()
+    slot_tolerance: Vec3 = (0.1, 0.1, 0.1)
+    attitude_tolerance: Vec3 = (0.1, 0.1, 0.1)
+    band_form: bool | str = "distance"
+    potential_scale: float | None = None
+    gains: str = "tuned"
+    k_out: float | None = None
+    k_in: float | None = None
+    k_d: float | None = None
+    k_att: float | None = None
+    alpha: float | None = None
+    k_v: tuple[float, ...] | None = None
+    adaptation_gain: float | None = None
+    max_reference_speed: float | None = None
+    dt: float = 0.05
+    n_substeps: int = 1
+    duration: float = 60.0
+    model_mismatch: float = 0.0
+    current: str = "none"
+    current_velocity: Vec3 = (0.3, 0.0, 0.0)
+    saturation: bool = False
+    sensor_noise: float = 0.0
+    thruster_fault: str = "none"
+    initial_position_noise: float = 0.0
+    settle_tolerance: float = 1e-3
+    safety_distance: float = 0.6
+    tags: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        n = len(self.initial_positions)
+        if n == 0:
+            raise ValueError(f"scenario {self.name!r}: initial_positions is empty")
+        if len(self.slots) != n:
+            raise ValueError(f"scenario {self.name!r}: {len(self.slots)} slots for {n} vehicles")
+        if self.initial_euler is not None and len(self.initial_euler) != n:
+            raise ValueError(f"scenario {self.name!r}: initial_euler needs one entry per vehicle")
+        if not self.boundaries:
+            raise ValueError(f"scenario {self.name!r}: at least one boundary is needed")
+        if self.gains not in GAIN_PROFILES:
+            raise ValueError(
+                f"scenario.gains: unknown profile {self.gains!r}; known: {sorted(GAIN_PROFILES)}"
+            )
+        for name in ("dt", "duration", "settle_tolerance", "safety_distance"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"scenario.{name}: must be positive and finite, got {v}")
+        if self.n_substeps < 1:
+            raise ValueError(f"scenario.n_substeps: must be >= 1, got {self.n_substeps}")
+        if not 0 <= self.model_mismatch < 1:
+            raise ValueError(
+                f"scenario.model_mismatch: must be in [0, 1), got {self.model_mismatch}"
+            )
+        if self.current not in CURRENTS:
+            raise ValueError(f"scenario.current: unknown {self.current!r}; known: {CURRENTS}")
+        if self.thruster_fault not in THRUSTER_FAULTS:
+            raise ValueError(
+                f"scenario.thruster_fault: unknown {self.thruster_fault!r}; known: {THRUSTER_FAULTS}"
+            )
+        if self.sensor_noise < 0 or self.initial_position_noise < 0:
+            raise ValueError("scenario: sensor_noise and initial_position_noise must be >= 0")
+        g = self.resolved_gains()
+        for key in ("k_out", "k_in", "k_d", "k_att", "alpha"):
+            if not (math.isfinite(g[key]) and g[key] > 0):
+                raise ValueError(f"scenario.{key}: must be positive and finite, got {g[key]}")
+        if len(g["k_v"]) != 6 or min(g["k_v"]) <= 0:
+            raise ValueError(f"scenario.k_v: expected six positive gains, got {g['k_v']}")
+        if g["adaptation_gain"] < 0 or not g["max_reference_speed"] > 0:
+            raise ValueError("scenario: adaptation_gain >= 0 and max_reference_speed > 0 needed")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def n_vehicles(self) -> int:
+        return len(self.initial_positions)
+
+    @property
+    def max_steps(self) -> int:
+        """Control steps per episode, ``round(duration / dt)``."""
+        return round(self.duration / self.dt)
+
+    def resolved_gains(self) -> dict[str, Any]:
+        """The gain profile with the scenario's explicit gain fields applied on top."""
+        out = dict(GAIN_PROFILES[self.gains])
+        for key in out:
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = tuple(value) if key == "k_v" else float(value)
+        return out
+
+    def build_task(self) -> UnionBoundaryTask:
+        """The union potential with slots and the attitude region of this scenario."""
+        g = self.resolved_gains()
+        union = UnionPotential(
+            boundaries=tuple(b.build(g["k_out"], g["k_in"]) for b in self.boundaries),
+            slots=EdgeSlots(
+                np.array(self.slots), np.array(self.slot_tolerance), g["k_d"], self.band_form
+            ),
+            boundary_centers=tuple(tuple(b.center) for b in self.boundaries),
+        )
+        attitude = AttitudeRegion(g["k_att"], tuple(self.attitude_tolerance), self.band_form)
+        return UnionBoundaryTask(union, attitude, self.resolved_gains()["potential_scale"])
+
+    def build_reference(self) -> Line:
+        """The common reference point's straight line ``eta_d1(t)``."""
+        return Line(np.array(self.reference_start), np.array(self.reference_velocity))
+
+    # ------------------------------------------------------------------ (de)serialise
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Scenario:
+        data = dict(data)
+        unknown = set(data) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ValueError(f"Scenario: unknown fields {sorted(unknown)}")
+        if "boundaries" in data:
+            data["boundaries"] = tuple(
+                b if isinstance(b, BoundarySpec) else BoundarySpec(**_tupled(b))
+                for b in data["boundaries"]
+            )
+        return cls(**{k: (v if k == "boundaries" else _tupled(v)) for k, v in data.items()})
+
+    def with_overrides(self, **overrides: Any) -> Scenario:
+        """A validated copy with fields replaced; string values (``--set key=value``) are
+        parsed as JSON where that gives the field's type. Unknown keys raise listing the
+        valid ones."""
+        valid = {f.name: f for f in fields(self)}
+        unknown = sorted(set(overrides) - set(valid))
+        if unknown:
+            raise ValueError(f"unknown scenario field(s) {unknown}; valid fields: {sorted(valid)}")
+        parsed = {k: _parse_value(k, v, getattr(self, k)) for k, v in overrides.items()}
+        data = self.to_dict()
+        data.update(parsed)
+        return Scenario.from_dict(data)
+
+
+def _tupled(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _tupled(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return tuple(_tupled(x) for x in v)
+    return v
+
+
+def _parse_value(key: str, value: Any, current: Any) -> Any:
+    if not isinstance(value, str) or isinstance(current, str):
+        return value
+    if isinstance(current, bool):
+        low = value.lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"scenario.{key}: expected a boolean, got {value!r}")
+    try:
+        return json.loads(value)
+    except json.JSONDecodeError:
+        if current is None or key in ("gains", "current", "thruster_fault", "vehicle", "name"):
+            return value
+        raise ValueError(f"scenario.{key}: cannot parse {value!r}") from None
+
+
+# ---------------------------------------------------------------------------- registry
+_SPHERE_RADIUS = 0.5
+_ELLIPSOID_AXES = (0.9, 0.9, 1.6)
+
+_ISMAIL2012 = Scenario(
+    name="ismail2012",
+    description=(
+        "Ismail 2012 [A section 4]: four ODIN-surrogate AUVs track the union of a spherical "
+        "and an ellipsoidal boundary whose common reference moves on a straight line; the "
+        "slots (top and bottom of each boundary) form a vertical line."
+    ),
+    vehicle="odin",
+    # Paper's initial positions (m, NED).
+    initial_positions=((1.35, -1.0, -1.0), (1.4, -1.3, 1.0), (1.4, 0.0, 1.5), (1.35, 0.0, -0.5)),
+    # Choice: the reference starts at the paper's horizontal basis [1.45, 0] at depth 0 and
+    # moves north at 0.05 m/s; sphere radius 0.5 m, ellipsoid semi-axes (0.9, 0.9, 1.6) m,
+    # shells 0.05 m thick, co-centred. Slots: in the vehicles' height order, on the
+    # vertical line through the centre: ellipsoid top, sphere bottom, ellipsoid bottom,
+    # sphere top (gaps 1.1, 1.0, 1.1 m). The ellipsoid's height was chosen so that the
+    # uncoordinated transit of vehicle 0 past vehicle 3 keeps more than the 0.6 m hull
+    # diameter (the law has no collision term, MATH.md section 7).
+    reference_start=(1.45, 0.0, 0.0),
+    reference_velocity=(0.05, 0.0, 0.0),
+    boundaries=(
+        BoundarySpec("sphere", (_SPHERE_RADIUS,), 0.05),
+        BoundarySpec("ellipsoid", _ELLIPSOID_AXES, 0.05),
+    ),
+    slots=(
+        (0.0, 0.0, -_ELLIPSOID_AXES[2]),
+        (0.0, 0.0, _SPHERE_RADIUS),
+        (0.0, 0.0, _ELLIPSOID_AXES[2]),
+        (0.0, 0.0, -_SPHERE_RADIUS),
+    ),
+    slot_tolerance=(0.1, 0.1, 0.1),
+    attitude_tolerance=(0.1, 0.1, 0.1),
+    duration=60.0,
+    tags=("paper", "nominal"),
+)
+
+_PIPELINE = Scenario(
+    name="pipeline-inspection",
+    description=(
+        "The paper's motivating task [A 1]: three vehicles hold slots on parallel lines "
+        "around a pipeline (a cylinder-like band approximated here by one spherical "
+        "boundary that moves along the pipe) while the reference advances along it."
+    ),
+    vehicle="odin",
+    initial_positions=((0.0, -1.5, -1.0), (-0.5, 0.0, -2.0), (0.0, 1.5, -1.0)),
+    reference_start=(0.0, 0.0, 0.0),
+    reference_velocity=(0.1, 0.0, 0.0),
+    boundaries=(BoundarySpec("sphere", (1.0,), 0.05),),
+    slots=((0.0, -1.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    duration=60.0,
+    tags=("application",),
+)
+
+SCENARIOS: dict[str, Scenario] = {
+    "ismail2012": _ISMAIL2012,
+    "ismail2012-mismatch": _ISMAIL2012.with_overrides(
+        name="ismail2012-mismatch", model_mismatch=0.3, adaptation_gain=0.5,
+        tags=("paper", "disturbed"),
+    ),
+    "ismail2012-current": _ISMAIL2012.with_overrides(
+        name="ismail2012-current", current="sinusoid", tags=("paper", "disturbed")
+    ),
+    "ismail2012-saturation": _ISMAIL2012.with_overrides(
+        name="ismail2012-saturation", saturation=True, tags=("paper", "disturbed")
+    ),
+    "ismail2012-noise": _ISMAIL2012.with_overrides(
+        name="ismail2012-noise", sensor_noise=1.0, tags=("paper", "disturbed")
+    ),
+    "ismail2012-disturbed": _ISMAIL2012.with_overrides(
+        name="ismail2012-disturbed", model_mismatch=0.3, adaptation_gain=0.5,
+        current="sinusoid+gauss-markov", saturation=True, sensor_noise=1.0,
+        initial_position_noise=0.1, tags=("paper", "disturbed", "training"),
+    ),
+    "pipeline-inspection": _PIPELINE,
+}  # fmt: skip
+
+
+def list_scenarios() -> list[str]:
+    """Names of the registered scenarios."""
+    return sorted(SCENARIOS)
+
+
+def get_scenario(name: str, **overrides: Any) -> Scenario:
+    """A registered scenario by name, with optional field overrides.
+
+    Raises ``ValueError`` listing the known names (or the valid fields) otherwise.
+    """
+    if isinstance(name, Scenario):
+        base = name
+    else:
+        try:
+            base = SCENARIOS[name]
+        except KeyError:
+            raise ValueError(
+                f"unknown scenario {name!r}; known scenarios: {list_scenarios()}"
+            ) from None
+    return base.with_overrides(**overrides) if overrides else base

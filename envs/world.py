@@ -1,0 +1,212 @@
+"""The batched multi-AUV world of a scenario: plant, target, disturbances (pure numpy).
+
+``MultiAUVWorld(scenario, n_envs=B)`` simulates ``B`` independent environments of
+``N`` vehicles in one batched call. Each environment ``b`` owns its generator, so
+environment ``b`` of a batch produces exactly the numbers of a single world seeded
+the same way (the VecEnv and the evaluation rely on it). Per environment and episode:
+
+* initial positions (the scenario's, plus ``initial_position_noise`` Gaussian jitter);
+* the nominal model given to controllers (``model_mismatch``: each parameter group
+  scaled by ``U[1 - m, 1 + m]``, one draw per environment and episode);
+* the Gauss-Markov part of the current; sensor noise on the measurement.
+
+The RL envs and the evaluation both step this class; there is no other simulation loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .physics.current import (
+    ConstantCurrent,
+    Current,
+    GaussMarkovCurrent,
+    SinusoidalCurrent,
+    SumCurrent,
+)
+from .physics.integrator import check_force, step
+from .physics.params import VehicleParams, get_vehicle
+from .physics.state import VehicleState
+from .physics.thrusters import ThrusterFault
+from .tasks.scenarios import Scenario, get_scenario
+from .tasks.task import PoseReference, TaskEvaluation
+
+Array = NDArray[np.float64]
+
+#: Standard deviations of the measurement noise at ``sensor_noise = 1``: position (m),
+#: attitude quaternion components (about rad/2), linear (m/s) and angular (rad/s) velocity.
+SENSOR_NOISE_STD = {"position": 0.02, "attitude": 0.005, "linear": 0.02, "angular": 0.01}
+
+
+def _build_current(scenario: Scenario) -> Current | None:
+    kind = scenario.current
+    if kind == "none":
+        return None
+    if kind == "constant":
+        return ConstantCurrent(np.array(scenario.current_velocity))
+    if kind == "sinusoid":
+        return SinusoidalCurrent()
+    if kind == "gauss-markov":
+        return GaussMarkovCurrent()
+    return SumCurrent((SinusoidalCurrent(), GaussMarkovCurrent()))
+
+
+def _build_fault(scenario: Scenario, params: VehicleParams) -> ThrusterFault | None:
+    if scenario.thruster_fault == "none" or params.thrusters is None:
+        return None
+    n = params.thrusters.n_thrusters
+    if scenario.thruster_fault == "weakened":
+        return ThrusterFault.weakened(n, 0, 0.5)
+    return ThrusterFault.stuck_at(n, 0, 0.0)
+
+
+@dataclass
+class StepResult:
+    """What one world step reports: the force delivered to the plant ``(B, N, 6)`` and
+    the thrust commands after saturation (``None`` without thrusters)."""
+
+    tau_applied: Array
+    thrust: Array | None
+
+
+class MultiAUVWorld:
+    """``B`` environments of a multi-AUV scenario, stepped together.
+
+    Args:
+        scenario: a :class:`Scenario` or a registered name.
+        n_envs: batch size ``B``.
+    """
+
+    def __init__(self, scenario: Scenario | str, n_envs: int = 1) -> None:
+        if isinstance(scenario, str):
+            scenario = get_scenario(scenario)
+        if n_envs < 1:
+            raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
+        self.scenario = scenario
+        self.n_envs = int(n_envs)
+        self.n_vehicles = scenario.n_vehicles
+        self.plant = get_vehicle(scenario.vehicle)
+        self.task = scenario.build_task()
+        self.trajectory = scenario.build_reference()
+        self.current = _build_current(scenario)
+        self.fault = _build_fault(scenario, self.plant)
+        self.dt = scenario.dt
+        self.batch_shape = (self.n_envs, self.n_vehicles)
+        self.rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n_envs)]
+        self.nominal: list[VehicleParams] = [self.plant] * n_envs
+        self.state = VehicleState(np.zeros((*self.batch_shape, 13)))
+        self.time = np.zeros(self.n_envs)
+        self.steps = np.zeros(self.n_envs, dtype=int)
+        self._initial = np.asarray(scenario.initial_positions, dtype=float)
+        euler0 = scenario.initial_euler or ((0.0, 0.0, 0.0),) * self.n_vehicles
+        self._initial_euler = np.asarray(euler0, dtype=float)
+        self._started = False
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, seeds: list[int | None] | None = None) -> None:
+        """Reset every environment; ``seeds[b]`` seeds environment ``b``'s generator."""
+        seeds = [None] * self.n_envs if seeds is None else list(seeds)
+        if len(seeds) != self.n_envs:
+            raise ValueError(f"reset: {len(seeds)} seeds for {self.n_envs} environments")
+        self.reset_envs(list(range(self.n_envs)), seeds, _all=True)
+
+    def reset_envs(
+        self, env_ids: list[int], seeds: list[int | None] | None = None, _all: bool = False
+    ) -> None:
+        """Reset some environments (auto-reset of a VecEnv). A ``None`` seed keeps the
+        environment's generator running (the next episode continues its stream)."""
+        seeds = [None] * len(env_ids) if seeds is None else list(seeds)
+        data = self.state.data.copy()
+        for b, seed in zip(env_ids, seeds, strict=True):
+            if seed is not None:
+                self.rngs[b] = np.random.default_rng(seed)
+            rng = self.rngs[b]
+            pos = self._initial.copy()
+            if self.scenario.initial_position_noise > 0:
+                pos = pos + self.scenario.initial_position_noise * rng.standard_normal(pos.shape)
+            data[b] = VehicleState.from_fields(pos, euler=self._initial_euler).data
+            self.nominal[b] = (
+                self.plant.perturbed(rng, self.scenario.model_mismatch)
+                if self.scenario.model_mismatch > 0
+                else self.plant
+            )
+            self.time[b] = 0.0
+            self.steps[b] = 0
+        self.state = VehicleState(data)
+        if self.current is not None:
+            if _all or not self._started:
+                self.current.reset([self.rngs[b] for b in range(self.n_envs)], self.batch_shape)
+            else:
+                self.current.reset_envs(env_ids, [self.rngs[b] for b in env_ids])
+        self._started = True
+
+    # ------------------------------------------------------------------ queries
+    def reference(self) -> PoseReference:
+        """The target's common reference pose per environment, shapes ``(B, 1, 3)``."""
+        t = self.time[:, None]
+        return PoseReference.from_trajectory(self.trajectory, t)
+
+    def evaluate_task(self, state: VehicleState | None = None) -> TaskEvaluation:
+        """Task potential, ``Delta_xi`` and Hessian of the true (or given) state."""
+        state = self.state if state is None else state
+        ref = self.reference()
+        return self.task.evaluate(state.position, state.euler, ref.position, ref.euler)
+
+    def measure(self) -> VehicleState:
+        """The state as the controller sees it (with sensor noise if the scenario has it)."""
+        if self.scenario.sensor_noise <= 0:
+            return self.state
+        s = self.scenario.sensor_noise
+        data = self.state.data.copy()
+        for b in range(self.n_envs):
+            rng = self.rngs[b]
+            noise = rng.standard_normal((self.n_vehicles, 13))
+            data[b, :, 0:3] += s * SENSOR_NOISE_STD["position"] * noise[:, 0:3]
+            data[b, :, 3:7] += s * SENSOR_NOISE_STD["attitude"] * noise[:, 3:7]
+            data[b, :, 7:10] += s * SENSOR_NOISE_STD["linear"] * noise[:, 7:10]
+            data[b, :, 10:13] += s * SENSOR_NOISE_STD["angular"] * noise[:, 10:13]
+        q = data[..., 3:7]
+        data[..., 3:7] = q / np.linalg.norm(q, axis=-1, keepdims=True)
+        return VehicleState(data)
+
+    def separations(self) -> Array:
+        """Pairwise centre distances ``(B, N, N)`` (m), ``inf`` on the diagonal."""
+        p = self.state.position
+        d = np.linalg.norm(p[:, :, None, :] - p[:, None, :, :], axis=-1)
+        d[:, np.arange(self.n_vehicles), np.arange(self.n_vehicles)] = np.inf
+        return d
+
+    # ------------------------------------------------------------------ dynamics
+    def realise(self, tau: Array) -> StepResult:
+        """The force the plant receives for a demanded ``tau (B, N, 6)``: thruster
+        allocation, saturation and faults when the scenario enables them."""
+        thrusters = self.plant.thrusters
+        if self.scenario.saturation and thrusters is not None:
+            applied, u = thrusters.realise(tau, "clip", self.fault)
+            return StepResult(applied, u)
+        if self.fault is not None and thrusters is not None:
+            u = thrusters.allocate(tau)
+            return StepResult(self.fault.apply(u) @ thrusters.allocation.T, u)
+        return StepResult(tau, None)
+
+    def step(self, tau: Array) -> StepResult:
+        """Advance every environment by one control period with ``tau`` held (N, N m)."""
+        tau = check_force(tau, self.batch_shape)
+        result = self.realise(tau)
+        self.state = step(
+            self.plant,
+            self.state,
+            result.tau_applied,
+            self.dt,
+            self.current,
+            self.time[:, None, None],
+            self.scenario.n_substeps,
+        )
+        if self.current is not None:
+            self.current.advance(self.dt)
+        self.time = self.time + self.dt
+        self.steps = self.steps + 1
+        return result
