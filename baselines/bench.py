@@ -1,0 +1,105 @@
+"""Throughput benchmark: ``python -m shoal.baselines.bench``.
+
+Prints, for this machine: one RK4 step of the physics (1 x 4 vehicles, and vehicle-steps/s
+at B x 4 for several B), the PettingZoo parallel env (1 env x 4 vehicles, env-steps/s and
+agent-steps/s) and the SB3 VecEnv at B = 1, 64 and 1024 (agent-steps/s), each with the
+peak resident memory of the process. Numbers only; nothing here asserts a speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _timeit(fn: Callable[[], object], min_time: float) -> float:
+    """Seconds per call, repeating ``fn`` for at least ``min_time`` seconds."""
+    fn()
+    n, start = 0, time.perf_counter()
+    while True:
+        fn()
+        n += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= min_time:
+            return elapsed / n
+
+
+def bench_physics(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
+    from shoal.envs.physics import odin, rk4_step
+
+    params = odin()
+    lines = []
+    for b in batch_sizes:
+        x = np.zeros((b, 4, 13))
+        x[..., 3] = 1.0
+        x[..., 7:] = 0.1
+        tau = np.ones((b, 4, 6))
+        sec = _timeit(lambda x=x, tau=tau: rk4_step(params, x, tau, 0.01), min_time)
+        lines.append(
+            f"physics RK4   B={b:5d} x 4 vehicles: {sec * 1e6:9.1f} us/step  "
+            f"{4 * b / sec:12,.0f} vehicle-steps/s  peak {_peak_mb():.0f} MB"
+        )
+    return lines
+
+
+def bench_parallel_env(min_time: float) -> list[str]:
+    from shoal.envs.union_boundary_v0 import parallel_env
+
+    env = parallel_env()
+    env.reset(seed=0)
+    actions = {a: np.zeros(6, dtype=np.float32) for a in env.agents}
+
+    def one() -> None:
+        _, _, term, trunc, _ = env.step(actions)
+        if any(term.values()) or any(trunc.values()):
+            env.reset()
+
+    sec = _timeit(one, min_time)
+    return [
+        f"parallel_env  1 env x 4 vehicles:   {1 / sec:10,.0f} env-steps/s "
+        f"{4 / sec:12,.0f} agent-steps/s  peak {_peak_mb():.0f} MB"
+    ]
+
+
+def bench_vec_env(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
+    from shoal.envs.vec_env import UnionBoundaryVecEnv
+
+    lines = []
+    for b in batch_sizes:
+        venv = UnionBoundaryVecEnv(n_envs=b)
+        venv.reset()
+        actions = np.zeros((venv.num_envs, 6), dtype=np.float32)
+        sec = _timeit(lambda venv=venv, actions=actions: venv.step(actions), min_time)
+        lines.append(
+            f"VecEnv        B={b:5d} x 4 vehicles: {b / sec:10,.0f} env-steps/s "
+            f"{venv.num_envs / sec:12,.0f} agent-steps/s  peak {_peak_mb():.0f} MB"
+        )
+        venv.close()
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
+    parser.add_argument("--physics-only", action="store_true")
+    args = parser.parse_args(argv)
+    for line in bench_physics((1, 64, 1024), args.min_time):
+        print(line, flush=True)
+    if args.physics_only:
+        return
+    for line in bench_parallel_env(args.min_time):
+        print(line, flush=True)
+    for line in bench_vec_env((1, 64, 1024), args.min_time):
+        print(line, flush=True)
+
+
+if __name__ == "__main__":
+    main()

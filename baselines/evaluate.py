@@ -1,0 +1,332 @@
+"""Evaluation of policies on scenarios: metrics, confidence intervals, files, a table.
+
+Python::
+
+    from shoal.baselines.evaluate import run
+    res = run(["ismail2012", "ismail2012-current"], ["adaptive", "pd"], episodes=5, out="results")
+
+Command line (console script ``shoal-eval``, or ``python -m shoal.baselines.evaluate``)::
+
+    shoal-eval --scenario ismail2012,ismail2012-noise --policy adaptive --policy pd \\
+        --episodes 5 --seed 0 --set duration=30 --out results/
+
+Episode ``e`` of every (scenario, policy) pair uses seed ``seed + e``, so policies meet
+the same initial jitter, model mismatch draw, current and noise streams. Everything is
+validated (scenario names, policy names, override keys and values) before anything is
+simulated. Files in ``out`` (each written atomically):
+
+* ``results.json``: ``schema_version`` (:data:`SCHEMA_VERSION`), ``config`` (arguments,
+  the resolved scenario of each name, metric units), ``rows`` (one per scenario x policy:
+  ``scenario``, ``policy``, ``n_episodes`` and ``<metric>_mean``, ``<metric>_ci95``, the
+  half width of the 95 % Student-t interval, for every metric of
+  :mod:`shoal.baselines.metrics`), ``episodes`` (per episode: ``scenario``, ``policy``,
+  ``episode``, ``seed``, ``diverged``, ``wall_s`` and every metric), ``files``;
+  ``nan`` is written as ``null``;
+* ``results.csv`` (the rows) and ``episodes.csv`` (the episodes);
+* with plots, ``<scenario>__<policy>__{trajectories3d,projections,timeseries}.png`` of the
+  first episode of each pair.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as _dt
+import io
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
+
+from .metrics import METRICS, episode_metrics, summarise
+from .rollout import POLICIES, check_policy, rollout
+
+#: Version of the ``results.json`` layout.
+SCHEMA_VERSION = 1
+
+#: Columns of the printed table: (metric, header, format).
+TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("success", "success", ".2f"),
+    ("time_to_slot", "t_slot[s]", ".2f"),
+    ("fraction_on_boundary", "on_bnd", ".3f"),
+    ("final_potential", "P_final", ".3g"),
+    ("rms_potential", "P_rms", ".3g"),
+    ("region_error", "region_err[s]", ".3g"),
+    ("control_energy", "energy", ".4g"),
+    ("peak_force", "peak_tau", ".3g"),
+    ("min_separation", "min_sep[m]", ".3f"),
+    ("collision_steps", "collisions", ".3g"),
+    ("max_lyapunov_increase", "max_dV", ".2g"),
+)
+
+
+def _names(value: str | Scenario | Sequence[str | Scenario] | None, default: str) -> list:
+    """A list of names from a name, a comma-separated string or a sequence (deduplicated)."""
+    if value is None:
+        value = [default]
+    if isinstance(value, str | Scenario):
+        value = [value]
+    out: list = []
+    for v in value:
+        parts = [v] if isinstance(v, Scenario) else [p.strip() for p in str(v).split(",")]
+        for p in parts:
+            if isinstance(p, Scenario) or p:
+                if p not in out:
+                    out.append(p)
+    if not out:
+        raise ValueError(f"no names given (e.g. {default!r})")
+    return out
+
+
+def resolve(
+    scenario: Any, policy: Any, overrides: dict[str, Any] | None = None
+) -> tuple[list[Scenario], list[Any]]:
+    """Validate and resolve the grid: scenarios (with ``overrides`` applied) and policies.
+
+    Raises ``ValueError`` listing the valid scenario names, policy names or scenario fields.
+    """
+    scen_names = _names(scenario, "ismail2012")
+    unknown = [s for s in scen_names if isinstance(s, str) and s not in SCENARIOS]
+    if unknown:
+        raise ValueError(f"unknown scenario(s) {unknown}; known scenarios: {list_scenarios()}")
+    policies = policy if isinstance(policy, list | tuple) else [policy]
+    policies = [p for q in policies for p in (_names(q, "adaptive") if isinstance(q, str) else [q])]
+    if not policies:
+        raise ValueError(f"no policy given; known policies: {list(POLICIES)}")
+    bad = [p for p in policies if isinstance(p, str) and p not in POLICIES]
+    if bad:
+        raise ValueError(f"unknown polic(y/ies) {bad}; known policies: {list(POLICIES)}")
+    for p in policies:
+        check_policy(p)
+    scenarios = [get_scenario(s, **(overrides or {})) for s in scen_names]
+    return scenarios, policies
+
+
+def _policy_name(policy: Any) -> str:
+    return policy if isinstance(policy, str) else str(getattr(policy, "name", type(policy).__name__))
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, bool) or x is None or isinstance(x, str | int):
+        return x
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if hasattr(x, "item"):  # numpy scalar
+        return _jsonable(x.item())
+    return str(x)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _csv_text(rows: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _fmt_episode(m: dict[str, Any]) -> str:
+    t = m["time_to_slot"]
+    return (
+        f"success={m['success']} t_slot={'-' if math.isnan(t) else f'{t:.2f}s'} "
+        f"P_final={m['final_potential']:.3g} min_sep={m['min_separation']:.3f}m "
+        f"max_dV={m['max_lyapunov_increase']:.2g}"
+    )
+
+
+def run(
+    scenario: str | Scenario | Sequence[str | Scenario] = "ismail2012",
+    policy: Any = "adaptive",
+    episodes: int = 1,
+    seed: int = 0,
+    overrides: dict[str, Any] | None = None,
+    out: str | os.PathLike | None = None,
+    plots: bool = True,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Evaluate every policy on every scenario for ``episodes`` seeds (see the module
+    docstring for the result layout and the files written into ``out``; ``out=None``
+    writes nothing)."""
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    scenarios, policies = resolve(scenario, policy, overrides)
+    out_dir = None if out is None else Path(out)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    files: list[str] = []
+    rows: list[dict[str, Any]] = []
+    per_episode: list[dict[str, Any]] = []
+    total = len(scenarios) * len(policies) * episodes
+    done = 0
+    for sc in scenarios:
+        for pol in policies:
+            pname = _policy_name(pol)
+            metrics_list = []
+            for e in range(episodes):
+                ep_seed = seed + e
+                want_plot = plots and out_dir is not None and e == 0
+                t0 = time.perf_counter()
+                rec = rollout(sc, pol, ep_seed, record=want_plot)
+                m = episode_metrics(rec, sc.settle_tolerance, sc.safety_distance)
+                if rec["diverged"]:
+                    m["success"] = False
+                wall = time.perf_counter() - t0
+                metrics_list.append(m)
+                per_episode.append({"scenario": sc.name, "policy": pname, "episode": e,
+                                    "seed": ep_seed, "diverged": rec["diverged"],
+                                    "wall_s": round(wall, 3), **m})  # fmt: skip
+                done += 1
+                if progress:
+                    print(f"[{done}/{total}] {sc.name} {pname} seed={ep_seed}: {_fmt_episode(m)} "
+                          f"({wall:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
+                if want_plot:
+                    from .plots import plot_episode
+
+                    paths = plot_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")
+                    files += [str(p) for p in paths]
+            summary = summarise(metrics_list)
+            row: dict[str, Any] = {"scenario": sc.name, "policy": pname, "n_episodes": episodes}
+            for k in METRICS:
+                row[f"{k}_mean"] = summary[k]["mean"]
+                row[f"{k}_ci95"] = summary[k]["ci95"]
+            rows.append(row)
+    config = {
+        "scenarios": [sc.name for sc in scenarios],
+        "policies": [_policy_name(p) for p in policies],
+        "episodes": episodes,
+        "seed": seed,
+        "seeds": list(range(seed, seed + episodes)),
+        "overrides": dict(overrides or {}),
+        "out": None if out_dir is None else str(out_dir),
+        "plots": bool(plots),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "metric_units": dict(METRICS),
+        "scenario_configs": {sc.name: sc.to_dict() for sc in scenarios},
+    }
+    results: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "config": config,
+        "rows": rows,
+        "episodes": per_episode,
+        "files": files,
+    }
+    if out_dir is not None:
+        names = ("results.json", "results.csv", "episodes.csv")
+        results["files"] = [str(out_dir / n) for n in names] + files
+        _write_atomic(out_dir / "results.csv", _csv_text(_jsonable(rows)))
+        _write_atomic(out_dir / "episodes.csv", _csv_text(_jsonable(per_episode)))
+        text = json.dumps(_jsonable(results), indent=2, allow_nan=False)
+        _write_atomic(out_dir / "results.json", text + "\n")
+    return results
+
+
+def format_table(results: dict[str, Any]) -> str:
+    """One line per (policy, scenario): ``mean +- ci95`` (``mean`` alone with one episode)."""
+    header = ["scenario", "policy", "n", *[h for _, h, _ in TABLE_COLUMNS]]
+    lines = []
+    for row in results["rows"]:
+        cells = [row["scenario"], row["policy"], str(row["n_episodes"])]
+        for key, _, fmt in TABLE_COLUMNS:
+            m, ci = row[f"{key}_mean"], row[f"{key}_ci95"]
+            if m is None or (isinstance(m, float) and math.isnan(m)):
+                cells.append("nan")
+            elif ci is None or (isinstance(ci, float) and math.isnan(ci)):
+                cells.append(format(m, fmt))
+            else:
+                cells.append(f"{format(m, fmt)}±{format(ci, fmt)}")
+        lines.append(cells)
+    widths = [max(len(header[i]), *(len(c[i]) for c in lines)) for i in range(len(header))]
+    fmt_line = "  ".join(f"{{:<{w}}}" for w in widths)
+    out = [fmt_line.format(*header), fmt_line.format(*("-" * w for w in widths))]
+    out += [fmt_line.format(*c) for c in lines]
+    return "\n".join(out)
+
+
+def _parse_sets(items: Sequence[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set: expected key=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _listing() -> str:
+    lines = ["scenarios:"]
+    for name in list_scenarios():
+        lines.append(f"  {name}: {SCENARIOS[name].description}")
+    lines.append("policies:")
+    lines.append("  adaptive: adaptive union-of-boundaries law of Ismail 2012 [A 19]-[A 25]")
+    lines.append("  pd: PD toward the slot with nominal restoring-force compensation")
+    lines.append("  oracle: computed-torque slot tracking with the plant's true parameters")
+    lines.append("  zero: no force")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``shoal-eval``: evaluate policies on scenarios and print a table."""
+    parser = argparse.ArgumentParser(
+        prog="shoal-eval", description="Evaluate controllers on the shoal multi-AUV scenarios."
+    )
+    parser.add_argument("--scenario", action="append", help="scenario name(s); repeatable or comma-separated "
+                        "(default ismail2012)")  # fmt: skip
+    parser.add_argument("--policy", action="append", help=f"policy name(s) out of {list(POLICIES)}; "
+                        "repeatable or comma-separated (default adaptive)")  # fmt: skip
+    parser.add_argument("--episodes", type=int, default=1, help="episodes per pair (default 1)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    parser.add_argument("--out", default="results/", help="output folder (default results/)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scenario field (repeatable), e.g. --set duration=30")  # fmt: skip
+    parser.add_argument("--list", action="store_true", help="list scenarios and policies, then exit")
+    parser.add_argument("--no-plots", action="store_true", help="do not write PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no per-episode progress on stderr")
+    args = parser.parse_args(None if argv is None else list(argv))
+    if args.list:
+        print(_listing())
+        return 0
+    try:
+        results = run(
+            scenario=args.scenario or "ismail2012",
+            policy=args.policy or "adaptive",
+            episodes=args.episodes,
+            seed=args.seed,
+            overrides=_parse_sets(args.set),
+            out=args.out,
+            plots=not args.no_plots,
+            progress=not args.quiet,
+        )
+    except ValueError as exc:
+        parser.error(str(exc))
+    print(format_table(results))
+    print(f"results written to {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,153 @@
+"""One evaluation episode: a named (or given) policy in :class:`MultiAUVWorld` (one env).
+
+The loop is the world's own ``step``; nothing here integrates dynamics. Per control
+instant ``t_k = k dt`` (``k = 0 .. max_steps - 1``) it records the true state before the
+step and the force applied over ``[t_k, t_k + dt)``::
+
+    rec = rollout("ismail2012", "adaptive", seed=0)
+    rec["union"].shape   # (T, N)
+
+Policies: ``"adaptive"``, ``"pd"``, ``"oracle"`` (:func:`~shoal.controllers.make_controller`)
+and ``"zero"`` (no force), or any object with the controller interface
+``reset(batch_shape, nominal=...)`` and ``__call__(state, reference, t) -> tau (1, N, 6)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from shoal.controllers.adaptive_boundary import lyapunov_value
+from shoal.controllers.base import Controller
+from shoal.controllers.registry import CONTROLLERS, make_controller
+from shoal.envs.tasks.scenarios import Scenario, get_scenario
+from shoal.envs.world import MultiAUVWorld
+
+Array = NDArray[np.float64]
+
+
+class ZeroController(Controller):
+    """No force at all (vehicles drift under restoring forces and currents)."""
+
+    name = "zero"
+
+    def compute(self, state, reference, t) -> Array:
+        return np.zeros((*state.batch_shape, 6))
+
+
+#: Policy names accepted by :func:`rollout` and the evaluation CLI.
+POLICIES: tuple[str, ...] = (*sorted(CONTROLLERS), "zero")
+
+
+def check_policy(policy: Any) -> None:
+    """Raise ``ValueError`` listing the known policies for an unknown policy name."""
+    if isinstance(policy, str) and policy not in POLICIES:
+        raise ValueError(f"unknown policy {policy!r}; known policies: {list(POLICIES)}")
+
+
+def make_policy(policy: Any, scenario: Scenario, world: MultiAUVWorld) -> tuple[Any, str]:
+    """The policy object and its name, reset for ``world``'s episode."""
+    check_policy(policy)
+    if isinstance(policy, str):
+        name = policy
+        ctrl = ZeroController() if name == "zero" else make_controller(name, scenario, world.plant)
+        # The oracle knows the true model; the others get the episode's nominal model.
+        ctrl.reset(world.batch_shape, nominal=None if name == "oracle" else world.nominal)
+        return ctrl, name
+    ctrl = policy
+    ctrl.reset(world.batch_shape, nominal=world.nominal)
+    return ctrl, str(getattr(policy, "name", type(policy).__name__))
+
+
+def _has_lyapunov(ctrl: Any) -> bool:
+    d = getattr(ctrl, "diagnostics", None) or {}
+    return (
+        all(k in d for k in ("r", "theta_hat", "potential"))
+        and hasattr(ctrl, "structure")
+        and hasattr(ctrl, "adaptation_gain")
+    )
+
+
+def rollout(
+    scenario: Scenario | str,
+    policy: Any = "adaptive",
+    seed: int | None = 0,
+    record: bool = True,
+    overrides: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Run one episode of ``scenario`` with ``policy`` and return its time series.
+
+    Returns a dict with metadata ``scenario`` (name), ``policy``, ``seed``, ``dt``,
+    ``settle_tolerance``, ``safety_distance``, ``n_steps`` (completed), ``diverged``
+    (the state became non-finite and the episode stopped early) and the arrays:
+    ``t (T,)``, ``union (T, N)`` (raw ``P_T``), ``potential (T, N)`` (``P``),
+    ``position (T, N, 3)``, ``euler (T, N, 3)``, ``tau (T, N, 6)`` (applied),
+    ``min_separation (T,)``, ``V (T,)`` or ``None`` (the adaptive law's [A 27], true
+    model), and with ``record=True`` also ``tau_demanded (T, N, 6)``,
+    ``reference_position (T, 3)``, ``theta_hat (T, N, k)`` or ``None``,
+    ``final_position (N, 3)`` and ``final_reference (3,)`` (after the last step).
+    """
+    if isinstance(scenario, str):
+        scenario = get_scenario(scenario, **(overrides or {}))
+    elif overrides:
+        scenario = scenario.with_overrides(**overrides)
+    check_policy(policy)
+    world = MultiAUVWorld(scenario, n_envs=1)
+    world.reset([seed])
+    ctrl, name = make_policy(policy, scenario, world)
+
+    keys = ["t", "union", "potential", "position", "euler", "tau", "min_separation", "V"]
+    if record:
+        keys += ["tau_demanded", "reference_position", "theta_hat"]
+    series: dict[str, list] = {k: [] for k in keys}
+    diverged = False
+    for _ in range(scenario.max_steps):
+        if not np.all(np.isfinite(world.state.data)):
+            diverged = True
+            break
+        # Everything at t_k is read before the step replaces world.state.
+        t = float(world.time[0])
+        ref = world.reference()
+        ev = world.evaluate_task()
+        series["t"].append(t)
+        series["union"].append(ev.union[0])
+        series["potential"].append(ev.potential[0])
+        series["position"].append(world.state.position[0].copy())
+        series["euler"].append(world.state.euler[0].copy())
+        series["min_separation"].append(float(np.min(world.separations()[0])))
+        tau = np.asarray(ctrl(world.measure(), ref, world.time), dtype=float)
+        if _has_lyapunov(ctrl):
+            d = ctrl.diagnostics
+            v = lyapunov_value(
+                world.plant, ctrl.structure, d["r"], d["theta_hat"], d["potential"],
+                ctrl.adaptation_gain,
+            )  # fmt: skip
+            series["V"].append(float(v[0]))
+        if record:
+            series["tau_demanded"].append(tau[0])
+            series["reference_position"].append(np.broadcast_to(ref.position, (1, 1, 3))[0, 0].copy())
+            th = getattr(ctrl, "diagnostics", {}).get("theta_hat")
+            if th is not None:
+                series["theta_hat"].append(np.asarray(th)[0].copy())
+        result = world.step(tau)
+        series["tau"].append(result.tau_applied[0])
+
+    out: dict[str, Any] = {
+        "scenario": scenario.name,
+        "policy": name,
+        "seed": seed,
+        "dt": scenario.dt,
+        "settle_tolerance": scenario.settle_tolerance,
+        "safety_distance": scenario.safety_distance,
+        "n_steps": len(series["t"]),
+        "diverged": diverged,
+    }
+    for k, v in series.items():
+        out[k] = np.asarray(v, dtype=float) if v else None
+    if out["t"] is None:
+        raise RuntimeError(f"rollout: scenario {scenario.name!r} has no steps")
+    if record:
+        out["final_position"] = world.state.position[0].copy()
+        out["final_reference"] = np.broadcast_to(world.reference().position, (1, 1, 3))[0, 0].copy()
+    return out
