@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 from shoal.envs.physics.dynamics import regressor, theta_size
 from shoal.envs.physics.params import VehicleParams
 from shoal.envs.physics.state import VehicleState

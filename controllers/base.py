@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.envs.physics.state import VehicleState
 from shoal.envs.tasks.task import PoseReference
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 from shoal.envs.physics.dynamics import regressor
 from shoal.envs.physics.params import VehicleParams
 from shoal.envs.physics.state import VehicleState

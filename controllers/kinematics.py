@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.envs.physics.rotations import (
     cross,
     euler_rate_matrix,

@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from .rotations import cross_cf, down_axis_cf
+from .rotations import cross_cf, down_axis_cf, skew
 
 Array = NDArray[np.float64]
 
@@ -69,16 +69,16 @@ class ModelTerms(NamedTuple):
 
     Component-first with one singleton "sample" axis, then optional parameter-batch axes
     ``P`` (e.g. the ``K`` unit vectors that build the regressor): ``m_rb, m_a (6, 6, *P)``
-    (``(6, 6)`` for one model), ``d_lin, d_quad (6, 1, *P)``, ``net_weight (1, *P)`` (N,
-    ``W - B``), ``moment_arm (3, 1, *P)`` (N m, ``W r_g - B r_b``).
+    (``(6, 6)`` for one model), ``d_lin, d_quad (6, 1, *P)`` and the restoring matrix
+    ``restoring (6, 3, *P)`` (``(6, 3)`` for one model) with ``g = restoring @ k``:
+    ``-[(W - B) I3; S(W r_g - B r_b)]`` (N, N m).
     """
 
     m_rb: Array
     m_a: Array
     d_lin: Array
     d_quad: Array
-    net_weight: Array
-    moment_arm: Array
+    restoring: Array
 
 
 def vech(a: Array) -> Array:
@@ -109,13 +109,18 @@ def unpack_theta(theta: Array) -> ModelTerms:
         m = np.moveaxis(np.moveaxis(unvech(a), -1, 0), -1, 0)  # (6, 6, *P)
         return m if m.ndim == 2 else m[:, :, None]
 
+    net = theta[..., 54]
+    arm = theta[..., lay["restoring_moment_arm"]]
+    g = np.zeros((*theta.shape[:-1], 6, 3))
+    g[..., [0, 1, 2], [0, 1, 2]] = -net[..., None]
+    g[..., 3:, :] = skew(-arm)
+    g = np.moveaxis(np.moveaxis(g, -1, 0), -1, 0)  # (6, 3, *P)
     return ModelTerms(
         m_rb=mat(theta[..., lay["rigid_body_mass"]]),
         m_a=mat(theta[..., lay["added_mass"]]),
         d_lin=first(theta[..., lay["damping_linear"]]),
         d_quad=first(theta[..., lay["damping_quadratic"]]),
-        net_weight=theta[..., 54][None],
-        moment_arm=first(theta[..., lay["restoring_moment_arm"]]),
+        restoring=g if g.ndim == 2 else g[:, :, None],
     )
 
 
@@ -198,22 +203,29 @@ def theta_size(structure: str) -> int:
 
 # ------------------------------------------------------------------ kernels (component-first)
 def matvec6_cf(m: Array, v: Array) -> Array:
-    """``m v`` for ``m (6, 6, *P)`` and component-first ``v (6, ...)``."""
+    """``m v`` for ``m (n, n_in, *P)`` and component-first ``v (n_in, ...)``."""
     if m.ndim == 2:
-        return (m @ v.reshape(6, -1)).reshape(v.shape)
+        return (m @ v.reshape(v.shape[0], -1)).reshape(m.shape[0], *v.shape[1:])
     return np.einsum("ij...,j...->i...", m, v)
 
 
 def spatial_cross_cf(v: Array, h: Array) -> Array:
     """``[v2 x h1; v1 x h1 + v2 x h2]``: with ``h = M nu`` this is ``C(M, nu) v``."""
-    v1, v2, h1, h2 = v[:3], v[3:], h[:3], h[3:]
-    return np.concatenate((cross_cf(v2, h1), cross_cf(v1, h1) + cross_cf(v2, h2)))
+    v0, v1, v2, v3, v4, v5 = v
+    h0, h1, h2, h3, h4, h5 = h
+    out = np.empty(np.broadcast_shapes(v.shape, h.shape))
+    out[0] = v4 * h2 - v5 * h1
+    out[1] = v5 * h0 - v3 * h2
+    out[2] = v3 * h1 - v4 * h0
+    out[3] = v1 * h2 - v2 * h1 + v4 * h5 - v5 * h4
+    out[4] = v2 * h0 - v0 * h2 + v5 * h3 - v3 * h5
+    out[5] = v0 * h1 - v1 * h0 + v3 * h4 - v4 * h3
+    return out
 
 
 def restoring_cf(terms: ModelTerms, k: Array) -> Array:
     """``g(eta) = -[(W - B) k; (W r_g - B r_b) x k]`` with ``k = R^T e_z`` ``(3, ...)``."""
-    arm = np.broadcast_to(terms.moment_arm, np.broadcast_shapes(terms.moment_arm.shape, k.shape))
-    return -np.concatenate((terms.net_weight * k, cross_cf(arm, k)))
+    return matvec6_cf(terms.restoring, k)
 
 
 def lhs_cf(
@@ -237,14 +249,17 @@ def lhs_cf(
         # C is linear in M: one Coriolis term for M_RB + M_A when both see the same velocity.
         out = spatial_cross_cf(v, matvec6_cf(terms.m_rb + terms.m_a, nu))
     else:
-        out = spatial_cross_cf(v, matvec6_cf(terms.m_rb, nu)) + spatial_cross_cf(
-            v_h, matvec6_cf(terms.m_a, nu_h)
-        )
-    out = out + (terms.d_lin + terms.d_quad * np.abs(nu_h)) * v_h + restoring_cf(terms, k)
+        out = spatial_cross_cf(v, matvec6_cf(terms.m_rb, nu))
+        out += spatial_cross_cf(v_h, matvec6_cf(terms.m_a, nu_h))
+    damping = terms.d_quad * np.abs(nu_h)
+    damping += terms.d_lin
+    damping *= v_h
+    out += damping
+    out += restoring_cf(terms, k)
     if a is not None:
-        out = out + matvec6_cf(terms.m_rb, a)
+        out += matvec6_cf(terms.m_rb, a)
     if a_h is not None:
-        out = out + matvec6_cf(terms.m_a, a_h)
+        out += matvec6_cf(terms.m_a, a_h)
     return out
 
 

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from .dynamics import body_current_cf, lhs_cf
 from .params import VehicleParams
 from .rotations import gravity_direction_body, matvec_cf, quat_derivative_cf, rot_cf
-from .state import ANGULAR_VELOCITY, QUATERNION, VELOCITY, VehicleState
+from .state import ANGULAR_VELOCITY, POSITION, QUATERNION, VELOCITY, VehicleState
 
 Array = NDArray[np.float64]
 CurrentFn = Callable[[float], tuple[Array, Array]]
@@ -49,13 +49,12 @@ def _derivative_cf(
         nu_r = nu - np.concatenate((vc_b, zeros))
         a_h = -np.concatenate((vcd_b, zeros))
     bias = lhs_cf(params.terms, k, nu, nu, None, nu_r, nu_r, a_h)
-    return np.concatenate(
-        (
-            matvec_cf(rot, nu[:3]),
-            quat_derivative_cf(q, nu[3:]),
-            params.mass_matrix_inverse @ (tau - bias),
-        )
-    )
+    out = np.empty_like(x)
+    out[POSITION] = matvec_cf(rot, nu[:3])
+    out[QUATERNION] = quat_derivative_cf(q, nu[3:])
+    np.subtract(tau, bias, out=bias)
+    out[VELOCITY] = params.mass_matrix_inverse @ bias
+    return out
 
 
 def _current_cf(current: CurrentFn | None, shape: tuple[int, ...]) -> CurrentFn | None:
@@ -126,11 +125,15 @@ def _rk4_cf(
     h = 0.5 * dt
     k1 = _derivative_cf(params, x, tau, current, t)
     k2 = _derivative_cf(params, x + h * k1, tau, current, t + h)
+    acc = k1 + 2.0 * k2
     k3 = _derivative_cf(params, x + h * k2, tau, current, t + h)
+    acc += 2.0 * k3
     k4 = _derivative_cf(params, x + dt * k3, tau, current, t + dt)
-    out = x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    acc += k4
+    acc *= dt / 6.0
+    out = x + acc
     q = out[QUATERNION]
-    out[QUATERNION] = q / np.sqrt(np.sum(q * q, axis=0))
+    q /= np.sqrt(np.sum(q * q, axis=0))
     return out
 
 

@@ -42,7 +42,11 @@ def cross_cf(a: Array, b: Array) -> Array:
     """Cross product of component-first arrays ``(3, ...)``."""
     a0, a1, a2 = a[0], a[1], a[2]
     b0, b1, b2 = b[0], b[1], b[2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[0] = a1 * b2 - a2 * b1
+    out[1] = a2 * b0 - a0 * b2
+    out[2] = a0 * b1 - a1 * b0
+    return out
 
 
 def cross(a: Array, b: Array) -> Array:
@@ -54,45 +58,50 @@ def cross(a: Array, b: Array) -> Array:
 def rot_cf(e: Array) -> Array:
     """``R(e)`` for component-first quaternions ``(4, ...)`` -> ``(3, 3, ...)``.
 
-    Uses the homogeneous quadratic form ``R = (e0^2 - |e_v|^2) I + 2 e_v e_v^T + 2 e0 S(e_v)``,
-    equal to ``I3 + 2 e0 S(e_v) + 2 S(e_v)^2`` on unit quaternions.
+    ``R = I3 + 2 e0 S(e_v) + 2 S(e_v)^2`` written out entry by entry (unit quaternions).
     """
     w, x, y, z = e[0], e[1], e[2], e[3]
-    ww, xx, yy, zz = w * w, x * x, y * y, z * z
-    xy, xz, yz = 2.0 * x * y, 2.0 * x * z, 2.0 * y * z
-    wx, wy, wz = 2.0 * w * x, 2.0 * w * y, 2.0 * w * z
-    return np.stack(
-        (
-            np.stack((ww + xx - yy - zz, xy - wz, xz + wy)),
-            np.stack((xy + wz, ww - xx + yy - zz, yz - wx)),
-            np.stack((xz - wy, yz + wx, ww - xx - yy + zz)),
-        )
-    )
+    x2, y2, z2 = x + x, y + y, z + z
+    xx, yy, zz = x * x2, y * y2, z * z2
+    xy, xz, yz = x * y2, x * z2, y * z2
+    wx, wy, wz = w * x2, w * y2, w * z2
+    out = np.empty((3, 3, *w.shape))
+    out[0, 0] = 1.0 - (yy + zz)
+    out[0, 1] = xy - wz
+    out[0, 2] = xz + wy
+    out[1, 0] = xy + wz
+    out[1, 1] = 1.0 - (xx + zz)
+    out[1, 2] = yz - wx
+    out[2, 0] = xz - wy
+    out[2, 1] = yz + wx
+    out[2, 2] = 1.0 - (xx + yy)
+    return out
 
 
 def down_axis_cf(e: Array) -> Array:
     """Third row of ``R(e)`` (the NED down axis in the body frame), component-first."""
-    w, x, y, z = e[0], e[1], e[2], e[3]
-    return np.stack((2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z))
+    return rot_cf(e)[2]
 
 
 def matvec_cf(m: Array, v: Array) -> Array:
     """``m v`` for component-first ``m (3, 3, ...)`` and ``v (3, ...)``."""
-    return np.stack([m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2] for i in range(3)])
+    v0, v1, v2 = v[0], v[1], v[2]
+    out = np.empty((3, *np.broadcast_shapes(m.shape[2:], v.shape[1:])))
+    for i in range(3):
+        out[i] = m[i, 0] * v0 + m[i, 1] * v1 + m[i, 2] * v2
+    return out
 
 
 def quat_derivative_cf(e: Array, omega: Array) -> Array:
     """``e_dot = 1/2 E(e) omega`` [B 4] for component-first ``e (4, ...)``, ``omega (3, ...)``."""
-    w, x, y, z = 0.5 * e[0], 0.5 * e[1], 0.5 * e[2], 0.5 * e[3]
-    p, q, r = omega[0], omega[1], omega[2]
-    return np.stack(
-        (
-            -(x * p + y * q + z * r),
-            w * p + y * r - z * q,
-            w * q + z * p - x * r,
-            w * r + x * q - y * p,
-        )
-    )
+    w, x, y, z = e[0], e[1], e[2], e[3]
+    p, q, r = 0.5 * omega[0], 0.5 * omega[1], 0.5 * omega[2]
+    out = np.empty(np.broadcast_shapes(e.shape, (4, *omega.shape[1:])))
+    out[0] = -(x * p + y * q + z * r)
+    out[1] = w * p + y * r - z * q
+    out[2] = w * q + z * p - x * r
+    out[3] = w * r + x * q - y * p
+    return out
 
 
 def _last_to_first(a: ArrayLike) -> Array:

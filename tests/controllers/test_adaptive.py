@@ -24,7 +24,11 @@ def closed_loop(scenario, policy="adaptive", seed=0, n_envs=1):
         tau = ctrl(world.measure(), world.reference(), world.time)
         if policy == "adaptive":
             d = ctrl.diagnostics
-            values.append(lyapunov_value(world.plant, ctrl.structure, d["r"], d["theta_hat"], d["potential"], ctrl.adaptation_gain))
+            values.append(
+                lyapunov_value(
+                    world.plant, ctrl.structure, d["r"], d["theta_hat"], d["potential"], ctrl.adaptation_gain
+                )
+            )
         taus.append(np.abs(tau).max())
         world.step(tau)
         potentials.append(world.evaluate_task().union)
@@ -36,7 +40,7 @@ def closed_loop(scenario, policy="adaptive", seed=0, n_envs=1):
 def test_nominal_paper_scenario_reproduces():
     sc = get_scenario("ismail2012")
     v, p, taus, seps, att = closed_loop(sc)
-    settled = np.all(p[-int(20 / sc.dt):] <= sc.settle_tolerance, axis=0)  # last 20 s on the slot
+    settled = np.all(p[-int(20 / sc.dt) :] <= sc.settle_tolerance, axis=0)  # last 20 s on the slot
     assert settled.all()
     assert seps.min() >= sc.safety_distance
     assert np.max(np.diff(v[:, 0])) <= 1e-9  # V(t) non-increasing
@@ -65,7 +69,9 @@ def test_tau_finite_and_bounded(pos, euler, vel):
     sc = get_scenario("ismail2012")
     ctrl = AdaptiveBoundaryController.from_scenario(sc, get_vehicle("odin"))
     ctrl.reset((1, 4))
-    state = VehicleState.from_fields(np.tile(pos, (1, 4, 1)), euler=np.tile(euler, (1, 4, 1)), velocity=np.tile(vel, (1, 4, 1)))
+    state = VehicleState.from_fields(
+        np.tile(pos, (1, 4, 1)), euler=np.tile(euler, (1, 4, 1)), velocity=np.tile(vel, (1, 4, 1))
+    )
     ref = MultiAUVWorld(sc).reference()
     tau = ctrl(state, ref, np.zeros(1))
     assert np.all(np.isfinite(tau))
@@ -94,7 +100,7 @@ def test_disturbances_degrade_but_oracle_and_pd_run():
     _, p_cur, *_ = closed_loop(sc.with_overrides(current="sinusoid"))
     assert p_cur[-1].max() > p_nom[-1].max()
     for policy in ("pd", "oracle"):
-        _, p, taus, _, _ = closed_loop(sc, policy)
+        _, p, _, _, _ = closed_loop(sc, policy)
         assert np.all(np.isfinite(p)) and p[-1].max() < 1e-2
 
 

@@ -103,7 +103,7 @@ def test_kinetic_energy_conserved_and_rk4_fourth_order(name):
     errors = []
     for dt in (0.04, 0.02):
         s = s0
-        for _ in range(int(round(2.0 / dt))):
+        for _ in range(round(2.0 / dt)):
             s = step(p, s, np.zeros((1, 6)), dt)
         errors.append(abs(kinetic_energy(p, s)[0] - e0))
     assert errors[1] < 1e-6 * max(e0, 1.0)
