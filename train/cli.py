@@ -1,0 +1,255 @@
+"""``shoal-train``: Stable-Baselines3 on the shoal envs, with the residual option.
+
+Examples::
+
+    shoal-train --env union-boundary --algo ppo --residual --timesteps 2000000 --out runs/res-ppo
+    shoal-train --config train/configs/sac_union-boundary.yaml --set hyperparams.learning_rate=1e-4
+    shoal-train --resume runs/res-ppo          # continue from the last checkpoint
+    shoal-train --list
+
+A run folder holds ``config.yaml`` (the resolved config), ``checkpoints/last.zip`` and
+``checkpoints/vecnormalize.pkl`` with ``checkpoints/state.json`` (step count), the best
+model on the held-out evaluation seeds (``best_model.zip`` and its normalisation),
+``final_model.zip``, TensorBoard logs under ``tb/`` and ``evaluations.json``. Every
+file is written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from . import checkpoints
+from .config import (
+    ALGOS,
+    ENVS,
+    apply_overrides,
+    default_config_name,
+    list_configs,
+    load_config,
+)
+
+
+def make_vec_env(config: dict[str, Any], n_envs: int, seed: int, training: bool = True):
+    """The batched VecEnv (parameter sharing), wrapped in VecNormalize if configured."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from shoal.envs.vec_env import UnionBoundaryVecEnv
+
+    venv = UnionBoundaryVecEnv(
+        n_envs=n_envs,
+        scenario=config["scenario"],
+        residual=bool(config.get("residual")),
+        **config.get("env_kwargs", {}),
+    )
+    venv.seed(seed)
+    venv = VecMonitor(venv)
+    norm = config.get("normalize", {})
+    if norm.get("obs") or norm.get("reward"):
+        venv = VecNormalize(
+            venv,
+            norm_obs=bool(norm.get("obs")),
+            norm_reward=bool(norm.get("reward")) and training,
+            gamma=config.get("hyperparams", {}).get("gamma", 0.99),
+            training=training,
+        )
+    return venv
+
+
+def _vecnormalize_of(venv):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    return venv if isinstance(venv, VecNormalize) else None
+
+
+class _AtomicCheckpoint:
+    """SB3 callback factory: saves model, normalisation and step count every ``freq`` steps."""
+
+    @staticmethod
+    def make(run_dir: Path, freq: int):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class AtomicCheckpointCallback(BaseCallback):
+            def __init__(self) -> None:
+                super().__init__()
+                self._last = 0
+
+            def _on_step(self) -> bool:
+                if self.num_timesteps - self._last >= freq:
+                    self._last = self.num_timesteps
+                    save_checkpoint(self.model, run_dir)
+                return True
+
+        return AtomicCheckpointCallback()
+
+
+def save_checkpoint(model, run_dir: Path) -> None:
+    """Write ``checkpoints/last.zip``, ``vecnormalize.pkl`` and ``state.json`` atomically."""
+    ckpt = run_dir / "checkpoints"
+    checkpoints.save_model(model, ckpt / "last.zip")
+    checkpoints.save_vecnormalize(_vecnormalize_of(model.get_env()), ckpt / "vecnormalize.pkl")
+    checkpoints.save_json({"num_timesteps": int(model.num_timesteps)}, ckpt / "state.json")
+
+
+def _eval_callback(config: dict[str, Any], run_dir: Path):
+    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+    from shoal.envs.tasks.scenarios import get_scenario
+
+    ev = config.get("eval", {})
+    eval_env = make_vec_env(config, n_envs=1, seed=int(ev.get("seed", 1_000_000)), training=False)
+    n_vehicles = get_scenario(config["scenario"]).n_vehicles
+
+    class SaveBest(BaseCallback):
+        def _on_step(self) -> bool:
+            checkpoints.save_model(self.model, run_dir / "best_model.zip")
+            checkpoints.save_vecnormalize(_vecnormalize_of(self.model.get_env()), run_dir / "best_vecnormalize.pkl")
+            return True
+
+    n_envs = int(config["n_envs"]) * n_vehicles
+    return EvalCallback(
+        eval_env,
+        callback_on_new_best=SaveBest(),
+        n_eval_episodes=int(ev.get("episodes", 2)) * n_vehicles,
+        eval_freq=max(1, int(ev.get("freq", 50_000)) // n_envs),
+        log_path=str(run_dir),
+        deterministic=True,
+        verbose=0,
+    )
+
+
+def train(
+    config: dict[str, Any],
+    out: str | Path,
+    resume: bool = False,
+    progress_bar: bool = True,
+    torch_threads: int = 1,
+    verbose: int = 0,
+) -> dict[str, Any]:
+    """Train (or resume) a run; returns a summary dict (``run_dir``, ``num_timesteps``,
+    ``wall_clock_s``). The tests call this; :func:`main` is its command line."""
+    import stable_baselines3
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from .residual import zero_init_policy_output
+
+    torch.set_num_threads(int(torch_threads))
+    run_dir = Path(out)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    algo_cls = {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC, "td3": stable_baselines3.TD3}[
+        config["algo"]
+    ]
+    seed = int(config.get("seed", 0))
+    venv = make_vec_env(config, int(config["n_envs"]), seed)
+    start = time.perf_counter()
+    if resume:
+        state_file = run_dir / "checkpoints" / "state.json"
+        if not state_file.exists():
+            raise FileNotFoundError(f"--resume: no checkpoint in {run_dir / 'checkpoints'}")
+        norm_file = run_dir / "checkpoints" / "vecnormalize.pkl"
+        if _vecnormalize_of(venv) is not None and norm_file.exists():
+            venv = checkpoints.load_vecnormalize(norm_file, venv.venv)
+        model = checkpoints.load_algo(config["algo"], run_dir / "checkpoints" / "last.zip", env=venv)
+    else:
+        hyper = dict(config.get("hyperparams", {}))
+        model = algo_cls(
+            config.get("policy", "MlpPolicy"),
+            venv,
+            seed=seed,
+            tensorboard_log=str(run_dir / "tb"),
+            verbose=verbose,
+            device="cpu",
+            **hyper,
+        )
+        if config.get("residual"):
+            zero_init_policy_output(model)
+        checkpoints.atomic_write_bytes(
+            run_dir / "config.yaml", lambda fh: fh.write(yaml.safe_dump(config, sort_keys=False).encode())
+        )
+        save_checkpoint(model, run_dir)
+    remaining = int(config["n_timesteps"]) - int(model.num_timesteps)
+    callbacks = CallbackList(
+        [_AtomicCheckpoint.make(run_dir, int(config["checkpoint_freq"])), _eval_callback(config, run_dir)]
+    )
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=callbacks,
+            reset_num_timesteps=False,
+            progress_bar=progress_bar,
+            tb_log_name=config["algo"],
+        )
+    save_checkpoint(model, run_dir)
+    checkpoints.save_model(model, run_dir / "final_model.zip")
+    checkpoints.save_vecnormalize(_vecnormalize_of(model.get_env()), run_dir / "final_vecnormalize.pkl")
+    wall = time.perf_counter() - start
+    summary = {"run_dir": str(run_dir), "num_timesteps": int(model.num_timesteps), "wall_clock_s": wall}
+    checkpoints.save_json(summary, run_dir / "summary.json")
+    venv.close()
+    return summary
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="shoal-train", description="Train SB3 agents on the shoal envs.")
+    p.add_argument("--env", default="union-boundary", choices=ENVS)
+    p.add_argument("--algo", default="ppo", choices=ALGOS)
+    p.add_argument("--residual", action="store_true", help="learn a correction on top of the adaptive law")
+    p.add_argument("--config", help="YAML file or shipped config name (default: ALGO_ENV[-residual])")
+    p.add_argument("--timesteps", type=int, help="total agent-steps (overrides n_timesteps)")
+    p.add_argument("--n-envs", type=int, help="environments stepped together (overrides n_envs)")
+    p.add_argument("--seed", type=int, help="training seed (overrides seed)")
+    p.add_argument("--scenario", help="scenario name (overrides scenario)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override any config key")
+    p.add_argument("--out", help="run folder (default runs/ALGO[-residual]-SEED)")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch threads per process (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--list", action="store_true", help="list envs and shipped configs")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.list:
+        print("envs:    " + ", ".join(ENVS))
+        print("algos:   " + ", ".join(ALGOS))
+        print("configs: " + ", ".join(list_configs()))
+        return 0
+    try:
+        if args.resume:
+            config = load_config(Path(args.resume) / "config.yaml")
+            out = args.resume
+        else:
+            config = load_config(args.config or default_config_name(args.algo, args.env, args.residual))
+            cli = []
+            if args.config is None or args.residual:
+                cli.append(f"residual={str(bool(args.residual or config.get('residual'))).lower()}")
+            for key, value in (
+                ("n_timesteps", args.timesteps),
+                ("n_envs", args.n_envs),
+                ("seed", args.seed),
+                ("scenario", args.scenario),
+            ):
+                if value is not None:
+                    cli.append(f"{key}={value}")
+            config = apply_overrides(config, cli + list(args.set))
+            name = f"{config['algo']}{'-residual' if config.get('residual') else ''}-{config.get('seed', 0)}"
+            out = args.out or str(Path("runs") / name)
+        summary = train(
+            config, out, resume=bool(args.resume), progress_bar=not args.no_progress, torch_threads=args.torch_threads
+        )
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"shoal-train: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"trained {summary['num_timesteps']} steps in {summary['wall_clock_s']:.0f} s -> {summary['run_dir']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,34 @@
+# Residual PPO: the policy learns a correction on top of the adaptive controller.
+# Any key can be overridden from the command line: --set hyperparams.learning_rate=1e-4
+algo: ppo
+env: union-boundary
+scenario: ismail2012-disturbed
+residual: true
+n_envs: 16
+n_timesteps: 2000000
+seed: 0
+env_kwargs:
+  reward: shaped
+  residual_scale: 0.3
+normalize:
+  obs: true
+  reward: true
+policy: MlpPolicy
+hyperparams:
+  learning_rate: 0.0003
+  n_steps: 128
+  batch_size: 2048
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.5
+eval:
+  freq: 50000
+  episodes: 2
+  seed: 1000000
+checkpoint_freq: 50000

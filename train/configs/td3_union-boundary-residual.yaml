@@ -1,0 +1,30 @@
+# Residual TD3 on top of the adaptive controller.
+algo: td3
+env: union-boundary
+scenario: ismail2012-disturbed
+residual: true
+n_envs: 4
+n_timesteps: 300000
+seed: 0
+env_kwargs:
+  reward: shaped
+  residual_scale: 0.3
+normalize:
+  obs: true
+  reward: false
+policy: MlpPolicy
+hyperparams:
+  learning_rate: 0.0003
+  buffer_size: 200000
+  batch_size: 256
+  learning_starts: 2000
+  train_freq: 1
+  gradient_steps: 1
+  gamma: 0.99
+  policy_kwargs:
+    net_arch: [64, 64]
+eval:
+  freq: 50000
+  episodes: 2
+  seed: 1000000
+checkpoint_freq: 50000
