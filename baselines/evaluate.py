@@ -77,17 +77,14 @@ def _names(value: str | Scenario | Sequence[str | Scenario] | None, default: str
     for v in value:
         parts = [v] if isinstance(v, Scenario) else [p.strip() for p in str(v).split(",")]
         for p in parts:
-            if isinstance(p, Scenario) or p:
-                if p not in out:
-                    out.append(p)
+            if (isinstance(p, Scenario) or p) and p not in out:
+                out.append(p)
     if not out:
         raise ValueError(f"no names given (e.g. {default!r})")
     return out
 
 
-def resolve(
-    scenario: Any, policy: Any, overrides: dict[str, Any] | None = None
-) -> tuple[list[Scenario], list[Any]]:
+def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None) -> tuple[list[Scenario], list[Any]]:
     """Validate and resolve the grid: scenarios (with ``overrides`` applied) and policies.
 
     Raises ``ValueError`` listing the valid scenario names, policy names or scenario fields.
@@ -277,10 +274,24 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
     return out
 
 
+#: Disturbance fields of a scenario and their nominal values (shown by ``--list``).
+_DISTURBANCES: dict[str, Any] = {
+    "model_mismatch": 0.0,
+    "current": "none",
+    "saturation": False,
+    "sensor_noise": 0.0,
+    "thruster_fault": "none",
+    "initial_position_noise": 0.0,
+}
+
+
 def _listing() -> str:
     lines = ["scenarios:"]
     for name in list_scenarios():
-        lines.append(f"  {name}: {SCENARIOS[name].description}")
+        sc = SCENARIOS[name]
+        dist = {k: getattr(sc, k) for k in _DISTURBANCES if getattr(sc, k) != _DISTURBANCES[k]}
+        extra = f" [disturbances: {', '.join(f'{k}={v}' for k, v in dist.items())}]" if dist else ""
+        lines.append(f"  {name}: {sc.description}{extra}")
     lines.append("policies:")
     lines.append("  adaptive: adaptive union-of-boundaries law of Ismail 2012 [A 19]-[A 25]")
     lines.append("  pd: PD toward the slot with nominal restoring-force compensation")

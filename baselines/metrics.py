@@ -138,9 +138,7 @@ def wrap_angle(a: Array) -> Array:
     return (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
 
 
-def episode_metrics(
-    record: Mapping[str, Any], settle_tolerance: float, safety_distance: float
-) -> dict[str, float]:
+def episode_metrics(record: Mapping[str, Any], settle_tolerance: float, safety_distance: float) -> dict[str, float]:
     """All metrics of one episode record (see the module docstring for keys and units)."""
     t = np.asarray(record["t"], dtype=float)
     union = np.asarray(record["union"], dtype=float)
@@ -201,9 +199,7 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95) -> dict[str, floa
     return {"mean": mean, "ci95": half, "low": mean - half, "high": mean + half, "std": std, "n": n}
 
 
-def summarise(
-    per_episode: Sequence[Mapping[str, float]], confidence: float = 0.95
-) -> dict[str, dict[str, float]]:
+def summarise(per_episode: Sequence[Mapping[str, float]], confidence: float = 0.95) -> dict[str, dict[str, float]]:
     """Per metric, :func:`mean_ci` over episodes (booleans count as 0/1, so the mean of
     ``success`` is the success rate). ``nan`` values (e.g. the time to slot of an episode
     that never settled) are left out of that metric's statistics."""

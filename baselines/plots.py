@@ -24,6 +24,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
+
 from shoal.envs.tasks.scenarios import BoundarySpec, Scenario
 
 Array = NDArray[np.float64]
@@ -180,9 +181,7 @@ def plot_time_series(record: Mapping[str, Any], scenario: Scenario, path) -> Pat
     return save_figure(fig, path)
 
 
-def plot_episode(
-    record: Mapping[str, Any], scenario: Scenario, out_dir, prefix: str = ""
-) -> list[Path]:
+def plot_episode(record: Mapping[str, Any], scenario: Scenario, out_dir, prefix: str = "") -> list[Path]:
     """All three figures into ``out_dir`` as ``{prefix}trajectories3d.png``,
     ``{prefix}projections.png`` and ``{prefix}timeseries.png``."""
     out_dir = Path(out_dir)

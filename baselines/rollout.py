@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.controllers.adaptive_boundary import lyapunov_value
 from shoal.controllers.base import Controller
 from shoal.controllers.registry import CONTROLLERS, make_controller
