@@ -30,7 +30,7 @@ from .physics.current import (
 from .physics.integrator import check_force, step
 from .physics.params import VehicleParams, get_vehicle
 from .physics.state import VehicleState
-from .physics.thrusters import ThrusterFault
+from .physics.thrusters import ThrusterFault, ThrusterLayout
 from .tasks.scenarios import Scenario, get_scenario
 from .tasks.task import PoseReference, TaskEvaluation
 
@@ -63,6 +63,16 @@ def _build_fault(scenario: Scenario, params: VehicleParams) -> ThrusterFault | N
     return ThrusterFault.stuck_at(n, 0, 0.0)
 
 
+def plant_for(scenario: Scenario) -> VehicleParams:
+    """The scenario's vehicle, with its per-thruster limit replaced by ``max_thrust``."""
+    plant = get_vehicle(scenario.vehicle)
+    if scenario.max_thrust is not None and plant.thrusters is not None:
+        layout = plant.thrusters
+        limits = np.full(layout.n_thrusters, float(scenario.max_thrust))
+        plant = plant.with_updates(thrusters=ThrusterLayout(layout.allocation, limits, layout.names))
+    return plant
+
+
 @dataclass
 class StepResult:
     """What one world step reports: the force delivered to the plant ``(B, N, 6)`` and
@@ -88,7 +98,7 @@ class MultiAUVWorld:
         self.scenario = scenario
         self.n_envs = int(n_envs)
         self.n_vehicles = scenario.n_vehicles
-        self.plant = get_vehicle(scenario.vehicle)
+        self.plant = plant_for(scenario)
         self.task = scenario.build_task()
         self.trajectory = scenario.build_reference()
         self.current = _build_current(scenario)

@@ -88,7 +88,8 @@ class Scenario:
     boundary centres are offsets from it. Disturbances (all off in the nominal case):
     ``model_mismatch`` (each nominal-model parameter scaled by ``U[1 - m, 1 + m]``, seeded
     per episode), ``current`` (one of ``CURRENTS``; the sinusoid is [B 98]),
-    ``saturation`` (forces pass through the thruster allocation and per-thruster limits),
+    ``saturation`` (forces pass through the thruster allocation and per-thruster limits;
+    ``max_thrust`` (N) replaces the vehicle's per-thruster limit when given),
     ``sensor_noise`` (multiplies the standard deviations ``0.02 m``, ``0.01 rad``,
     ``0.02 m/s``, ``0.01 rad/s`` of the measurement the controller sees) and
     ``thruster_fault``. ``band_form`` is the form of the slot and attitude band
@@ -125,6 +126,7 @@ class Scenario:
     current: str = "none"
     current_velocity: Vec3 = (0.3, 0.0, 0.0)
     saturation: bool = False
+    max_thrust: float | None = None
     sensor_noise: float = 0.0
     thruster_fault: str = "none"
     initial_position_noise: float = 0.0
@@ -162,6 +164,8 @@ class Scenario:
             raise ValueError(
                 f"scenario.thruster_fault: unknown {self.thruster_fault!r}; known: {THRUSTER_FAULTS}"
             )
+        if self.max_thrust is not None and not (math.isfinite(self.max_thrust) and self.max_thrust > 0):
+            raise ValueError(f"scenario.max_thrust: must be positive and finite, got {self.max_thrust}")
         if self.sensor_noise < 0 or self.initial_position_noise < 0:
             raise ValueError("scenario: sensor_noise and initial_position_noise must be >= 0")
         g = self.resolved_gains()
@@ -335,14 +339,14 @@ SCENARIOS: dict[str, Scenario] = {
         name="ismail2012-current", current="sinusoid", tags=("paper", "disturbed")
     ),
     "ismail2012-saturation": _ISMAIL2012.with_overrides(
-        name="ismail2012-saturation", saturation=True, tags=("paper", "disturbed")
+        name="ismail2012-saturation", saturation=True, max_thrust=10.0, tags=("paper", "disturbed")
     ),
     "ismail2012-noise": _ISMAIL2012.with_overrides(
         name="ismail2012-noise", sensor_noise=1.0, tags=("paper", "disturbed")
     ),
     "ismail2012-disturbed": _ISMAIL2012.with_overrides(
         name="ismail2012-disturbed", model_mismatch=0.3, adaptation_gain=0.5,
-        current="sinusoid+gauss-markov", saturation=True, sensor_noise=1.0,
+        current="sinusoid+gauss-markov", saturation=True, max_thrust=25.0, sensor_noise=1.0,
         initial_position_noise=0.1, tags=("paper", "disturbed", "training"),
     ),
     "pipeline-inspection": _PIPELINE,
