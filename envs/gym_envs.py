@@ -1,0 +1,161 @@
+"""Gymnasium (single-agent) forms of the union-boundary task, thin over the core.
+
+* :class:`UnionBoundaryGymEnv`: centralised control of all ``N`` vehicles; observation
+  the concatenated per-vehicle observations ``(N * obs_dim,)`` (vehicle 0 first, fields
+  as in :mod:`.union_boundary_core`), action ``(N * 6,)`` in ``[-1, 1]`` (vehicle ``i``
+  is ``action[6 i : 6 i + 6]``), reward the mean of the vehicles' rewards (and each
+  ``info["reward_terms"]`` entry the mean of that term, so they add up to the reward).
+* :class:`RegionTrackingGymEnv`: one vehicle, by default vehicle 3 of ``ismail2012``
+  (its initial position and slot: the sphere top) alone; observation ``(obs_dim,)``,
+  action ``(6,)``.
+
+Both accept the same keyword arguments as
+:class:`~shoal.envs.union_boundary_v0.UnionBoundaryEnv` (reward options, ``residual``,
+scenario overrides, ...). Registered ids (see :mod:`.registration`):
+``shoal/UnionBoundary-v0``, ``shoal/UnionBoundaryResidual-v0``, ``shoal/RegionTracking-v0``,
+``shoal/RegionTrackingResidual-v0``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .rendering import UnionBoundaryRenderer
+from .tasks.scenarios import Scenario, get_scenario
+from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
+
+__all__ = ["RegionTrackingGymEnv", "UnionBoundaryGymEnv", "single_vehicle_scenario"]
+
+
+def single_vehicle_scenario(scenario: str | Scenario = "ismail2012", vehicle: int = 3, **overrides: Any) -> Scenario:
+    """A one-vehicle variant of ``scenario`` keeping vehicle ``vehicle``'s initial pose
+    and slot (and the boundaries, reference and disturbances); ``overrides`` on top."""
+    base = get_scenario(scenario)
+    n = base.n_vehicles
+    if not 0 <= vehicle < n:
+        raise ValueError(f"vehicle: expected an index in [0, {n}), got {vehicle}")
+    single: dict[str, Any] = {
+        "name": f"{base.name}-single{vehicle}",
+        "initial_positions": (base.initial_positions[vehicle],),
+        "slots": (base.slots[vehicle],),
+        "initial_euler": None if base.initial_euler is None else (base.initial_euler[vehicle],),
+    }
+    single.update(overrides)
+    return base.with_overrides(**single)
+
+
+class _CoreGymEnv(gym.Env):
+    """Shared Gymnasium adapter over a :class:`UnionBoundaryCore` with ``n_envs = 1``."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(self, scenario: str | Scenario, render_mode: str | None, kwargs: dict[str, Any]) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        core_kwargs, overrides = split_kwargs(kwargs)
+        self.core = UnionBoundaryCore(scenario, 1, overrides, **core_kwargs)
+        self.scenario = self.core.scenario
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=max(1, round(1.0 / self.scenario.dt)))
+        n, d = self.core.n_vehicles, self.core.obs_dim
+        self.observation_space = spaces.Box(
+            np.tile(self.core.obs_low, n), np.tile(self.core.obs_high, n), (n * d,), np.float32
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (n * 6,), np.float32)
+        self._renderer: UnionBoundaryRenderer | None = None
+
+    @property
+    def world(self):
+        return self.core.world
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs = self.core.reset([world_seed(seed, self.np_random, self.core.started)])
+        if self.render_mode is not None:
+            if self._renderer is None:
+                self._renderer = self._make_renderer()
+            self._renderer.reset()
+        if self.render_mode == "human":
+            self.render()
+        return obs[0].reshape(-1), {"termination_reason": "", "steps": 0}
+
+    def step(self, action: Any):
+        n = self.core.n_vehicles
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action: not a numeric array: {action!r}") from None
+        if a.shape != (n * 6,):
+            raise ValueError(f"action: expected shape {(n * 6,)}, got {a.shape}")
+        out = self.core.step(a.reshape(1, n, 6))
+        reward = float(out.reward[0].mean())
+        info = {
+            "reward_terms": {k: float(v[0].mean()) for k, v in out.reward_terms.items()},
+            "union_potential": out.union_potential[0].copy(),
+            "on_boundary": out.on_boundary[0].copy(),
+            "collisions": int(out.collisions[0].sum()),
+            "clipped_actions": int(out.clipped_actions[0].sum()),
+            "termination_reason": out.termination_reason[0],
+            "steps": int(out.steps[0]),
+        }
+        if self._renderer is not None:
+            self._renderer.record()
+        if self.render_mode == "human":
+            self.render()
+        return out.obs[0].reshape(-1), reward, bool(out.terminated[0]), bool(out.truncated[0]), info
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._renderer = self._make_renderer()
+            self._renderer.reset()
+        return self._renderer.render()
+
+    def _make_renderer(self) -> UnionBoundaryRenderer:
+        return UnionBoundaryRenderer(self.core.world, self.render_mode, fps=self.metadata["render_fps"])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_renderer"] = None
+        return state
+
+
+class UnionBoundaryGymEnv(_CoreGymEnv):
+    """All ``N`` vehicles controlled centrally (see the module docstring)."""
+
+    def __init__(self, scenario: str | Scenario = "ismail2012", render_mode: str | None = None, **kwargs: Any):
+        super().__init__(scenario, render_mode, kwargs)
+
+
+class RegionTrackingGymEnv(_CoreGymEnv):
+    """One vehicle tracking its slot on the union of boundaries.
+
+    Args:
+        scenario: the multi-vehicle scenario to take the vehicle from (``ismail2012``).
+        vehicle: which vehicle's initial position and slot to keep (default 3).
+        **kwargs: as :class:`UnionBoundaryGymEnv`; scenario overrides apply to the
+            single-vehicle scenario.
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "ismail2012",
+        render_mode: str | None = None,
+        vehicle: int = 3,
+        **kwargs: Any,
+    ):
+        core_kwargs, overrides = split_kwargs(kwargs)
+        single = single_vehicle_scenario(scenario, vehicle, **overrides)
+        super().__init__(single, render_mode, core_kwargs)
