@@ -97,9 +97,6 @@ def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None)
     policies = [p for q in policies for p in (_names(q, "adaptive") if isinstance(q, str) else [q])]
     if not policies:
         raise ValueError(f"no policy given; known policies: {list(POLICIES)}")
-    bad = [p for p in policies if isinstance(p, str) and p not in POLICIES]
-    if bad:
-        raise ValueError(f"unknown polic(y/ies) {bad}; known policies: {list(POLICIES)}")
     for p in policies:
         check_policy(p)
     scenarios = [get_scenario(s, **(overrides or {})) for s in scen_names]
@@ -307,8 +304,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--scenario", action="append", help="scenario name(s); repeatable or comma-separated "
                         "(default ismail2012)")  # fmt: skip
-    parser.add_argument("--policy", action="append", help=f"policy name(s) out of {list(POLICIES)}; "
-                        "repeatable or comma-separated (default adaptive)")  # fmt: skip
+    parser.add_argument("--policy", action="append", help=f"policy name(s) out of {list(POLICIES)}, "
+                        "residual-ppo or sb3:RUN_DIR; repeatable or comma-separated (default adaptive)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=1, help="episodes per pair (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     parser.add_argument("--out", default="results/", help="output folder (default results/)")

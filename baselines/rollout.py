@@ -42,14 +42,25 @@ POLICIES: tuple[str, ...] = (*sorted(CONTROLLERS), "zero")
 
 
 def check_policy(policy: Any) -> None:
-    """Raise ``ValueError`` listing the known policies for an unknown policy name."""
+    """Raise ``ValueError`` listing the known policies for an unknown policy name.
+
+    Besides the analytic ``POLICIES``, ``sb3:RUN_DIR`` (a ``shoal-train`` run folder) and
+    the shipped trained policies (:data:`~.sb3_policy.SHIPPED`) are accepted."""
     if isinstance(policy, str) and policy not in POLICIES:
-        raise ValueError(f"unknown policy {policy!r}; known policies: {list(POLICIES)}")
+        from .sb3_policy import SHIPPED, resolve_policy_dir
+
+        if resolve_policy_dir(policy) is None:
+            known = [*POLICIES, *SHIPPED, "sb3:RUN_DIR"]
+            raise ValueError(f"unknown policy {policy!r}; known policies: {known}")
 
 
-def make_policy(policy: Any, scenario: Scenario, world: MultiAUVWorld) -> tuple[Any, str]:
+def make_policy(policy: Any, scenario: Scenario, world: MultiAUVWorld, seed: int | None = None) -> tuple[Any, str]:
     """The policy object and its name, reset for ``world``'s episode."""
     check_policy(policy)
+    if isinstance(policy, str) and policy not in POLICIES:
+        from .sb3_policy import SB3Policy, resolve_policy_dir
+
+        policy = SB3Policy(resolve_policy_dir(policy), name=policy)
     if isinstance(policy, str):
         name = policy
         ctrl = ZeroController() if name == "zero" else make_controller(name, scenario, world.plant)
@@ -57,6 +68,8 @@ def make_policy(policy: Any, scenario: Scenario, world: MultiAUVWorld) -> tuple[
         ctrl.reset(world.batch_shape, nominal=None if name == "oracle" else world.nominal)
         return ctrl, name
     ctrl = policy
+    if hasattr(ctrl, "attach"):
+        ctrl.attach(scenario, seed)
     ctrl.reset(world.batch_shape, nominal=world.nominal)
     return ctrl, str(getattr(policy, "name", type(policy).__name__))
 
@@ -96,7 +109,7 @@ def rollout(
     check_policy(policy)
     world = MultiAUVWorld(scenario, n_envs=1)
     world.reset([seed])
-    ctrl, name = make_policy(policy, scenario, world)
+    ctrl, name = make_policy(policy, scenario, world, seed)
 
     keys = ["t", "union", "potential", "position", "euler", "tau", "min_separation", "V"]
     if record:

@@ -555,6 +555,20 @@ class UnionBoundaryCore:
             raise ValueError(f"action for agent auv_{i}{where} contains non-finite values")
         return a
 
+    @property
+    def measured(self) -> Array:
+        """The measured state ``(B, N, 13)`` the current observation was formed from."""
+        return self._measured
+
+    def force_for(self, actions: Array) -> Array:
+        """The generalised force ``(B, N, 6)`` (N, N m) that :meth:`step` demands for
+        normalised actions already inside ``[-1, 1]``: ``a * tau_max``, or with
+        ``residual`` the controller's force plus ``residual_scale * a * tau_max``."""
+        tau = actions * self.tau_max
+        if self.residual:
+            tau = self._tau_c + self.residual_scale * tau
+        return tau
+
     def step(self, actions: Any) -> StepOutput:
         """Advance every environment by one step with normalised actions ``(B, N, 6)``."""
         if not self._started:
@@ -565,9 +579,7 @@ class UnionBoundaryCore:
         a = self.check_actions(actions)
         clipped = np.sum(np.abs(a) > 1.0, axis=-1)
         a = np.clip(a, -1.0, 1.0)
-        tau = a * self.tau_max
-        if self.residual:
-            tau = self._tau_c + self.residual_scale * tau
+        tau = self.force_for(a)
         w = self.world
         w.step(tau)
 

@@ -88,6 +88,20 @@ class _AtomicCheckpoint:
         return AtomicCheckpointCallback()
 
 
+def _wall_clock_limit(seconds: float | None):
+    """Callback that stops training after ``seconds`` of wall-clock (``None``: no limit)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class WallClockLimit(BaseCallback):
+        def _on_training_start(self) -> None:
+            self._start = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            return seconds is None or time.perf_counter() - self._start < seconds
+
+    return WallClockLimit()
+
+
 def save_checkpoint(model, run_dir: Path) -> None:
     """Write ``checkpoints/last.zip``, ``vecnormalize.pkl`` and ``state.json`` atomically."""
     ckpt = run_dir / "checkpoints"
@@ -130,6 +144,7 @@ def train(
     progress_bar: bool = True,
     torch_threads: int = 1,
     verbose: int = 0,
+    max_seconds: float | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) a run; returns a summary dict (``run_dir``, ``num_timesteps``,
     ``wall_clock_s``). The tests call this; :func:`main` is its command line."""
@@ -175,7 +190,11 @@ def train(
         save_checkpoint(model, run_dir)
     remaining = int(config["n_timesteps"]) - int(model.num_timesteps)
     callbacks = CallbackList(
-        [_AtomicCheckpoint.make(run_dir, int(config["checkpoint_freq"])), _eval_callback(config, run_dir)]
+        [
+            _AtomicCheckpoint.make(run_dir, int(config["checkpoint_freq"])),
+            _eval_callback(config, run_dir),
+            _wall_clock_limit(max_seconds),
+        ]
     )
     if remaining > 0:
         model.learn(
@@ -210,6 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
     p.add_argument("--torch-threads", type=int, default=1, help="torch threads per process (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--max-minutes", type=float, help="stop (and save) after this much wall-clock")
     p.add_argument("--list", action="store_true", help="list envs and shipped configs")
     return p
 

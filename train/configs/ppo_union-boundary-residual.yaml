@@ -5,10 +5,11 @@ env: union-boundary
 scenario: ismail2012-disturbed
 residual: true
 n_envs: 16
-n_timesteps: 2000000
+n_timesteps: 20000000
 seed: 0
 env_kwargs:
   reward: shaped
+  info_level: minimal
   residual_scale: 0.3
 normalize:
   obs: true
@@ -16,8 +17,8 @@ normalize:
 policy: MlpPolicy
 hyperparams:
   learning_rate: 0.0003
-  n_steps: 128
-  batch_size: 2048
+  n_steps: 256
+  batch_size: 4096
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
@@ -28,7 +29,7 @@ hyperparams:
     net_arch: [64, 64]
     log_std_init: -1.5
 eval:
-  freq: 50000
+  freq: 200000
   episodes: 2
   seed: 1000000
-checkpoint_freq: 50000
+checkpoint_freq: 200000

@@ -8,6 +8,7 @@ n_timesteps: 300000
 seed: 0
 env_kwargs:
   reward: shaped
+  info_level: minimal
   residual_scale: 0.3
 normalize:
   obs: true
