@@ -2,7 +2,8 @@
 
 Prints, for this machine: one RK4 step of the physics (1 x 4 vehicles, and vehicle-steps/s
 at B x 4 for several B), the PettingZoo parallel env (1 env x 4 vehicles, env-steps/s and
-agent-steps/s) and the SB3 VecEnv at B = 1, 64 and 1024 (agent-steps/s), each with the
+agent-steps/s) and the SB3 VecEnv at B = 1, 64 and 1024 (agent-steps/s; with
+``info_level="minimal"``, the training setting, and with full per-slot info dicts), each with the
 peak resident memory of the process. Numbers only; nothing here asserts a speed.
 """
 
@@ -69,17 +70,17 @@ def bench_parallel_env(min_time: float) -> list[str]:
     ]
 
 
-def bench_vec_env(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
+def bench_vec_env(batch_sizes: tuple[int, ...], min_time: float, info_level: str = "minimal") -> list[str]:
     from shoal.envs.vec_env import UnionBoundaryVecEnv
 
     lines = []
     for b in batch_sizes:
-        venv = UnionBoundaryVecEnv(n_envs=b)
+        venv = UnionBoundaryVecEnv(n_envs=b, info_level=info_level)
         venv.reset()
         actions = np.zeros((venv.num_envs, 6), dtype=np.float32)
         sec = _timeit(lambda venv=venv, actions=actions: venv.step(actions), min_time)
         lines.append(
-            f"VecEnv        B={b:5d} x 4 vehicles: {b / sec:10,.0f} env-steps/s "
+            f"VecEnv({info_level:7s}) B={b:5d} x 4: {b / sec:10,.0f} env-steps/s "
             f"{venv.num_envs / sec:12,.0f} agent-steps/s  peak {_peak_mb():.0f} MB"
         )
         venv.close()
@@ -97,8 +98,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     for line in bench_parallel_env(args.min_time):
         print(line, flush=True)
-    for line in bench_vec_env((1, 64, 1024), args.min_time):
-        print(line, flush=True)
+    for level in ("minimal", "full"):
+        for line in bench_vec_env((1, 64, 1024), args.min_time, level):
+            print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -480,8 +480,7 @@ class UnionBoundaryCore:
         st = self._sanitise(state)
         d = st.position - self.world.reference().position
         union = self.world.task.union
-        p_t, grad, _ = union.potential(d)
-        per = union.per_boundary(d)
+        p_t, grad, _, per = union.evaluate(d, hessian=False)
         if not finite.all():
             p_t = np.where(finite[:, None], p_t, BIG_POTENTIAL)
             grad = np.where(finite[:, None, None], grad, 0.0)

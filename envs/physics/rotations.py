@@ -189,7 +189,11 @@ def euler_to_quat(euler: ArrayLike) -> Array:
 
 def quat_to_euler(e: ArrayLike) -> Array:
     """Unit quaternion -> ZYX Euler angles ``[phi, theta, psi]`` (rad), ``theta`` in ``[-pi/2, pi/2]``."""
-    r = quat_to_rot(e)
+    return rot_to_euler(quat_to_rot(e))
+
+
+def rot_to_euler(r: Array) -> Array:
+    """Rotation matrices ``(..., 3, 3)`` -> ZYX Euler angles ``[phi, theta, psi]`` (rad)."""
     phi = np.arctan2(r[..., 2, 1], r[..., 2, 2])
     theta = -np.arcsin(np.clip(r[..., 2, 0], -1.0, 1.0))
     psi = np.arctan2(r[..., 1, 0], r[..., 0, 0])

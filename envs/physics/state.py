@@ -13,11 +13,12 @@ A state packs, per vehicle, ``[position (3), quaternion (4), nu (6)]`` into one
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .rotations import euler_to_quat, quat_to_euler, quat_to_rot
+from .rotations import euler_to_quat, quat_to_rot, rot_to_euler
 
 Array = NDArray[np.float64]
 
@@ -96,14 +97,14 @@ class VehicleState:
     def angular_velocity(self) -> Array:
         return self.data[..., ANGULAR_VELOCITY]
 
-    @property
+    @cached_property
     def euler(self) -> Array:
-        """``[phi, theta, psi]`` (rad), derived from the quaternion."""
-        return quat_to_euler(self.quaternion)
+        """``[phi, theta, psi]`` (rad), derived from the quaternion (computed once)."""
+        return rot_to_euler(self.rotation)
 
-    @property
+    @cached_property
     def rotation(self) -> Array:
-        """``R (..., 3, 3)`` body -> NED."""
+        """``R (..., 3, 3)`` body -> NED (computed once; the state is immutable)."""
         return quat_to_rot(self.quaternion)
 
     def __getitem__(self, index) -> VehicleState:

@@ -58,7 +58,7 @@ _EYE3 = np.eye(3)
 
 
 def squared_hinge(
-    f: np.ndarray, g: np.ndarray, h: np.ndarray, gain: float, lower: bool = False
+    f: np.ndarray, g: np.ndarray, h: np.ndarray | None, gain: float, lower: bool = False
 ) -> PotentialTriple:
     """Summed squared hinge over vector-inequality components [A 7], [A 8], [A 14].
 
@@ -70,7 +70,8 @@ def squared_hinge(
     Args:
         f: component values ``(..., m)``.
         g: their gradients ``(..., m, 3)``.
-        h: their Hessians ``(..., m, 3, 3)``.
+        h: their Hessians ``(..., m, 3, 3)``, or ``None`` to skip the Hessian (returned
+            as ``None``; the RL observations and rewards need no second derivatives).
         gain: ``k`` (not validated here).
         lower: penalise ``f < 0`` instead of ``f > 0``.
     """
@@ -82,10 +83,9 @@ def squared_hinge(
         active = (f > 0.0).astype(float)
     p = 0.5 * gain * np.sum(hinge * hinge, axis=-1)
     grad = gain * np.sum(hinge[..., None] * g, axis=-2)
-    hess = gain * (
-        np.einsum("...c,...ci,...cj->...ij", active, g, g)
-        + np.sum(hinge[..., None, None] * h, axis=-3)
-    )
+    if h is None:
+        return p, grad, None
+    hess = gain * (np.einsum("...c,...ci,...cj->...ij", active, g, g) + np.sum(hinge[..., None, None] * h, axis=-3))
     return p, grad, hess
 
 
@@ -94,12 +94,16 @@ def _diag(v: np.ndarray) -> np.ndarray:
     return v[..., :, None] * _EYE3
 
 
-def _band_hinge(x: np.ndarray, half: np.ndarray, gain: float, normalized: bool) -> PotentialTriple:
+def _band_hinge(
+    x: np.ndarray, half: np.ndarray, gain: float, normalized: bool | str, hessian: bool = True
+) -> PotentialTriple:
     """``gain/2 sum_k max(0, f_k)^2`` for the per-axis band of :func:`band_terms`."""
     f, df, d2f = band_terms(x, half, normalized)
     hinge = np.maximum(f, 0.0)
-    active = (f > 0.0).astype(float)
     p = 0.5 * gain * np.sum(hinge * hinge, axis=-1)
+    if not hessian:
+        return p, gain * hinge * df, None
+    active = (f > 0.0).astype(float)
     return p, gain * hinge * df, _diag(gain * (active * df * df + hinge * d2f))
 
 
@@ -180,15 +184,15 @@ class Boundary:
             k_in,
         )
 
-    def potential(self, d: np.ndarray) -> PotentialTriple:
-        """``P_o + P_s`` with gradient and Hessian; ``d`` ``(..., 3)`` (m)."""
+    def potential(self, d: np.ndarray, hessian: bool = True) -> PotentialTriple:
+        """``P_o + P_s`` with gradient and Hessian (``None`` unless ``hessian``); ``d (..., 3)`` (m)."""
         d = check_offset(d)
-        p_o, g_o, h_o = squared_hinge(*self.outer.components(d), self.k_out)
+        p_o, g_o, h_o = squared_hinge(*self.outer.components(d, hessian), self.k_out)
         f_in = self.inner.value(d)[..., None]
         g_in = self.inner.grad(d)[..., None, :]
-        h_in = self.inner.hessian(d)[..., None, :, :]
+        h_in = self.inner.hessian(d)[..., None, :, :] if hessian else None
         p_s, g_s, h_s = squared_hinge(f_in, g_in, h_in, self.k_in, lower=True)
-        return p_o + p_s, g_o + g_s, h_o + h_s
+        return p_o + p_s, g_o + g_s, (h_o + h_s if hessian else None)
 
     def contains(self, d: np.ndarray) -> np.ndarray:
         """Boolean ``(...)``: inside the outer region and outside the inner one."""
@@ -236,17 +240,13 @@ class EdgeSlots:
     normalized: bool = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "slots", _as_tuple(_array("EdgeSlots", "slots", self.slots, (None, 3)))
-        )
+        object.__setattr__(self, "slots", _as_tuple(_array("EdgeSlots", "slots", self.slots, (None, 3))))
         kappa = _array("EdgeSlots", "kappa", self.kappa, (3,))
         if np.any(kappa <= 0):
             raise ValueError(f"EdgeSlots.kappa must all be > 0; got {self.kappa!r}")
         object.__setattr__(self, "kappa", _as_tuple(kappa))
         object.__setattr__(self, "k_d", _positive("EdgeSlots", "k_d", self.k_d))
-        object.__setattr__(
-            self, "normalized", band_form("EdgeSlots", "normalized", self.normalized)
-        )
+        object.__setattr__(self, "normalized", band_form("EdgeSlots", "normalized", self.normalized))
 
     @property
     def n_vehicles(self) -> int:
@@ -270,10 +270,10 @@ class EdgeSlots:
         """Boolean ``(..., N)``: vehicle inside its slot box."""
         return np.all(self.values(d) <= 0.0, axis=-1)
 
-    def potential(self, d: np.ndarray) -> PotentialTriple:
+    def potential(self, d: np.ndarray, hessian: bool = True) -> PotentialTriple:
         """``P_d`` ``(..., N)``, gradient ``(..., N, 3)`` = ``k_d e_d`` [A 15], Hessian."""
         d = _check_vehicles(d, self.n_vehicles)
-        return _band_hinge(d - self._c, self._kappa, self.k_d, self.normalized)
+        return _band_hinge(d - self._c, self._kappa, self.k_d, self.normalized, hessian)
 
 
 # --------------------------------------------------------------------------- union
@@ -306,8 +306,7 @@ class UnionPotential:
             raise ValueError("UnionPotential.boundaries must be a sequence of Boundary") from exc
         if not bounds or not all(isinstance(b, Boundary) for b in bounds):
             raise ValueError(
-                f"UnionPotential.boundaries must be a non-empty sequence of Boundary; "
-                f"got {self.boundaries!r}"
+                f"UnionPotential.boundaries must be a non-empty sequence of Boundary; got {self.boundaries!r}"
             )
         object.__setattr__(self, "boundaries", bounds)
         if self.slots is not None and not isinstance(self.slots, EdgeSlots):
@@ -331,34 +330,44 @@ class UnionPotential:
             return check_offset(d)
         return _check_vehicles(d, self.slots.n_vehicles)
 
-    def _terms(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        parts = [b.potential(d - c) for b, c in zip(self.boundaries, self._b, strict=True)]
+    def _terms(self, d: np.ndarray, hessian: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        parts = [b.potential(d - c, hessian) for b, c in zip(self.boundaries, self._b, strict=True)]
         p = np.stack([q[0] for q in parts], axis=-1)
         g = np.stack([q[1] for q in parts], axis=-2)
-        h = np.stack([q[2] for q in parts], axis=-3)
+        h = np.stack([q[2] for q in parts], axis=-3) if hessian else None
         if self.slots is not None:
-            p_d, g_d, h_d = self.slots.potential(d)
+            p_d, g_d, h_d = self.slots.potential(d, hessian)
             p = p + p_d[..., None]
             g = g + g_d[..., None, :]
-            h = h + h_d[..., None, :, :]
+            if hessian:
+                h = h + h_d[..., None, :, :]
         return p, g, h
 
     def per_boundary(self, d: np.ndarray) -> np.ndarray:
         """The factors ``P_l`` stacked ``(..., N, L)`` (diagnostics, observations)."""
-        return self._terms(self._check(d))[0]
+        return self._terms(self._check(d), hessian=False)[0]
 
-    def potential(self, d: np.ndarray) -> PotentialTriple:
-        """``P_T`` ``(..., N)``, ``Delta_xi`` ``(..., N, 3)`` [A 18], Hessian ``(..., N, 3, 3)``."""
-        p, g, h = self._terms(self._check(d))
+    def evaluate(
+        self, d: np.ndarray, hessian: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+        """``(P_T, Delta_xi, Hessian or None, P_l)`` in one pass (see :meth:`potential`)."""
+        p, g, h = self._terms(self._check(d), hessian)
         eye, two, off = self._masks
         loo = np.prod(np.where(eye, 1.0, p[..., None, :]), axis=-1)  # (..., L)
-        lto = np.prod(np.where(two, 1.0, p[..., None, None, :]), axis=-1)  # (..., L, L)
         p_t = np.prod(p, axis=-1)
         grad = np.sum(loo[..., None] * g, axis=-2)
+        if not hessian:
+            return p_t, grad, None, p
+        lto = np.prod(np.where(two, 1.0, p[..., None, None, :]), axis=-1)  # (..., L, L)
         hess = np.sum(loo[..., None, None] * h, axis=-3) + np.einsum(
             "...lm,...li,...mj->...ij", np.where(off, lto, 0.0), g, g
         )
-        return p_t, grad, hess
+        return p_t, grad, hess, p
+
+    def potential(self, d: np.ndarray, hessian: bool = True) -> PotentialTriple:
+        """``P_T`` ``(..., N)``, ``Delta_xi`` ``(..., N, 3)`` [A 18], Hessian ``(..., N, 3, 3)``
+        (``None`` when ``hessian`` is False)."""
+        return self.evaluate(d, hessian)[:3]
 
 
 # --------------------------------------------------------------------------- intersection
@@ -384,9 +393,7 @@ class IntersectionPotential:
         try:
             items = tuple((w, r) for w, r in self.terms)
         except (TypeError, ValueError) as exc:
-            raise ValueError(
-                "IntersectionPotential.terms must be a sequence of (weight, Region) pairs"
-            ) from exc
+            raise ValueError("IntersectionPotential.terms must be a sequence of (weight, Region) pairs") from exc
         if not items:
             raise ValueError("IntersectionPotential.terms must not be empty")
         checked = tuple(
@@ -408,8 +415,7 @@ class IntersectionPotential:
         """``P`` ``(...)``, gradient (= :meth:`error`) ``(..., 3)``, Hessian; ``d`` (m)."""
         d = check_offset(d)
         parts = [
-            squared_hinge(*region.components(d - c), w)
-            for (w, region), c in zip(self.terms, self._c, strict=True)
+            squared_hinge(*region.components(d - c), w) for (w, region), c in zip(self.terms, self._c, strict=True)
         ]
         p, g, h = parts[0]
         for q in parts[1:]:
@@ -423,10 +429,7 @@ class IntersectionPotential:
     def contains(self, d: np.ndarray) -> np.ndarray:
         """Boolean ``(...)``: inside every sub-region."""
         d = check_offset(d)
-        inside = [
-            np.all(r.components(d - c)[0] <= 0.0, axis=-1)
-            for (_, r), c in zip(self.terms, self._c, strict=True)
-        ]
+        inside = [np.all(r.components(d - c)[0] <= 0.0, axis=-1) for (_, r), c in zip(self.terms, self._c, strict=True)]
         return np.logical_and.reduce(inside)
 
 
@@ -461,9 +464,7 @@ class AttitudeRegion:
         if np.any(kappa <= 0):
             raise ValueError(f"AttitudeRegion.kappa must all be > 0; got {self.kappa!r}")
         object.__setattr__(self, "kappa", _as_tuple(kappa))
-        object.__setattr__(
-            self, "normalized", band_form("AttitudeRegion", "normalized", self.normalized)
-        )
+        object.__setattr__(self, "normalized", band_form("AttitudeRegion", "normalized", self.normalized))
 
     @cached_property
     def _kappa(self) -> np.ndarray:
@@ -574,8 +575,7 @@ class ScaledPotential:
         s, s_dot = (np.asarray(x, dtype=float) for x in self.scale(t))
         if s.shape[-1:] != (3,) or s_dot.shape[-1:] != (3,):
             raise ValueError(
-                f"ScaledPotential.scale(t) must return (s, s_dot) of shape (3,); "
-                f"got {s.shape} and {s_dot.shape}"
+                f"ScaledPotential.scale(t) must return (s, s_dot) of shape (3,); got {s.shape} and {s_dot.shape}"
             )
         p0, g0, h0 = self.base(s * d)
         rate = s_dot * d

@@ -80,9 +80,7 @@ def _array(owner: str, name: str, x: Any, shape: tuple[int | None, ...]) -> np.n
         a = np.array(x, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{owner}.{name} must be a numeric array; got {x!r}") from exc
-    ok = a.ndim == len(shape) and all(
-        (s is None and n >= 1) or n == s for n, s in zip(a.shape, shape, strict=False)
-    )
+    ok = a.ndim == len(shape) and all((s is None and n >= 1) or n == s for n, s in zip(a.shape, shape, strict=False))
     if not ok:
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"{owner}.{name} must have shape {want}; got shape {a.shape}")
@@ -112,9 +110,7 @@ def check_offset(d: Any, name: str = "d") -> np.ndarray:
     """Return ``d`` as a float array, raising ValueError unless its last axis has size 3."""
     d = np.asarray(d, dtype=float)
     if d.ndim < 1 or d.shape[-1] != 3:
-        raise ValueError(
-            f"{name} must have shape (..., 3) (an offset in metres); got shape {d.shape}"
-        )
+        raise ValueError(f"{name} must have shape (..., 3) (an offset in metres); got shape {d.shape}")
     return d
 
 
@@ -190,13 +186,15 @@ class Region(ABC):
     def hessian(self, d: np.ndarray) -> np.ndarray:
         """Hessian ``d2f/dd2`` ``(..., 3, 3)``."""
 
-    def components(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def components(self, d: np.ndarray, hessian: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Vector-inequality form ``(f (..., m), grad (..., m, 3), hess (..., m, 3, 3))``.
 
-        Inside iff every component is ``<= 0``. Scalar regions return ``m = 1``.
+        Inside iff every component is ``<= 0``. Scalar regions return ``m = 1``. With
+        ``hessian=False`` the Hessian is not computed (``None``).
         """
-        f, g, h = self.value(d), self.grad(d), self.hessian(d)
-        return f[..., None], g[..., None, :], h[..., None, :, :]
+        f, g = self.value(d), self.grad(d)
+        h = self.hessian(d)[..., None, :, :] if hessian else None
+        return f[..., None], g[..., None, :], h
 
     def contains(self, d: np.ndarray) -> np.ndarray:
         """Boolean ``(...)``: ``value(d) <= 0``."""
@@ -318,9 +316,9 @@ class Box(Region):
         d2f = band_terms(check_offset(d), self._h, self.normalized)[2]
         return d2f[..., :, None, None] * _AXIS_OUTER
 
-    def components(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def components(self, d: np.ndarray, hessian: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         f, df, d2f = band_terms(check_offset(d), self._h, self.normalized)
-        return f, df[..., :, None] * _EYE3, d2f[..., :, None, None] * _AXIS_OUTER
+        return f, df[..., :, None] * _EYE3, (d2f[..., :, None, None] * _AXIS_OUTER if hessian else None)
 
     def _argmax(self, d: np.ndarray) -> np.ndarray:
         return np.argmax(self.values(d), axis=-1)[..., None]
