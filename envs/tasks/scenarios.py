@@ -47,7 +47,7 @@ GAIN_PROFILES: dict[str, dict[str, Any]] = {
         "max_reference_speed": math.inf, "potential_scale": math.inf,
     },
     "tuned": {
-        "k_out": 2.0, "k_in": 2.0, "k_d": 2.0, "k_att": 2.0, "alpha": 0.5,
+        "k_out": 2.0, "k_in": 2.0, "k_d": 2.0, "k_att": 20.0, "alpha": 0.5,
         "k_v": (100.0, 100.0, 100.0, 10.0, 10.0, 10.0), "adaptation_gain": 0.5,
         "max_reference_speed": 0.3, "potential_scale": 1.0,
     },
