@@ -262,7 +262,12 @@ def main(argv: list[str] | None = None) -> int:
             name = f"{config['algo']}{'-residual' if config.get('residual') else ''}-{config.get('seed', 0)}"
             out = args.out or str(Path("runs") / name)
         summary = train(
-            config, out, resume=bool(args.resume), progress_bar=not args.no_progress, torch_threads=args.torch_threads
+            config,
+            out,
+            resume=bool(args.resume),
+            progress_bar=not args.no_progress,
+            torch_threads=args.torch_threads,
+            max_seconds=None if args.max_minutes is None else 60.0 * args.max_minutes,
         )
     except (ValueError, FileNotFoundError) as exc:
         print(f"shoal-train: error: {exc}", file=sys.stderr)
