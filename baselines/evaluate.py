@@ -37,12 +37,12 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
 
 from .metrics import METRICS, episode_metrics, summarise
@@ -122,16 +122,7 @@ def _jsonable(x: Any) -> Any:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, text)
 
 
 def _csv_text(rows: list[dict[str, Any]]) -> str:

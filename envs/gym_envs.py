@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .rendering import UnionBoundaryRenderer
+from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario, get_scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
 
@@ -48,7 +48,7 @@ def single_vehicle_scenario(scenario: str | Scenario = "ismail2012", vehicle: in
     return base.with_overrides(**single)
 
 
-class _CoreGymEnv(gym.Env):
+class _CoreGymEnv(RenderingMixin, gym.Env):
     """Shared Gymnasium adapter over a :class:`UnionBoundaryCore` with ``n_envs = 1``."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -77,10 +77,7 @@ class _CoreGymEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         obs = self.core.reset([world_seed(seed, self.np_random, self.core.started)])
-        if self.render_mode is not None:
-            if self._renderer is None:
-                self._renderer = self._make_renderer()
-            self._renderer.reset()
+        self._render_reset()
         if self.render_mode == "human":
             self.render()
         return obs[0].reshape(-1), {"termination_reason": "", "steps": 0}
@@ -104,32 +101,8 @@ class _CoreGymEnv(gym.Env):
             "termination_reason": out.termination_reason[0],
             "steps": int(out.steps[0]),
         }
-        if self._renderer is not None:
-            self._renderer.record()
-        if self.render_mode == "human":
-            self.render()
+        self._render_step()
         return out.obs[0].reshape(-1), reward, bool(out.terminated[0]), bool(out.truncated[0]), info
-
-    def render(self):
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = self._make_renderer()
-            self._renderer.reset()
-        return self._renderer.render()
-
-    def _make_renderer(self) -> UnionBoundaryRenderer:
-        return UnionBoundaryRenderer(self.core.world, self.render_mode, fps=self.metadata["render_fps"])
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_renderer"] = None
-        return state
 
 
 class UnionBoundaryGymEnv(_CoreGymEnv):

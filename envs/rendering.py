@@ -11,12 +11,14 @@ optional dependency, ``shoal[render]``).
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+from .fileio import atomic_write
 
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
@@ -154,16 +156,51 @@ def save_animation(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: i
     frames = [np.asarray(f, dtype=np.uint8) for f in frames]
     if not frames:
         raise ValueError("save_animation: no frames")
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".gif", dir=folder)
-    os.close(fd)
-    try:
-        imageio.mimsave(tmp, frames, format="GIF", duration=1.0 / max(fps, 1), loop=0)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
+    buffer = io.BytesIO()
+    imageio.mimsave(buffer, frames, format="GIF", duration=1.0 / max(fps, 1), loop=0)
+    atomic_write(path, lambda fh: fh.write(buffer.getvalue()))
+    return os.fspath(path)
+
+
+class RenderingMixin:
+    """``render`` / ``close`` / pickling for the env front ends over a core.
+
+    The host sets ``self.render_mode``, ``self.core`` (a ``UnionBoundaryCore``),
+    ``self.metadata["render_fps"]`` and ``self._renderer = None``; it calls
+    :meth:`_render_reset` after reset and :meth:`_render_step` after each step.
+    """
+
+    _renderer: UnionBoundaryRenderer | None
+
+    def _render_reset(self) -> None:
+        if self.render_mode is not None:
+            if self._renderer is None:
+                self._renderer = self._make_renderer()
+            self._renderer.reset()
+
+    def _render_step(self) -> None:
+        if self._renderer is not None:
+            self._renderer.record()
+        if self.render_mode == "human":
+            self.render()
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._renderer = self._make_renderer()
+            self._renderer.reset()
+        return self._renderer.render()
+
+    def _make_renderer(self) -> UnionBoundaryRenderer:
+        return UnionBoundaryRenderer(self.core.world, self.render_mode, fps=self.metadata["render_fps"])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_renderer"] = None  # matplotlib figures do not pickle; rebuilt on demand
+        return state

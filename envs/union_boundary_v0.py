@@ -36,14 +36,14 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from .rendering import UnionBoundaryRenderer
+from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
 
 __all__ = ["UnionBoundaryEnv", "env", "parallel_env", "raw_env"]
 
 
-class UnionBoundaryEnv(ParallelEnv):
+class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
     """PettingZoo ``ParallelEnv`` of the union-boundary task (one world, ``N`` agents).
 
     Args:
@@ -159,10 +159,7 @@ class UnionBoundaryEnv(ParallelEnv):
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         obs = self.core.reset([world_seed(seed, self.np_random, self.core.started)])
         self.agents = list(self.possible_agents)
-        if self.render_mode is not None:
-            if self._renderer is None:
-                self._renderer = self._make_renderer()
-            self._renderer.reset()
+        self._render_reset()
         if self.render_mode == "human":
             self.render()
         observations = {a: obs[0, i] for i, a in enumerate(self.agents)}
@@ -202,35 +199,12 @@ class UnionBoundaryEnv(ParallelEnv):
         infos = {a: per_agent[self._index[a]] for a in agents}
         if out.terminated[0] or out.truncated[0]:
             self.agents = []
-        if self._renderer is not None:
-            self._renderer.record()
-        if self.render_mode == "human":
-            self.render()
+        self._render_step()
         return observations, rewards, terminations, truncations, infos
 
     def state(self) -> np.ndarray:
         """Global state (``state_space``): every agent's observation, concatenated."""
         return self.core.state(0)
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = self._make_renderer()
-            self._renderer.reset()
-        return self._renderer.render()
-
-    def _make_renderer(self) -> UnionBoundaryRenderer:
-        return UnionBoundaryRenderer(self.core.world, self.render_mode, fps=self.metadata["render_fps"])
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_renderer"] = None  # matplotlib figures do not pickle; rebuilt on demand
-        return state
 
 
 raw_env = UnionBoundaryEnv
