@@ -116,7 +116,12 @@ def _eval_callback(config: dict[str, Any], run_dir: Path):
     from shoal.envs.tasks.scenarios import get_scenario
 
     ev = config.get("eval", {})
-    eval_env = make_vec_env(config, n_envs=1, seed=int(ev.get("seed", 1_000_000)), training=False)
+    # Model selection on the dense reward: its undiscounted episode sum is minus the
+    # integrated region error (plus bonus and penalties). The undiscounted sum of a
+    # potential-based shaping reward is not a selection criterion: its (gamma - 1) sum(Phi)
+    # term grows the longer a policy stays far from the target.
+    eval_config = dict(config, env_kwargs=dict(config.get("env_kwargs", {}), reward="dense"))
+    eval_env = make_vec_env(eval_config, n_envs=1, seed=int(ev.get("seed", 1_000_000)), training=False)
     n_vehicles = get_scenario(config["scenario"]).n_vehicles
 
     class SaveBest(BaseCallback):

@@ -8,7 +8,7 @@ n_envs: 16
 n_timesteps: 20000000
 seed: 0
 env_kwargs:
-  reward: shaped
+  reward: dense
   info_level: minimal
   residual_scale: 0.3
 normalize:

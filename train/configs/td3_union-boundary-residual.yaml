@@ -7,7 +7,7 @@ n_envs: 4
 n_timesteps: 300000
 seed: 0
 env_kwargs:
-  reward: shaped
+  reward: dense
   info_level: minimal
   residual_scale: 0.3
 normalize:
