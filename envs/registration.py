@@ -7,6 +7,8 @@ id                                  env
 ``shoal/UnionBoundaryResidual-v0``  the same with ``residual=True``
 ``shoal/RegionTracking-v0``         :class:`~.gym_envs.RegionTrackingGymEnv`
 ``shoal/RegionTrackingResidual-v0`` the same with ``residual=True``
+``shoal/UVMSSubRegion-v0``          :class:`~.uvms_env.UVMSSubRegionEnv`, generalised-force actions
+``shoal/UVMSSubRegionResidual-v0``  the same with residual actions on the analytic law
 ==================================  ===============================================
 
 Each has ``max_episode_steps`` = the default scenario's ``max_steps`` (1200 for
@@ -32,11 +34,20 @@ ENV_IDS: dict[str, tuple[str, dict]] = {
 }
 
 
+#: The UVMS ids (``max_episode_steps`` = 60 s of 0.05 s env steps).
+UVMS_ENV_IDS: dict[str, tuple[str, dict]] = {
+    "shoal/UVMSSubRegion-v0": ("shoal.envs.uvms_env:UVMSSubRegionEnv", {"action_mode": "force"}),
+    "shoal/UVMSSubRegionResidual-v0": ("shoal.envs.uvms_env:UVMSSubRegionEnv", {"action_mode": "residual"}),
+}
+UVMS_MAX_EPISODE_STEPS = 1200
+
+
 def register_envs() -> list[str]:
     """Register the ids above (idempotent); returns them."""
     max_steps = get_scenario("ismail2012").max_steps
-    for env_id, (entry_point, kwargs) in ENV_IDS.items():
-        if env_id in gym.registry:
-            continue
-        gym.register(id=env_id, entry_point=entry_point, kwargs=dict(kwargs), max_episode_steps=max_steps)
-    return list(ENV_IDS)
+    for ids, steps in ((ENV_IDS, max_steps), (UVMS_ENV_IDS, UVMS_MAX_EPISODE_STEPS)):
+        for env_id, (entry_point, kwargs) in ids.items():
+            if env_id in gym.registry:
+                continue
+            gym.register(id=env_id, entry_point=entry_point, kwargs=dict(kwargs), max_episode_steps=steps)
+    return [*ENV_IDS, *UVMS_ENV_IDS]

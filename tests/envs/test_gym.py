@@ -11,10 +11,12 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import shoal.envs
+from shoal.envs import registration
 from shoal.envs.gym_envs import RegionTrackingGymEnv, UnionBoundaryGymEnv, single_vehicle_scenario
 from shoal.envs.tasks.scenarios import get_scenario
 
 IDS = list(shoal.envs.ENV_IDS)
+UVMS_ENV_IDS = list(registration.UVMS_ENV_IDS)
 
 
 def test_all_ids_registered():
@@ -26,7 +28,7 @@ def test_all_ids_registered():
     }
     for env_id in IDS:
         assert gym.spec(env_id).max_episode_steps == get_scenario("ismail2012").max_steps == 1200
-    assert shoal.envs.register_envs() == IDS  # idempotent
+    assert shoal.envs.register_envs() == [*IDS, *UVMS_ENV_IDS]  # idempotent, UVMS ids included
 
 
 @pytest.mark.parametrize("env_id", IDS)

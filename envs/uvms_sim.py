@@ -1,0 +1,158 @@
+"""Closed-loop simulation of the UVMS scenarios (:mod:`shoal.envs.uvms_scenarios`).
+
+:func:`simulate_uvms` runs the plant (:mod:`shoal.envs.physics.uvms`, RK4) and the
+sub-region controller (:mod:`shoal.controllers.uvms`) at the scenario's ``control_dt``
+(2 kHz by default, see the scenarios module; the controller is re-evaluated at every physics
+step, its output held over the RK4 stages) and records every ``env_dt`` (0.05 s) what the
+claims of [B section 7] need.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from .physics import uvms as U
+from .uvms_scenarios import UVMSScenario, make_uvms_scenario
+
+__all__ = ["simulate_uvms"]
+
+
+def _outside(pot, d: np.ndarray) -> np.ndarray:
+    """Largest region-function value ``max_j max(0, f_j(d))`` (~ metres outside, normalized regions)."""
+    vals = [np.max(r.components(d - c)[0], axis=-1) for (_, r), c in zip(pot.terms, pot._c, strict=True)]
+    return np.maximum(np.max(np.stack(vals), axis=0), 0.0)
+
+
+def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = None, **options: Any) -> dict:
+    """Simulate a UVMS scenario and return time series (recorded every ``env_dt``).
+
+    Args:
+        scenario_name: a name of ``UVMS_SCENARIOS`` or a built :class:`UVMSScenario`.
+        duration: simulated time (s); default the scenario's (60 s).
+        **options: passed to :func:`make_uvms_scenario` (e.g. ``manipulability=False``),
+            except ``controller_overrides`` (dict for :meth:`UVMSScenario.make_controller`)
+            and ``plant`` (a :class:`UVMSParams` to simulate instead of the nominal model).
+
+    Returns:
+        dict of arrays over the recording times ``t (T,)``: ``vehicle_position (T, 3)``,
+        ``vehicle_centre (T, 3)``, ``vehicle_distance`` (|p_v - p_vd|, m),
+        ``vehicle_outside`` (max region function, ~m outside; 0 inside every sub-region),
+        ``vehicle_error`` (|e_pv|), ``ee_position (T, 3)`` (vehicle frame), ``ee_centre``,
+        ``ee_distance`` (x-z distance to the circle centre, m), ``ee_outside``, ``ee_error``,
+        ``e0`` (quaternion error scalar part), ``e1_norm``, ``q (T, n)``,
+        ``manipulability`` (det(J J^T)), ``tau (T, 6 + n)``, ``energy_vehicle`` and
+        ``energy_arm`` (cumulative ``int |tau|^2 dt`` over the vehicle's 6 and the arm's ``n``
+        generalised forces, every control step), and ``summary`` (dict of scalars).
+    """
+    controller_overrides = options.pop("controller_overrides", {})
+    plant = options.pop("plant", None)
+    sc = scenario_name if isinstance(scenario_name, UVMSScenario) else make_uvms_scenario(scenario_name, **options)
+    params = sc.params if plant is None else plant
+    duration = sc.duration if duration is None else float(duration)
+    dt = sc.control_dt
+    n_env = round(duration / sc.env_dt)
+    sub = sc.substeps
+    ctrl = sc.make_controller(**controller_overrides)
+    ctrl.reset(())
+    x = sc.initial_state()
+    rec: dict[str, list] = {
+        k: []
+        for k in (
+            "t",
+            "vehicle_position",
+            "vehicle_centre",
+            "vehicle_distance",
+            "vehicle_outside",
+            "vehicle_error",
+            "ee_position",
+            "ee_centre",
+            "ee_distance",
+            "ee_outside",
+            "ee_error",
+            "e0",
+            "e1_norm",
+            "q",
+            "manipulability",
+            "tau",
+            "energy_vehicle",
+            "energy_arm",
+        )
+    }
+    ev = ea = 0.0
+    n = params.n_links
+    wall = time.perf_counter()
+    t = 0.0
+    diverged = False
+
+    def record(t: float, x: np.ndarray, tau: np.ndarray) -> None:
+        ref = sc.reference(t)
+        pv = x[0:3]
+        pm = U.end_effector_position(params, x[13 : 13 + n])
+        d = ctrl.diagnostics
+        rec["t"].append(t)
+        rec["vehicle_position"].append(pv)
+        rec["vehicle_centre"].append(ref.p_v)
+        rec["vehicle_distance"].append(np.linalg.norm(pv - ref.p_v))
+        rec["vehicle_outside"].append(_outside(sc.vehicle_region, pv - ref.p_v))
+        rec["vehicle_error"].append(np.linalg.norm(d["e_pv"]))
+        rec["ee_position"].append(pm)
+        rec["ee_centre"].append(ref.p_m)
+        rec["ee_distance"].append(np.linalg.norm((pm - ref.p_m)[[0, 2]]))
+        rec["ee_outside"].append(_outside(sc.ee_region, pm - ref.p_m))
+        rec["ee_error"].append(np.linalg.norm(d["e_pm"]))
+        rec["e0"].append(d["e0"])
+        rec["e1_norm"].append(np.linalg.norm(d["e1"]))
+        rec["q"].append(x[13 : 13 + n].copy())
+        rec["manipulability"].append(d["manipulability"])
+        rec["tau"].append(tau)
+        rec["energy_vehicle"].append(ev)
+        rec["energy_arm"].append(ea)
+
+    for k in range(n_env):
+        for j in range(sub):
+            t = (k * sub + j) * dt
+            tau = ctrl(x, sc.reference(t), t)
+            if j == 0:
+                record(t, x, tau)
+            ev += float(np.sum(tau[:6] ** 2)) * dt
+            ea += float(np.sum(tau[6:] ** 2)) * dt
+            x = U.rk4_step(params, x, tau, dt, t, sc.current)
+            if not np.all(np.isfinite(x)):
+                diverged = True
+                break
+        if diverged:
+            break
+    if not diverged:  # final sample, without advancing the controller's internal state
+        t_end = n_env * sub * dt
+        saved = (np.array(ctrl.phi_hat), ctrl._t_last)
+        tau = ctrl(x, sc.reference(t_end), t_end)
+        ctrl.phi_hat, ctrl._t_last = saved
+        record(t_end, x, tau)
+    out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
+    q2 = out["q"][:, 1] if n > 1 else out["q"][:, 0]
+    out["summary"] = {
+        "scenario": sc.name,
+        "duration": float(out["t"][-1]),
+        "diverged": diverged,
+        "wall_s": time.perf_counter() - wall,
+        "min_manipulability": float(np.min(out["manipulability"])),
+        "final_manipulability": float(out["manipulability"][-1]),
+        "energy_vehicle": ev,
+        "energy_arm": ea,
+        "final_vehicle_distance": float(out["vehicle_distance"][-1]),
+        "final_vehicle_outside": float(out["vehicle_outside"][-1]),
+        "max_vehicle_outside": float(np.max(out["vehicle_outside"])),
+        "final_ee_distance": float(out["ee_distance"][-1]),
+        "final_ee_outside": float(out["ee_outside"][-1]),
+        "max_ee_outside": float(np.max(out["ee_outside"])),
+        "final_e0": float(out["e0"][-1]),
+        "min_e0": float(np.min(out["e0"])),
+        "q2_min": float(np.min(q2)),
+        "q2_max": float(np.max(q2)),
+        "max_abs_tau_vehicle": float(np.max(np.abs(out["tau"][:, :6]))),
+        "max_abs_tau_arm": float(np.max(np.abs(out["tau"][:, 6:]))),
+    }
+    return out

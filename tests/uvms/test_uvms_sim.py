@@ -1,0 +1,60 @@
+"""UVMS closed-loop reproduction checks ([B section 7] simulation 1).
+
+The fast test runs only the first 2 s of uvms-sim1 (of the scenario's 60 s; 4000 steps of
+0.5 ms, about 11 s of CPU) so that it stays under 30 s. In that window the vehicle sinks
+under the arm's unmodelled net weight (~21 N: the block-diagonal regressor ignores the
+coupling) until the restoring-parameter adaptation catches it, about 2 cm deep, inside its
+5 cm sphere; the end-effector keeps its initial 3 mm offset from the moving circle centre
+and the manipulability sub-task has raised det(J J^T) by 13 %. The full-length comparison
+(sub-task on / off, ~10 min) is the ``slow`` test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shoal.envs.uvms_sim import simulate_uvms
+
+FAST_DURATION = 2.0
+
+
+def test_uvms_sim1_fast_reproduction():
+    out = simulate_uvms("uvms-sim1", duration=FAST_DURATION)
+    s = out["summary"]
+    assert not s["diverged"]
+    assert s["duration"] == pytest.approx(FAST_DURATION)
+    assert s["max_ee_outside"] == 0.0  # end-effector never leaves its 9 cm circle
+    assert s["final_ee_distance"] < 0.09
+    assert s["max_vehicle_outside"] == 0.0  # vehicle never leaves its 5 cm sphere
+    assert s["final_vehicle_distance"] < 0.05
+    assert s["min_e0"] > 0.999 and s["final_e0"] > 0.999  # quaternion error stays near identity
+    m = out["manipulability"]
+    assert m[-1] > 1.1 * m[0]  # the null-space sub-task climbs det(J J^T)
+    assert np.all(np.isfinite(out["tau"]))
+    assert s["energy_vehicle"] > 0 and np.all(np.diff(out["energy_vehicle"]) >= 0)
+
+
+@pytest.mark.slow
+def test_uvms_sim1_full_manipulability_comparison():
+    on = simulate_uvms("uvms-sim1")["summary"]
+    off = simulate_uvms("uvms-sim1", manipulability=False)["summary"]
+    for s in (on, off):
+        assert not s["diverged"]
+        assert s["final_ee_outside"] == 0.0
+        assert s["final_vehicle_outside"] == 0.0
+        assert s["final_e0"] > 0.999
+    assert on["min_manipulability"] > off["min_manipulability"]
+
+
+def test_simulate_uvms_outputs_and_plant_mismatch():
+    from shoal.envs.physics.uvms import UVMSParams
+
+    plant = UVMSParams().perturbed(np.random.default_rng(0), 0.2)
+    out = simulate_uvms("uvms-sim2", duration=0.1, plant=plant)
+    n_rec = round(0.1 / 0.05) + 1
+    for key in ("t", "vehicle_distance", "vehicle_outside", "ee_distance", "ee_outside", "e0", "manipulability"):
+        assert out[key].shape == (n_rec,), key
+    assert out["q"].shape == (n_rec, 3) and out["tau"].shape == (n_rec, 9)
+    assert out["summary"]["scenario"] == "uvms-sim2" and not out["summary"]["diverged"]
+    assert plant.link_mass != UVMSParams().link_mass
