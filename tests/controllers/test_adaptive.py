@@ -117,3 +117,19 @@ def test_controller_rejects_bad_input():
     bad = VehicleState(np.full((1, 4, 13), np.nan))
     with pytest.raises(ValueError, match="non-finite"):
         ctrl(bad, MultiAUVWorld(sc).reference(), 0.0)
+
+
+@pytest.mark.slow
+def test_fuller_reproduction_long_run_and_many_starts():
+    """120 s (the target moves 6 m) and 20 perturbed starts: slots held, V never increases."""
+    sc = get_scenario("ismail2012", duration=120.0)
+    v, p, _, seps, att = closed_loop(sc)
+    assert np.all(p[-int(60 / sc.dt) :] <= sc.settle_tolerance)
+    assert np.max(np.diff(v[:, 0])) <= 1e-9 and seps.min() >= sc.safety_distance and att.max() <= 0.1
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        start = np.array(sc.initial_positions) + rng.uniform(-0.3, 0.3, size=(4, 3))
+        run = sc.with_overrides(initial_positions=tuple(map(tuple, start)), duration=30.0)
+        v, p, *_ = closed_loop(run)
+        assert np.max(np.diff(v[:, 0])) <= 1e-8 * max(1.0, v[0, 0])
+        assert np.all(p[-1] <= run.settle_tolerance)

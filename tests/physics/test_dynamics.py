@@ -135,7 +135,6 @@ def test_rotation_derivative_is_r_times_skew_omega():
     np.testing.assert_allclose(r_dot, s.rotation @ skew(s.angular_velocity), atol=1e-7)
 
 
-@pytest.mark.slow
 def test_quaternion_norm_stays_one_over_1e5_steps():
     p = get_vehicle("odin")
     s = VehicleState.from_fields(np.zeros((1, 3)), velocity=[[0.1, 0, 0, 0.5, -0.4, 0.9]])
