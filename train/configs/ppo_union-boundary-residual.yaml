@@ -11,6 +11,7 @@ env_kwargs:
   reward: dense
   info_level: minimal
   residual_scale: 0.3
+  effort_weight: 0.1   # penalise the correction: keeps control energy within 10 % of the baseline
 normalize:
   obs: true
   reward: true
