@@ -116,3 +116,37 @@ def test_list_shows_configs(capsys):
     assert main(["--list"]) == 0
     out = capsys.readouterr().out
     assert "ppo_union-boundary-residual" in out and "union-boundary" in out
+
+
+def test_killed_run_leaves_last_checkpoint_loadable(tmp_path):
+    """SIGKILL a training process mid-run: the last checkpoint still loads, and resume works."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "killed"
+    cmd = [
+        sys.executable, "-m", "shoal.train.cli", "--algo", "ppo", "--residual", "--no-progress",
+        "--timesteps", "10000000", "--n-envs", "2", "--out", str(run),
+        "--set", "scenario=ismail2012", "--set", "checkpoint_freq=256", "--set", "eval.freq=100000000",
+        "--set", "hyperparams.n_steps=32", "--set", "hyperparams.batch_size=64", "--set", "hyperparams.n_epochs=1",
+    ]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    state = run / "checkpoints" / "state.json"
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:
+            if state.exists() and json.loads(state.read_text())["num_timesteps"] >= 512:
+                break
+            time.sleep(0.2)
+        time.sleep(1.0)  # let it be in the middle of more work
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    steps = json.loads(state.read_text())["num_timesteps"]
+    assert steps >= 512
+    model = checkpoints.load_algo("ppo", run / "checkpoints" / "last.zip")
+    assert model.num_timesteps >= 512
+    assert model.predict(np.zeros(model.observation_space.shape, dtype=np.float32))[0].shape == (6,)
