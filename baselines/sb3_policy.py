@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from shoal.controllers.base import Controller
 from shoal.envs.physics.state import VehicleState
@@ -62,7 +61,13 @@ class SB3Policy(Controller):
 
     def __init__(self, policy_dir: str | Path, name: str = "sb3", deterministic: bool = True) -> None:
         super().__init__()
-        from stable_baselines3 import PPO, SAC, TD3
+        try:
+            import yaml
+            from stable_baselines3 import PPO, SAC, TD3
+        except ImportError as exc:
+            raise ImportError(
+                f"policy {name!r} needs the training extra: pip install 'shoal[train]' ({exc})"
+            ) from exc
 
         self.policy_dir = Path(policy_dir)
         self.name = name
