@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from shoal.envs.physics.dynamics import regressor, theta_size
 from shoal.envs.physics.params import VehicleParams
 from shoal.envs.physics.state import VehicleState
+from shoal.envs.tasks.scenarios import GAIN_PROFILES
 from shoal.envs.tasks.task import PoseReference, UnionBoundaryTask
 
 from .base import Controller
@@ -39,10 +40,7 @@ from .kinematics import reference_velocity
 Array = NDArray[np.float64]
 
 #: Printed gains of [A section 4] (``MATH.md`` section 4).
-PAPER_GAINS: dict[str, Any] = {
-    "alpha": 1.0,
-    "k_v": (2.08, 2.08, 2.08, 1.1, 1.1, 1.1),
-}
+PAPER_GAINS: dict[str, Any] = {key: GAIN_PROFILES["paper"][key] for key in ("alpha", "k_v")}
 
 
 class AdaptiveBoundaryController(Controller):

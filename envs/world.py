@@ -109,6 +109,7 @@ class MultiAUVWorld:
         self.nominal: list[VehicleParams] = [self.plant] * n_envs
         self.state = VehicleState(np.zeros((*self.batch_shape, 13)))
         self.time = np.zeros(self.n_envs)
+        self._reference_cache: tuple[Array, PoseReference] | None = None
         self.steps = np.zeros(self.n_envs, dtype=int)
         self._initial = np.asarray(scenario.initial_positions, dtype=float)
         euler0 = scenario.initial_euler or ((0.0, 0.0, 0.0),) * self.n_vehicles
@@ -144,6 +145,7 @@ class MultiAUVWorld:
                 else self.plant
             )
             self.time[b] = 0.0
+            self._reference_cache = None
             self.steps[b] = 0
         self.state = VehicleState(data)
         if self.current is not None:
@@ -156,8 +158,13 @@ class MultiAUVWorld:
     # ------------------------------------------------------------------ queries
     def reference(self) -> PoseReference:
         """The target's common reference pose per environment, shapes ``(B, 1, 3)``."""
-        t = self.time[:, None]
-        return PoseReference.from_trajectory(self.trajectory, t)
+        # The reference depends only on time: computed once per step (``self.time`` is a new
+        # array after every step; resets that change it in place clear the cache).
+        cached = self._reference_cache
+        if cached is None or cached[0] is not self.time:
+            cached = (self.time, PoseReference.from_trajectory(self.trajectory, self.time[:, None]))
+            self._reference_cache = cached
+        return cached[1]
 
     def evaluate_task(self, state: VehicleState | None = None) -> TaskEvaluation:
         """Task potential, ``Delta_xi`` and Hessian of the true (or given) state."""
