@@ -7,8 +7,10 @@
     nu_dot = M^-1 (tau - lhs(nu, nu, 0; nu_r, nu_r, -nu_c_dot))   [A 2], [B 95]
 
 with ``lhs`` the single model implementation of :mod:`.dynamics` and ``M^-1`` computed
-once per vehicle model. The generalised force ``tau`` (body frame, N and N m) is held
-over the step; the quaternion is renormalised after each step.
+once per vehicle model, evaluated through :class:`.plant.PlantKernel` (linear maps read off
+``lhs_cf``, applied to quadratic features of the state; see that module). The generalised
+force ``tau`` (body frame, N and N m) is held over the step; the quaternion is renormalised
+after each step.
 """
 
 from __future__ import annotations
@@ -18,43 +20,12 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .dynamics import body_current_cf, lhs_cf
 from .params import VehicleParams
-from .rotations import gravity_direction_body, matvec_cf, quat_derivative_cf, rot_cf
-from .state import ANGULAR_VELOCITY, POSITION, QUATERNION, VELOCITY, VehicleState
+from .rotations import gravity_direction_body
+from .state import QUATERNION, VELOCITY, VehicleState
 
 Array = NDArray[np.float64]
 CurrentFn = Callable[[float], tuple[Array, Array]]
-
-
-def _derivative_cf(
-    params: VehicleParams,
-    x: Array,
-    tau: Array,
-    current: CurrentFn | None,
-    t: float,
-) -> Array:
-    """Component-first state derivative: ``x (13, M)``, ``tau (6, M)`` -> ``(13, M)``;
-    ``current`` already returns component-first ``(3, M)`` values (see :func:`_current_cf`)."""
-    q = x[QUATERNION]
-    nu = x[VELOCITY]
-    rot = rot_cf(q)
-    k = rot[2]  # R^T e_z is the third row of R
-    if current is None:
-        nu_r, a_h = nu, None
-    else:
-        v_c, v_c_dot = current(t)
-        vc_b, vcd_b = body_current_cf(q, x[ANGULAR_VELOCITY], v_c, v_c_dot, rot)
-        zeros = np.zeros_like(vc_b)
-        nu_r = nu - np.concatenate((vc_b, zeros))
-        a_h = -np.concatenate((vcd_b, zeros))
-    bias = lhs_cf(params.terms, k, nu, nu, None, nu_r, nu_r, a_h)
-    out = np.empty_like(x)
-    out[POSITION] = matvec_cf(rot, nu[:3])
-    out[QUATERNION] = quat_derivative_cf(q, nu[3:])
-    np.subtract(tau, bias, out=bias)
-    out[VELOCITY] = params.mass_matrix_inverse @ bias
-    return out
 
 
 def _current_cf(current: CurrentFn | None, shape: tuple[int, ...]) -> CurrentFn | None:
@@ -92,9 +63,14 @@ def state_derivative(
 ) -> Array:
     """``x_dot (..., 13)`` for packed states ``x (..., 13)`` and forces ``tau (..., 6)``."""
     shape = x.shape[:-1]
-    xf = x.reshape(-1, 13).T
+    xf = np.ascontiguousarray(x.reshape(-1, 13).T)
     tf = np.broadcast_to(tau, (*shape, 6)).reshape(-1, 6).T
-    return _derivative_cf(params, xf, tf, _current_cf(current, shape), t).T.reshape(*shape, 13)
+    kernel = params.kernel
+    current_cf = _current_cf(current, shape)
+    ws = kernel.workspace(xf.shape[1], current_cf is not None)
+    kernel.load(ws, xf, tf)
+    out = kernel.derivative(ws, ws.x, ws.k[0], None if current_cf is None else current_cf(t))
+    return out[:, : ws.m].T.reshape(*shape, 13)
 
 
 def rk4_step(
@@ -122,16 +98,36 @@ def _rk4_cf(
     current: CurrentFn | None,
     t: float,
 ) -> Array:
+    """Classical RK4 on component-first ``x (13, M)``; stages live in the kernel's workspace
+    and only the returned state is a new array."""
+    kernel = params.kernel
+    ws = kernel.workspace(x.shape[1], current is not None)
+    kernel.load(ws, x, tau)
+    x = ws.x
     h = 0.5 * dt
-    k1 = _derivative_cf(params, x, tau, current, t)
-    k2 = _derivative_cf(params, x + h * k1, tau, current, t + h)
-    acc = k1 + 2.0 * k2
-    k3 = _derivative_cf(params, x + h * k2, tau, current, t + h)
-    acc += 2.0 * k3
-    k4 = _derivative_cf(params, x + dt * k3, tau, current, t + dt)
-    acc += k4
+    ka, kb, xs, acc = ws.k[0], ws.k[1], ws.stage, ws.acc
+
+    def f(xi: Array, ti: float, out: Array) -> Array:
+        return kernel.derivative(ws, xi, out, None if current is None else current(ti))
+
+    f(x, t, ka)  # k1
+    np.multiply(ka, h, out=xs)
+    xs += x
+    f(xs, t + h, kb)  # k2
+    np.multiply(kb, 2.0, out=acc)
+    acc += ka
+    np.multiply(kb, h, out=xs)
+    xs += x
+    f(xs, t + h, ka)  # k3
+    acc += ka
+    acc += ka
+    np.multiply(ka, dt, out=xs)
+    xs += x
+    f(xs, t + dt, kb)  # k4
+    acc += kb
     acc *= dt / 6.0
-    out = x + acc
+    m = ws.m
+    out = x[:, :m] + acc[:, :m]
     q = out[QUATERNION]
     q /= np.sqrt(np.sum(q * q, axis=0))
     return out

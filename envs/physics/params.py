@@ -152,6 +152,13 @@ class VehicleParams:
 
         return model_terms(self)
 
+    @cached_property
+    def kernel(self):
+        """The plant's :class:`~shoal.envs.physics.plant.PlantKernel` (built once per model)."""
+        from .plant import PlantKernel
+
+        return PlantKernel(self.terms, self.mass_matrix_inverse)
+
     @property
     def is_paper_structure(self) -> bool:
         """True when the paper's parameter structure of [B 89] (``dynamics.PAPER_THETA_SIZE``) is exact for this model.
