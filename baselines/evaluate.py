@@ -51,6 +51,9 @@ from .rollout import POLICIES, check_policy, rollout
 #: Version of the ``results.json`` layout.
 SCHEMA_VERSION = 1
 
+#: Evaluation backends of ``shoal-eval --backend`` (``ray``: :mod:`shoal.baselines.ray_backend`).
+BACKENDS: tuple[str, ...] = ("local", "ray")
+
 #: Columns of the printed table: (metric, header, format).
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("success", "success", ".2f"),
@@ -164,36 +167,73 @@ def run(
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
     files: list[str] = []
-    rows: list[dict[str, Any]] = []
     per_episode: list[dict[str, Any]] = []
     total = len(scenarios) * len(policies) * episodes
     done = 0
     for sc in scenarios:
         for pol in policies:
             pname = _policy_name(pol)
-            metrics_list = []
             for e in range(episodes):
-                ep_seed = seed + e
                 want_plot = plots and out_dir is not None and e == 0
-                t0 = time.perf_counter()
-                rec = rollout(sc, pol, ep_seed, record=want_plot)
-                m = episode_metrics(rec, sc.settle_tolerance, sc.safety_distance)
-                if rec["diverged"]:
-                    m["success"] = False
-                wall = time.perf_counter() - t0
-                metrics_list.append(m)
-                per_episode.append({"scenario": sc.name, "policy": pname, "episode": e,
-                                    "seed": ep_seed, "diverged": rec["diverged"],
-                                    "wall_s": round(wall, 3), **m})  # fmt: skip
+                entry, rec = evaluate_episode(sc, pol, e, seed + e, record=want_plot)
+                per_episode.append(entry)
                 done += 1
                 if progress:
-                    print(f"[{done}/{total}] {sc.name} {pname} seed={ep_seed}: {_fmt_episode(m)} "
-                          f"({wall:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
+                    print(f"[{done}/{total}] {sc.name} {pname} seed={seed + e}: {_fmt_episode(entry)} "
+                          f"({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
                 if want_plot:
-                    from .plots import plot_episode
+                    files += plot_files(rec, sc, pname, out_dir)
+    return assemble_results(scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files)
 
-                    paths = plot_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")
-                    files += [str(p) for p in paths]
+
+#: Keys of an episode entry that are not metrics.
+EPISODE_KEYS: tuple[str, ...] = ("scenario", "policy", "episode", "seed", "diverged", "wall_s")
+
+
+def evaluate_episode(
+    sc: Scenario, policy: Any, episode: int, seed: int, record: bool = False
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One episode of the grid: ``(entry, rec)``, the ``episodes`` entry of ``results.json``
+    (:data:`EPISODE_KEYS` and every metric) and the rollout's record. Every backend
+    (local, Ray) calls this, so the numbers are the same for the same seed."""
+    t0 = time.perf_counter()
+    rec = rollout(sc, policy, seed, record=record)
+    m = episode_metrics(rec, sc.settle_tolerance, sc.safety_distance)
+    if rec["diverged"]:
+        m["success"] = False
+    wall = time.perf_counter() - t0
+    entry = {"scenario": sc.name, "policy": _policy_name(policy), "episode": episode, "seed": seed,
+             "diverged": rec["diverged"], "wall_s": round(wall, 3), **m}  # fmt: skip
+    return entry, rec
+
+
+def plot_files(rec: dict[str, Any], sc: Scenario, pname: str, out_dir: Path) -> list[str]:
+    """The three PNGs of a pair's first episode (paths as strings)."""
+    from .plots import plot_episode
+
+    return [str(p) for p in plot_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")]
+
+
+def assemble_results(
+    scenarios: list[Scenario],
+    policies: list[Any],
+    episodes: int,
+    seed: int,
+    overrides: dict[str, Any] | None,
+    out_dir: Path | None,
+    plots: bool,
+    per_episode: list[dict[str, Any]],
+    files: list[str],
+) -> dict[str, Any]:
+    """Rows, config and files of a finished grid (``per_episode`` in scenario, policy,
+    episode order); writes ``results.json``, ``results.csv`` and ``episodes.csv`` into
+    ``out_dir`` unless it is ``None``. Shared by the local and the Ray backend."""
+    rows: list[dict[str, Any]] = []
+    for sc in scenarios:
+        for pol in policies:
+            pname = _policy_name(pol)
+            metrics_list = [{k: v for k, v in ep.items() if k not in EPISODE_KEYS} for ep in per_episode
+                            if ep["scenario"] == sc.name and ep["policy"] == pname]  # fmt: skip
             summary = summarise(metrics_list)
             row: dict[str, Any] = {"scenario": sc.name, "policy": pname, "n_episodes": episodes}
             for k in METRICS:
@@ -305,12 +345,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--list", action="store_true", help="list scenarios and policies, then exit")
     parser.add_argument("--no-plots", action="store_true", help="do not write PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no per-episode progress on stderr")
+    parser.add_argument("--backend", default="local", help="local (default): this process; ray: one Ray task "
+                        "per episode, results kept per task under OUT/tasks/ (needs the ray extra)")  # fmt: skip
+    parser.add_argument("--address", help="Ray cluster address for --backend ray (default: a local Ray "
+                        "started for the run)")  # fmt: skip
+    parser.add_argument("--num-cpus", type=int, help="CPUs of the local Ray started for --backend ray "
+                        "(default: all)")  # fmt: skip
     args = parser.parse_args(None if argv is None else list(argv))
     if args.list:
         print(_listing())
         return 0
+    if args.backend not in BACKENDS:
+        parser.error(f"--backend: unknown backend {args.backend!r}; known backends: {list(BACKENDS)}")
+    if args.backend == "local" and (args.address is not None or args.num_cpus is not None):
+        parser.error("--address and --num-cpus apply to --backend ray only")
     try:
-        results = run(
+        kwargs: dict[str, Any] = dict(
             scenario=args.scenario or "ismail2012",
             policy=args.policy or "adaptive",
             episodes=args.episodes,
@@ -320,8 +370,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             plots=not args.no_plots,
             progress=not args.quiet,
         )
-    except ValueError as exc:
+        if args.backend == "ray":
+            from .ray_backend import run as run_ray
+
+            results = run_ray(**kwargs, address=args.address, num_cpus=args.num_cpus)
+        else:
+            results = run(**kwargs)
+    except (ValueError, ImportError) as exc:
         parser.error(str(exc))
+    except RuntimeError as exc:  # GridError of the Ray backend: some tasks failed, the others are kept
+        if args.backend != "ray":
+            raise
+        print(f"shoal-eval: error: {exc}", file=sys.stderr)
+        return 1
     print(format_table(results))
     print(f"results written to {args.out}", file=sys.stderr)
     return 0

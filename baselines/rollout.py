@@ -45,19 +45,28 @@ def check_policy(policy: Any) -> None:
     """Raise ``ValueError`` listing the known policies for an unknown policy name.
 
     Besides the analytic ``POLICIES``, ``sb3:RUN_DIR`` (a ``shoal-train`` run folder) and
-    the shipped trained policies (:data:`~.sb3_policy.SHIPPED`) are accepted."""
-    if isinstance(policy, str) and policy not in POLICIES:
+    the shipped trained policies (:data:`~.sb3_policy.SHIPPED`) are accepted, and
+    ``rllib:CHECKPOINT`` (an RLlib ``shoal-train`` run folder or checkpoint)."""
+    if isinstance(policy, str) and policy.startswith("rllib:"):
+        from .rllib_policy import resolve_checkpoint
+
+        resolve_checkpoint(policy)
+    elif isinstance(policy, str) and policy not in POLICIES:
         from .sb3_policy import SHIPPED, resolve_policy_dir
 
         if resolve_policy_dir(policy) is None:
-            known = [*POLICIES, *SHIPPED, "sb3:RUN_DIR"]
+            known = [*POLICIES, *SHIPPED, "sb3:RUN_DIR", "rllib:CHECKPOINT"]
             raise ValueError(f"unknown policy {policy!r}; known policies: {known}")
 
 
 def make_policy(policy: Any, scenario: Scenario, world: MultiAUVWorld, seed: int | None = None) -> tuple[Any, str]:
     """The policy object and its name, reset for ``world``'s episode."""
     check_policy(policy)
-    if isinstance(policy, str) and policy not in POLICIES:
+    if isinstance(policy, str) and policy.startswith("rllib:"):
+        from .rllib_policy import RLlibPolicy
+
+        policy = RLlibPolicy(policy[len("rllib:") :], name=policy)
+    elif isinstance(policy, str) and policy not in POLICIES:
         from .sb3_policy import SB3Policy, resolve_policy_dir
 
         policy = SB3Policy(resolve_policy_dir(policy), name=policy)

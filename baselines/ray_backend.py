@@ -1,0 +1,230 @@
+"""``shoal-eval --backend ray``: the scenario x policy x seed grid as Ray tasks.
+
+Every episode of the grid is one Ray task that calls
+:func:`~shoal.baselines.evaluate.evaluate_episode`, the function the local backend
+calls, so the numbers are identical for the same seeds. The driver collects the tasks as
+they finish and writes each one at once (atomically) to ``OUT/tasks/<task>.json``
+(``<scenario>__<policy>__<seed>.json``); the first episode of each pair also gets its
+plots at that moment. A task that raises, or whose worker dies for good (Ray retries
+killed workers), loses nothing else: the finished tasks are on disk, the run ends with a
+:class:`GridError` naming the failed ones, and running the same command again only runs
+the tasks that have no file yet (a task file whose scenario, policy, episode or seed do
+not match the current grid is recomputed). At the end the grid is merged by
+:func:`~shoal.baselines.evaluate.assemble_results` into the same ``results.json``,
+``results.csv``, ``episodes.csv`` and plots as a local run::
+
+    from shoal.baselines.ray_backend import run
+    res = run("ismail2012", ["adaptive", "pd"], episodes=8, out="results", num_cpus=2)
+
+Ray is started for the run (``num_cpus`` CPUs, no dashboard) and shut down after it,
+unless ``address`` names a running cluster (``"auto"``, ``"ray://head:10001"``), or Ray is
+already initialised in this process (then it is used as it is). Workers of a remote
+cluster need ``shoal`` installed, and ``out`` is written by the driver only.
+Importing this module does not import Ray.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import re
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from shoal.envs.fileio import atomic_write_text
+from shoal.envs.tasks.scenarios import Scenario
+
+from .evaluate import _fmt_episode, _jsonable, _policy_name, assemble_results, evaluate_episode, plot_files, resolve
+
+#: Version of the per-task files under ``OUT/tasks``.
+TASK_SCHEMA_VERSION = 1
+
+
+class GridError(RuntimeError):
+    """Some tasks of a grid failed; the finished ones are kept in ``OUT/tasks``."""
+
+
+def import_ray():
+    """``import ray`` with a clear message when the ``ray`` extra is missing."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError(
+            f"the Ray backend needs the ray extra: pip install -c constraints.txt -e '.[ray]' ({exc})"
+        ) from exc
+    return ray
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iterator[Any]:
+    """Ray for the duration of a ``with`` block: the cluster at ``address``, else a local
+    Ray with ``num_cpus`` CPUs (no dashboard), shut down at the end. An already
+    initialised Ray is used as it is (and left running)."""
+    if num_cpus is not None and (not isinstance(num_cpus, int) or num_cpus < 1):
+        raise ValueError(f"num_cpus: expected a positive integer, got {num_cpus!r}")
+    if address is not None and num_cpus is not None:
+        raise ValueError("num_cpus applies to a local Ray only, not to a cluster given by address")
+    ray = import_ray()
+    if ray.is_initialized():
+        yield ray
+        return
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+    if address is None:
+        kwargs["num_cpus"] = num_cpus
+    ray.init(address=address, **kwargs)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
+
+def _safe(name: str) -> str:
+    """A file-name-safe form of ``name`` (with a short hash when characters were replaced)."""
+    safe = re.sub(r"[^A-Za-z0-9._+-]", "_", name)
+    if safe != name:
+        safe += "-" + hashlib.sha1(name.encode()).hexdigest()[:8]
+    return safe
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode of the grid."""
+
+    scenario: Scenario
+    policy: Any
+    episode: int
+    seed: int
+    record: bool
+
+    @property
+    def policy_name(self) -> str:
+        return _policy_name(self.policy)
+
+    @property
+    def filename(self) -> str:
+        return f"{_safe(self.scenario.name)}__{_safe(self.policy_name)}__{self.seed}.json"
+
+    def key(self) -> dict[str, Any]:
+        """What identifies the task's result (compared with the key stored in its file)."""
+        key = {"scenario": self.scenario.to_dict(), "policy": self.policy_name, "episode": self.episode,
+               "seed": self.seed, "plots": self.record}  # fmt: skip
+        return json.loads(json.dumps(_jsonable(key)))
+
+
+def _episode_task(task: Task) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The body of a Ray task: the episode entry and, for a plotted episode, its record."""
+    entry, rec = evaluate_episode(task.scenario, task.policy, task.episode, task.seed, record=task.record)
+    return entry, rec if task.record else None
+
+
+def _plain(x: Any) -> Any:
+    """Plain JSON types (numpy scalars -> Python), keeping ``nan`` and ``inf``."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if hasattr(x, "item") and not isinstance(x, str):
+        return x.item()
+    return x
+
+
+def read_task(path: Path, task: Task) -> tuple[dict[str, Any], list[str]] | None:
+    """The stored ``(entry, files)`` of ``task``, ``None`` when missing, unreadable or stale."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("schema_version") != TASK_SCHEMA_VERSION or data.get("key") != task.key():
+        return None
+    files = [str(f) for f in data.get("files", [])]
+    if not all(Path(f).is_file() for f in files):
+        return None
+    return data["entry"], files
+
+
+def write_task(path: Path, task: Task, entry: dict[str, Any], files: list[str]) -> None:
+    """Write one finished task atomically (``nan`` kept as ``NaN``: read back exactly)."""
+    data = {"schema_version": TASK_SCHEMA_VERSION, "key": task.key(), "entry": _plain(entry), "files": files}
+    atomic_write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+def run_grid(
+    scenario: str | Scenario | Sequence[str | Scenario] = "ismail2012",
+    policy: Any = "adaptive",
+    episodes: int = 1,
+    seed: int = 0,
+    overrides: dict[str, Any] | None = None,
+    out: str | os.PathLike | None = None,
+    plots: bool = True,
+    progress: bool = True,
+    address: str | None = None,
+    num_cpus: int | None = None,
+    task_cpus: float = 1.0,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Evaluate the grid on Ray: ``(results, stats)``, ``results`` exactly as
+    :func:`shoal.baselines.evaluate.run` returns (and writes) it, ``stats`` with
+    ``executed`` / ``skipped`` (task file names) and ``tasks`` (their number).
+
+    Raises :class:`GridError` after every task has finished or failed if any failed."""
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    scenarios, policies = resolve(scenario, policy, overrides)
+    out_dir = None if out is None else Path(out)
+    task_dir = None if out_dir is None else out_dir / "tasks"
+    if task_dir is not None:
+        task_dir.mkdir(parents=True, exist_ok=True)
+    tasks = [Task(sc, pol, e, seed + e, plots and out_dir is not None and e == 0)
+             for sc in scenarios for pol in policies for e in range(episodes)]  # fmt: skip
+    done: dict[int, tuple[dict[str, Any], list[str]]] = {}
+    if task_dir is not None:
+        for i, task in enumerate(tasks):
+            stored = read_task(task_dir / task.filename, task)
+            if stored is not None:
+                done[i] = stored
+    skipped = [tasks[i].filename for i in sorted(done)]
+    todo = [i for i in range(len(tasks)) if i not in done]
+    executed: list[str] = []
+    failed: list[tuple[str, str]] = []
+    if progress and skipped:
+        print(f"{len(skipped)} of {len(tasks)} tasks already done in {task_dir}", file=sys.stderr, flush=True)
+    if todo:
+        with ray_session(address, num_cpus) as ray:
+            remote = ray.remote(num_cpus=task_cpus)(_episode_task)
+            pending = {remote.remote(tasks[i]): i for i in todo}
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    i = pending.pop(ref)
+                    task = tasks[i]
+                    try:
+                        entry, rec = ray.get(ref)
+                    except Exception as exc:  # a raising task or a worker that died for good
+                        failed.append((task.filename, f"{type(exc).__name__}: {exc}".splitlines()[0]))
+                        continue
+                    files = plot_files(rec, task.scenario, task.policy_name, out_dir) if task.record else []
+                    if task_dir is not None:
+                        write_task(task_dir / task.filename, task, entry, files)
+                    done[i] = (entry, files)
+                    executed.append(task.filename)
+                    if progress:
+                        head = f"[{len(done)}/{len(tasks)}] {task.scenario.name} {task.policy_name} seed={task.seed}"
+                        print(f"{head}: {_fmt_episode(entry)} ({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)
+    stats = {"tasks": len(tasks), "executed": executed, "skipped": skipped, "failed": failed}
+    if failed:
+        where = f"; the {len(done)} finished ones are kept in {task_dir}; rerun to run the rest" if task_dir else ""
+        raise GridError(f"{len(failed)} of {len(tasks)} tasks failed (first: {failed[0][0]}: {failed[0][1]}){where}")
+    per_episode = [done[i][0] for i in range(len(tasks))]
+    files = [f for i in range(len(tasks)) for f in done[i][1]]
+    results = assemble_results(scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files)
+    return results, stats
+
+
+def run(*args: Any, **kwargs: Any) -> dict[str, Any]:
+    """:func:`run_grid` without the stats: the same dict as the local
+    :func:`shoal.baselines.evaluate.run`."""
+    return run_grid(*args, **kwargs)[0]

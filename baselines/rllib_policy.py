@@ -1,0 +1,170 @@
+"""Trained RLlib policies as evaluation policies (``--policy rllib:CHECKPOINT``).
+
+``CHECKPOINT`` is an RLlib run folder of ``shoal-train --backend rllib`` (its
+``best/`` checkpoint, else ``final/``, else the last one in ``checkpoints/``) or one of
+those algorithm checkpoints itself (a folder with ``rllib_checkpoint.json`` and the
+``shoal_config.yaml`` the trainer puts next to it). Only the RL modules are loaded
+(``RLModule.from_checkpoint`` of ``learner_group/learner/rl_module/<module>``): no Ray
+cluster is started for evaluation.
+
+Like :class:`~.sb3_policy.SB3Policy`, an :class:`RLlibPolicy` owns a one-environment
+:class:`~shoal.envs.union_boundary_core.UnionBoundaryCore` seeded like the rollout's
+world (checked bit-identical at every step) that provides each agent's observation, the
+one the PettingZoo env gave it during training. The action is the mean of the policy's
+Gaussian (deterministic), clipped to ``[-1, 1]``. With ``policies: shared`` every AUV
+uses the module ``shared``; with ``per-agent`` AUV ``auv_i`` uses the module ``auv_i``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shoal.controllers.base import Controller
+from shoal.envs.physics.state import VehicleState
+from shoal.envs.tasks.scenarios import Scenario
+from shoal.envs.tasks.task import PoseReference
+from shoal.envs.union_boundary_core import UnionBoundaryCore, split_kwargs
+
+#: Module id of the policy every agent shares (``policies: shared``).
+SHARED_MODULE = "shared"
+#: Policy layouts of an RLlib config.
+POLICY_LAYOUTS = ("shared", "per-agent")
+#: The shoal config stored inside every algorithm checkpoint the trainer writes.
+CONFIG_FILE = "shoal_config.yaml"
+
+
+def agent_ids(n_agents: int) -> list[str]:
+    return [f"auv_{i}" for i in range(n_agents)]
+
+
+def module_for(layout: str, agent: str) -> str:
+    """The module id that drives ``agent`` under ``layout`` (``shared`` / ``per-agent``)."""
+    if layout not in POLICY_LAYOUTS:
+        raise ValueError(f"policies: expected one of {POLICY_LAYOUTS}, got {layout!r}")
+    return SHARED_MODULE if layout == "shared" else agent
+
+
+def _is_checkpoint(path: Path) -> bool:
+    return (path / "rllib_checkpoint.json").is_file() and (path / CONFIG_FILE).is_file()
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    """The last periodic checkpoint of a run folder (``checkpoints/state.json``), if any."""
+    try:
+        state = json.loads((Path(run_dir) / "checkpoints" / "state.json").read_text())
+    except (OSError, ValueError):
+        return None
+    path = Path(run_dir) / "checkpoints" / str(state.get("checkpoint", ""))
+    return path if state.get("checkpoint") and _is_checkpoint(path) else None
+
+
+def resolve_checkpoint(policy: str) -> Path:
+    """The algorithm checkpoint folder of ``rllib:PATH`` (see the module docstring).
+
+    Raises ``ValueError`` naming what is missing."""
+    if not policy.startswith("rllib:") or not policy[len("rllib:") :]:
+        raise ValueError(f"policy {policy!r}: expected rllib:CHECKPOINT (a run folder or checkpoint)")
+    path = Path(policy[len("rllib:") :])
+    if not path.is_dir():
+        raise ValueError(f"policy {policy!r}: checkpoint folder {path} does not exist")
+    if _is_checkpoint(path):
+        return path
+    for sub in ("best", "final"):
+        if _is_checkpoint(path / sub):
+            return path / sub
+    last = latest_checkpoint(path)
+    if last is not None:
+        return last
+    raise ValueError(
+        f"policy {policy!r}: {path} is neither an RLlib checkpoint of shoal-train (rllib_checkpoint.json and "
+        f"{CONFIG_FILE}) nor a run folder with best/, final/ or checkpoints/state.json"
+    )
+
+
+def load_modules(checkpoint: Path, module_ids: list[str]) -> dict[str, Any]:
+    """The RL modules ``module_ids`` of an algorithm checkpoint (for inference)."""
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    modules = {}
+    for mid in module_ids:
+        path = Path(checkpoint) / "learner_group" / "learner" / "rl_module" / mid
+        if not path.is_dir():
+            raise ValueError(f"checkpoint {checkpoint}: no RL module {mid!r} (looked in {path})")
+        try:
+            modules[mid] = RLModule.from_checkpoint(path)
+        except Exception as exc:
+            raise ValueError(f"checkpoint {checkpoint}: cannot load RL module {mid!r}: {exc}") from exc
+        modules[mid].eval()
+    return modules
+
+
+def module_actions(modules: dict[str, Any], layout: str, obs: np.ndarray) -> np.ndarray:
+    """Deterministic actions ``(N, 6)`` in ``[-1, 1]`` of agents ``auv_0 ..`` for
+    observations ``obs (N, d)``: the mean of each agent's module's Gaussian."""
+    import torch
+    from ray.rllib.core.columns import Columns
+
+    obs = np.asarray(obs, dtype=np.float32)
+    actions = np.zeros((obs.shape[0], 6))
+    groups: dict[str, list[int]] = {}
+    for i, agent in enumerate(agent_ids(obs.shape[0])):
+        groups.setdefault(module_for(layout, agent), []).append(i)
+    with torch.no_grad():
+        for mid, rows in groups.items():
+            out = modules[mid].forward_inference({Columns.OBS: torch.from_numpy(obs[rows])})
+            dist = out[Columns.ACTION_DIST_INPUTS].numpy()
+            actions[rows] = dist[:, : dist.shape[1] // 2]  # [mean, log_std] of a diagonal Gaussian
+    return np.clip(actions, -1.0, 1.0)
+
+
+class RLlibPolicy(Controller):
+    """A trained RLlib multi-agent policy driving one environment of a rollout."""
+
+    def __init__(self, checkpoint: str | Path, name: str = "rllib") -> None:
+        super().__init__()
+        try:
+            import ray.rllib  # noqa: F401
+            import torch  # noqa: F401
+            import yaml
+        except ImportError as exc:
+            raise ImportError(
+                f"policy {name!r} needs the ray extra: pip install -c constraints.txt -e '.[ray]' ({exc})"
+            ) from exc
+        self.name = name
+        self.checkpoint = resolve_checkpoint(f"rllib:{checkpoint}")
+        with open(self.checkpoint / CONFIG_FILE) as fh:
+            self.config: dict[str, Any] = yaml.safe_load(fh)
+        self.layout = str(self.config.get("policies", "shared"))
+        self._modules: dict[str, Any] | None = None
+        self.core: UnionBoundaryCore | None = None
+        self._scenario: Scenario | None = None
+        self._seed: int | None = None
+
+    def attach(self, scenario: Scenario, seed: int | None) -> None:
+        """Called by the rollout before :meth:`reset`: the episode's scenario and seed."""
+        self._scenario, self._seed = scenario, seed
+
+    def reset(self, batch_shape, rng=None, nominal=None) -> None:
+        super().reset(batch_shape, rng, nominal)
+        if batch_shape[0] != 1 or self._scenario is None:
+            raise ValueError("RLlibPolicy drives one environment of a rollout (attach(scenario, seed) first)")
+        # The env's own options of the training config; its scenario overrides do not apply.
+        env_kwargs, _ = split_kwargs(self.config.get("env_kwargs", {}))
+        self.core = UnionBoundaryCore(self._scenario, 1, residual=bool(self.config.get("residual")), **env_kwargs)
+        self.core.reset([self._seed])
+        if self._modules is None:
+            ids = sorted({module_for(self.layout, a) for a in agent_ids(self.core.n_vehicles)})
+            self._modules = load_modules(self.checkpoint, ids)
+
+    def compute(self, state: VehicleState, reference: PoseReference, t: float) -> np.ndarray:
+        core = self.core
+        if not np.array_equal(core.measured, state.data):
+            raise RuntimeError("RLlibPolicy: its environment diverged from the rollout's world")
+        a = module_actions(self._modules, self.layout, core.observation[0])[None]
+        tau = core.force_for(a)
+        core.step(a)
+        return tau

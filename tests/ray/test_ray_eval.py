@@ -1,0 +1,117 @@
+"""``shoal-eval --backend ray``: the same numbers and files as the local backend, per-task
+results kept across failures, reruns that skip finished tasks."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+
+from shoal.baselines import ray_backend
+from shoal.baselines.evaluate import main, run
+from shoal.baselines.rollout import ZeroController
+
+pytestmark = pytest.mark.ray
+
+SHORT = {"duration": 2.0}
+
+
+class Flaky(ZeroController):
+    """No force; raises in the episodes whose seed is in ``fail_seeds``."""
+
+    name = "flaky"
+
+    def __init__(self, fail_seeds=()) -> None:
+        super().__init__()
+        self.fail_seeds = tuple(fail_seeds)
+        self._seed = None
+
+    def attach(self, scenario, seed) -> None:
+        self._seed = seed
+
+    def compute(self, state, reference, t):
+        if self._seed in self.fail_seeds:
+            raise RuntimeError(f"injected failure at seed {self._seed}")
+        return super().compute(state, reference, t)
+
+
+@pytest.fixture(autouse=True)
+def _pickle_this_module_by_value(ray_local):
+    # Ray workers cannot import this test module: ship Flaky by value.
+    import ray.cloudpickle
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    yield
+    ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+def _without_volatile(results):
+    res = json.loads(json.dumps(results, default=str))
+    for ep in res["episodes"]:
+        ep.pop("wall_s")
+    res["config"].pop("created")
+    res["config"].pop("out")
+    res["files"] = [f.rsplit("/", 1)[-1] for f in res["files"]]
+    return res
+
+
+def test_ray_grid_matches_local(tmp_path):
+    grid = dict(scenario="ismail2012", policy=["adaptive", "pd"], episodes=2, seed=3, overrides=SHORT)
+    local = run(**grid, out=tmp_path / "local", progress=False)
+    remote, stats = ray_backend.run_grid(**grid, out=tmp_path / "ray", progress=False)
+    assert len(stats["executed"]) == stats["tasks"] == 4 and not stats["skipped"]
+    assert _without_volatile(remote) == _without_volatile(local)
+    on_disk = {n: json.loads((tmp_path / side / "results.json").read_text()) for n, side in (("l", "local"), ("r", "ray"))}
+    assert _without_volatile(on_disk["r"]) == _without_volatile(on_disk["l"])
+    for name in ("results.csv", "episodes.csv"):
+        assert (tmp_path / "ray" / name).is_file()
+    assert (tmp_path / "ray" / "results.csv").read_text() == (tmp_path / "local" / "results.csv").read_text()
+    assert sorted(p.name for p in (tmp_path / "ray").glob("*.png")) == sorted(
+        p.name for p in (tmp_path / "local").glob("*.png")
+    )
+    tasks = sorted(p.name for p in (tmp_path / "ray" / "tasks").iterdir())
+    assert tasks == sorted(f"ismail2012__{p}__{s}.json" for p in ("adaptive", "pd") for s in (3, 4))
+
+
+def test_rerun_skips_finished_tasks(tmp_path):
+    grid = dict(scenario="ismail2012", policy=["adaptive", "zero"], episodes=2, overrides=SHORT, plots=False)
+    first, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False)
+    assert len(stats["executed"]) == 4
+    (tmp_path / "tasks" / "ismail2012__zero__1.json").unlink()
+    again, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False)
+    assert stats["executed"] == ["ismail2012__zero__1.json"] and len(stats["skipped"]) == 3
+    assert _without_volatile(again)["rows"] == _without_volatile(first)["rows"]
+    # Another scenario override makes every stored task stale: all recomputed.
+    _, stats = ray_backend.run_grid(**dict(grid, overrides={"duration": 1.0}), out=tmp_path, progress=False)
+    assert len(stats["executed"]) == 4 and not stats["skipped"]
+
+
+def test_failed_task_keeps_finished_results(tmp_path):
+    grid = dict(scenario="ismail2012", episodes=2, overrides=SHORT, plots=False, progress=False)
+    with pytest.raises(ray_backend.GridError, match=r"1 of 4 tasks failed.*ismail2012__flaky__1.json"):
+        ray_backend.run_grid(policy=["adaptive", Flaky(fail_seeds=[1])], out=tmp_path, **grid)
+    kept = sorted(p.name for p in (tmp_path / "tasks").iterdir())
+    assert kept == ["ismail2012__adaptive__0.json", "ismail2012__adaptive__1.json", "ismail2012__flaky__0.json"]
+    assert not (tmp_path / "results.json").exists()
+    res, stats = ray_backend.run_grid(policy=["adaptive", Flaky()], out=tmp_path, **grid)
+    assert stats["executed"] == ["ismail2012__flaky__1.json"] and len(stats["skipped"]) == 3
+    assert [r["n_episodes"] for r in res["rows"]] == [2, 2]
+    assert (tmp_path / "results.json").is_file()
+
+
+def test_cli_ray_backend(tmp_path, capsys):
+    out = tmp_path / "cli"
+    rc = main(["--backend", "ray", "--policy", "adaptive,zero", "--set", "duration=1", "--no-plots",
+               "--out", str(out), "--quiet"])  # fmt: skip
+    assert rc == 0
+    assert "adaptive" in capsys.readouterr().out
+    assert len(json.loads((out / "results.json").read_text())["episodes"]) == 2
+    assert len(list((out / "tasks").glob("*.json"))) == 2
+
+
+def test_ray_session_validates_arguments():
+    with pytest.raises(ValueError, match="local Ray only"), ray_backend.ray_session("auto", 2):
+        pass
+    with pytest.raises(ValueError, match="positive integer"), ray_backend.ray_session(None, 0):
+        pass
