@@ -6,6 +6,12 @@ Examples::
     shoal-train --config train/configs/sac_union-boundary.yaml --set hyperparams.learning_rate=1e-4
     shoal-train --resume runs/res-ppo          # continue from the last checkpoint
     shoal-train --list
+    shoal-train --backend rllib --algo ppo --env union-boundary --set policies=per-agent   # RLlib multi-agent PPO
+    shoal-train --backend ray --sweep sweep.yaml --out runs/sweep   # a grid of runs on Ray Tune
+
+``--backend sb3`` (the default for SB3 configs) is described below; ``--backend rllib``
+(the default for configs with ``backend: rllib``) in :mod:`shoal.train.rllib_backend`;
+``--backend ray --sweep FILE`` in :mod:`shoal.train.sweep`.
 
 A run folder holds ``config.yaml`` (the resolved config), ``checkpoints/last.zip`` and
 ``checkpoints/vecnormalize.pkl`` with ``checkpoints/state.json`` (step count), the best
@@ -219,8 +225,41 @@ def train(
     return summary
 
 
+#: Training backends of ``shoal-train --backend``.
+BACKENDS = ("sb3", "rllib", "ray")
+
+
+def backend_of(config: dict[str, Any]) -> str:
+    """``rllib`` for a config with ``backend: rllib``, else ``sb3``."""
+    return "rllib" if config.get("backend") == "rllib" else "sb3"
+
+
+def load_any_config(path_or_name: str | Path) -> dict[str, Any]:
+    """Load an SB3 or RLlib config (by its ``backend`` key) by path or shipped name."""
+    from .config import config_dir
+
+    path = Path(path_or_name)
+    if not path.exists():
+        path = config_dir() / f"{path_or_name}.yaml"
+    try:
+        with open(path) as fh:
+            raw = yaml.safe_load(fh)
+    except (OSError, yaml.YAMLError):
+        raw = None
+    if isinstance(raw, dict) and raw.get("backend") == "rllib":
+        from . import rllib_backend
+
+        return rllib_backend.load_config(path)
+    return load_config(path_or_name)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="shoal-train", description="Train SB3 agents on the shoal envs.")
+    p = argparse.ArgumentParser(prog="shoal-train", description="Train SB3 or RLlib agents on the shoal envs.")
+    p.add_argument("--backend", choices=BACKENDS, help="sb3 (default for SB3 configs), rllib (multi-agent "
+                   "RLlib on the PettingZoo env) or ray (a --sweep on Ray Tune)")  # fmt: skip
+    p.add_argument("--sweep", metavar="FILE.yaml", help="sweep file for --backend ray (see shoal.train.sweep)")
+    p.add_argument("--address", help="Ray cluster address for rllib / ray (default: a local Ray for the run)")
+    p.add_argument("--num-cpus", type=int, help="CPUs of the local Ray started for rllib / ray")
     p.add_argument("--env", default="union-boundary", choices=ENVS)
     p.add_argument("--algo", default="ppo", choices=ALGOS)
     p.add_argument("--residual", action="store_true", help="learn a correction on top of the adaptive law")
@@ -246,10 +285,17 @@ def main(argv: list[str] | None = None) -> int:
         print("algos:   " + ", ".join(ALGOS))
         print("configs: " + ", ".join(list_configs()))
         return 0
+    if args.sweep is not None or args.backend == "ray":
+        return _main_sweep(args)
+    if args.backend != "rllib" and (args.address is not None or args.num_cpus is not None):
+        print("shoal-train: error: --address and --num-cpus apply to --backend rllib or ray only", file=sys.stderr)
+        return 2
     try:
         if args.resume:
-            config = load_config(Path(args.resume) / "config.yaml")
+            config = load_any_config(Path(args.resume) / "config.yaml")
             out = args.resume
+        elif args.backend == "rllib" or (args.config and backend_of(load_any_config(args.config)) == "rllib"):
+            return _main_rllib(args)
         else:
             config = load_config(args.config or default_config_name(args.algo, args.env, args.residual))
             cli = []
@@ -266,6 +312,10 @@ def main(argv: list[str] | None = None) -> int:
             config = apply_overrides(config, cli + list(args.set))
             name = f"{config['algo']}{'-residual' if config.get('residual') else ''}-{config.get('seed', 0)}"
             out = args.out or str(Path("runs") / name)
+        if backend_of(config) == "rllib":
+            return _main_rllib(args, config, out)
+        if args.backend not in (None, "sb3"):
+            raise ValueError(f"--backend {args.backend}: {out} is an SB3 run")
         summary = train(
             config,
             out,
@@ -278,6 +328,65 @@ def main(argv: list[str] | None = None) -> int:
         print(f"shoal-train: error: {exc}", file=sys.stderr)
         return 2
     print(f"trained {summary['num_timesteps']} steps in {summary['wall_clock_s']:.0f} s -> {summary['run_dir']}")
+    return 0
+
+
+def _main_rllib(args: argparse.Namespace, config: dict[str, Any] | None = None, out: str | None = None) -> int:
+    """``--backend rllib``: build the config from the CLI (or take a resumed run's), train."""
+    from . import rllib_backend
+
+    try:
+        if config is None:
+            if args.algo not in rllib_backend.ALGOS:
+                raise ValueError(f"--backend rllib: --algo must be one of {rllib_backend.ALGOS}, got {args.algo!r}")
+            config = load_any_config(args.config or rllib_backend.DEFAULT_CONFIG)
+            if backend_of(config) != "rllib":
+                raise ValueError(f"--backend rllib: config {args.config!r} is an SB3 config (no 'backend: rllib')")
+            cli = ["residual=true"] if args.residual else []
+            for key, value in (("n_timesteps", args.timesteps), ("n_envs", args.n_envs), ("seed", args.seed),
+                               ("scenario", args.scenario)):  # fmt: skip
+                if value is not None:
+                    cli.append(f"{key}={value}")
+            config = rllib_backend.apply_overrides(config, cli + list(args.set))
+            name = f"rllib-{config['algo']}{'-residual' if config.get('residual') else ''}-{config.get('seed', 0)}"
+            out = args.out or str(Path("runs") / name)
+        elif args.backend not in (None, "rllib"):
+            raise ValueError(f"--backend {args.backend}: {out} is an RLlib run")
+        summary = rllib_backend.train(
+            config,
+            out,
+            resume=bool(args.resume),
+            max_seconds=None if args.max_minutes is None else 60.0 * args.max_minutes,
+            address=args.address,
+            num_cpus=args.num_cpus,
+            torch_threads=args.torch_threads,
+            verbose=0 if args.no_progress else 1,
+        )
+    except (ValueError, FileNotFoundError, ImportError) as exc:
+        print(f"shoal-train: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"trained {summary['num_timesteps']} env steps ({summary['iterations']} iterations) in "
+          f"{summary['wall_clock_s']:.0f} s -> {summary['run_dir']}")  # fmt: skip
+    return 0
+
+
+def _main_sweep(args: argparse.Namespace) -> int:
+    """``--backend ray --sweep FILE``: every trial of the sweep on Ray Tune."""
+    if args.backend != "ray" or args.sweep is None:
+        print("shoal-train: error: --sweep FILE and --backend ray go together", file=sys.stderr)
+        return 2
+    from .sweep import run_sweep
+
+    out = args.out or str(Path("runs") / f"sweep-{Path(args.sweep).stem}")
+    try:
+        result = run_sweep(args.sweep, out, address=args.address, num_cpus=args.num_cpus)
+    except (ValueError, FileNotFoundError, ImportError, RuntimeError) as exc:
+        print(f"shoal-train: error: {exc}", file=sys.stderr)
+        return 2 if not isinstance(exc, RuntimeError) else 1
+    for row in result["trials"]:
+        print(f"{row['name']}: {row.get('num_timesteps')} steps, {row.get('wall_clock_s', 0):.0f} s"
+              f"{' (already done)' if row.get('skipped') else ''} -> {row['run_dir']}")  # fmt: skip
+    print(f"sweep of {len(result['trials'])} trials -> {Path(out) / 'sweep.json'}")
     return 0
 
 

@@ -80,8 +80,9 @@ def load_config(path_or_name: str | Path) -> dict[str, Any]:
     return data
 
 
-def apply_overrides(config: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    """Apply ``key=value`` overrides (dotted keys for nested values, YAML-parsed values)."""
+def apply_overrides(config: dict[str, Any], overrides: list[str], validate=None) -> dict[str, Any]:
+    """Apply ``key=value`` overrides (dotted keys for nested values, YAML-parsed values),
+    then check the result with ``validate`` (default :func:`validate_config`)."""
     out = copy.deepcopy(config)
     for item in overrides:
         if "=" not in item:
@@ -95,7 +96,7 @@ def apply_overrides(config: dict[str, Any], overrides: list[str]) -> dict[str, A
             if not isinstance(node, dict):
                 raise ValueError(f"override {key!r}: {part!r} is not a mapping")
         node[parts[-1]] = value
-    validate_config(out)
+    (validate or validate_config)(out)
     return out
 
 

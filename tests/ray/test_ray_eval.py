@@ -62,8 +62,8 @@ def test_ray_grid_matches_local(tmp_path):
     remote, stats = ray_backend.run_grid(**grid, out=tmp_path / "ray", progress=False)
     assert len(stats["executed"]) == stats["tasks"] == 4 and not stats["skipped"]
     assert _without_volatile(remote) == _without_volatile(local)
-    on_disk = {n: json.loads((tmp_path / side / "results.json").read_text()) for n, side in (("l", "local"), ("r", "ray"))}
-    assert _without_volatile(on_disk["r"]) == _without_volatile(on_disk["l"])
+    on_disk = {side: json.loads((tmp_path / side / "results.json").read_text()) for side in ("local", "ray")}
+    assert _without_volatile(on_disk["ray"]) == _without_volatile(on_disk["local"])
     for name in ("results.csv", "episodes.csv"):
         assert (tmp_path / "ray" / name).is_file()
     assert (tmp_path / "ray" / "results.csv").read_text() == (tmp_path / "local" / "results.csv").read_text()
