@@ -325,7 +325,6 @@ class UnionBoundaryCore:
             low[base + 3 : base + 6] = -2 * VELOCITY_LIMIT
             high[base + 3 : base + 6] = 2 * VELOCITY_LIMIT
         self.obs_low, self.obs_high = low, high
-        self._low64, self._high64 = low.astype(float), high.astype(float)
 
         self._started = False
         self._done = np.ones(self.n_envs, dtype=bool)
@@ -432,11 +431,12 @@ class UnionBoundaryCore:
             w.rngs[:] = saved
 
     @staticmethod
-    def _finite_envs(data: Array) -> NDArray[np.bool_]:
-        return np.all(np.isfinite(data), axis=(-2, -1))
+    def _finite_envs(state: VehicleState) -> NDArray[np.bool_]:
+        """``(B,)``: environments whose every vehicle state is finite."""
+        return state.finite.all(axis=-1)
 
     def _sanitise(self, state: VehicleState) -> VehicleState:
-        finite = self._finite_envs(state.data)
+        finite = self._finite_envs(state)
         if finite.all():
             return state
         data = state.data.copy()
@@ -449,7 +449,7 @@ class UnionBoundaryCore:
         controller (e.g. adaptive estimates) is restored after the call."""
         if self.controller is None:
             return
-        finite = self._finite_envs(measured.data)
+        finite = self._finite_envs(measured)
         state = self._sanitise(measured)
         ctrl = self.controller
         snapshot: dict[str, Array] = {}
@@ -476,7 +476,7 @@ class UnionBoundaryCore:
         """Raw ``P_T (B, N)``, its position gradient ``(B, N, 3)`` and the factors
         ``P_l (B, N, L)`` at a state (sanitised: a non-finite environment gets
         ``P_T = BIG_POTENTIAL`` and zero gradient)."""
-        finite = self._finite_envs(state.data)
+        finite = self._finite_envs(state)
         st = self._sanitise(state)
         d = st.position - self.world.reference().position
         union = self.world.task.union
@@ -495,7 +495,7 @@ class UnionBoundaryCore:
     def _observe(self, measured: VehicleState, union: tuple[Array, Array, Array] | None = None) -> NDArray[np.float32]:
         """Observations ``(B, N, obs_dim)`` of a measured state (see the module docstring);
         ``union`` is :meth:`_union` of that state when already computed."""
-        finite = self._finite_envs(measured.data)
+        finite = self._finite_envs(measured)
         st = self._sanitise(measured)
         w = self.world
         ref = w.reference()
@@ -516,25 +516,29 @@ class UnionBoundaryCore:
         out[..., s["target_velocity"]] = np.broadcast_to(ref.velocity, (*self.batch_shape, 3))
         k = min(self.n_neighbours, self.n_vehicles - 1)
         if k > 0:
-            rel = pos[:, None, :, :] - pos[:, :, None, :]  # [b, i, j] = p_j - p_i
-            dist = np.linalg.norm(rel, axis=-1)
             n = self.n_vehicles
+            dist = np.linalg.norm(pos[:, None, :, :] - pos[:, :, None, :], axis=-1)  # [b, i, j]
             dist[:, np.arange(n), np.arange(n)] = np.inf
             order = np.argsort(dist, axis=-1, kind="stable")[..., :k]  # (B, N, k)
-            v_ned = np.einsum("bnij,bnj->bni", st.rotation, st.linear_velocity)
-            rel_v = v_ned[:, None, :, :] - v_ned[:, :, None, :]
-            rp = np.take_along_axis(rel, order[..., None], axis=2)
-            rv = np.take_along_axis(rel_v, order[..., None], axis=2)
-            neigh = np.concatenate((rp, rv), axis=-1).reshape(*self.batch_shape, 6 * k)
+            # [p, v_NED] of every vehicle, gathered by flat index: neighbour minus self.
+            pv = np.empty((*self.batch_shape, 6))
+            pv[..., :3] = pos
+            pv[..., 3:] = np.einsum("bnij,bnj->bni", st.rotation, st.linear_velocity)
+            flat = order + (np.arange(self.n_envs) * n)[:, None, None]
+            neigh = np.take(pv.reshape(-1, 6), flat, axis=0) - pv[:, :, None, :]  # (B, N, k, 6)
             start = s["neighbours"].start
-            out[..., start : start + 6 * k] = neigh
+            out[..., start : start + 6 * k] = neigh.reshape(*self.batch_shape, 6 * k)
         frac = np.minimum(w.steps / self.horizon, 1.0)
         out[..., s["time_fraction"]] = frac[:, None, None]
         if self.residual:
             out[..., s["controller_force"]] = self._tau_c / self.tau_max
         out[~finite] = 0.0
-        out = np.clip(np.nan_to_num(out, nan=0.0), self._low64, self._high64)
-        return out.astype(np.float32)
+        with np.errstate(over="ignore"):  # beyond float32: +-inf, clipped to the bounds below
+            obs = out.astype(np.float32)
+        obs[np.isnan(obs)] = 0.0
+        np.minimum(obs, self.obs_high, out=obs)  # np.clip with array bounds is ~10x slower
+        np.maximum(obs, self.obs_low, out=obs)
+        return obs
 
     # ------------------------------------------------------------------ stepping
     def check_actions(self, actions: Any) -> Array:
@@ -583,7 +587,7 @@ class UnionBoundaryCore:
         w.step(tau)
 
         state = w.state
-        nonfinite = ~self._finite_envs(state.data)
+        nonfinite = ~self._finite_envs(state)
         true_union = self._union(state)
         p_t = true_union[0]
         phi = -np.log1p(p_t / self.p0)
@@ -613,11 +617,9 @@ class UnionBoundaryCore:
         collided = np.any(collisions > 0, axis=-1) & self.terminate_on_collision
         terminated = nonfinite | out | collided
         truncated = (w.steps >= self.horizon) & ~terminated
-        reasons = [
-            "non_finite_state" if nonfinite[b] else "out_of_bounds" if out[b]
-            else "collision" if collided[b] else ""
-            for b in range(self.n_envs)
-        ]  # fmt: skip
+        reasons = [""] * self.n_envs
+        for b in np.flatnonzero(terminated).tolist():
+            reasons[b] = "non_finite_state" if nonfinite[b] else "out_of_bounds" if out[b] else "collision"
 
         measured = self._measure()
         self._control(measured, None)

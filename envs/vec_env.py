@@ -118,17 +118,18 @@ class UnionBoundaryVecEnv(VecEnv):
         obs = out.obs.reshape(self.num_envs, -1)
         rewards = out.reward.reshape(-1).astype(np.float32)
         dones = np.repeat(done_env, self.n_vehicles)
+        n = self.n_vehicles
         if self.info_level == "full":
-            per_env = out.agent_infos()
+            infos = [info for env_infos in out.agent_infos() for info in env_infos]
         else:
-            per_env = [[{} for _ in range(self.n_vehicles)] for _ in range(self.n_envs)]
+            infos = [{} for _ in range(self.num_envs)]
         done_ids = np.flatnonzero(done_env).tolist()
         for b in done_ids:
             time_limit = bool(out.truncated[b] and not out.terminated[b])
-            for i, info in enumerate(per_env[b]):
+            for i in range(n):
+                info = infos[b * n + i]
                 info["terminal_observation"] = out.obs[b, i]
                 info["TimeLimit.truncated"] = time_limit
-        infos = [info for env_infos in per_env for info in env_infos]
         if done_ids:
             new = self.core.reset_envs(done_ids)
             obs = obs.copy()

@@ -103,6 +103,11 @@ class VehicleState:
         return rot_to_euler(self.rotation)
 
     @cached_property
+    def finite(self) -> NDArray[np.bool_]:
+        """``(...)``: True where every component of the vehicle's state is finite (computed once)."""
+        return np.isfinite(self.data).all(axis=-1)
+
+    @cached_property
     def rotation(self) -> Array:
         """``R (..., 3, 3)`` body -> NED (computed once; the state is immutable)."""
         return quat_to_rot(self.quaternion)
