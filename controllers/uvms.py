@@ -76,7 +76,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from shoal.envs.physics import uvms as U
-from shoal.envs.physics.rotations import quat_conjugate, quat_multiply, quat_to_rot, skew
+from shoal.envs.physics.rotations import quat_conjugate, quat_multiply, quat_to_rot, rot_cf
 from shoal.envs.tasks.potentials import IntersectionPotential
 
 Array = NDArray[np.float64]
@@ -220,6 +220,22 @@ class SubTask:
             g = g - self.joint_limit_weight * U.joint_limit_gradient(q, self.q_min, self.q_max, self.c)
         return g
 
+    def gradient_and_hessian_times(self, params: U.UVMSParams, q: Array, q_dot: Array) -> tuple[Array, Array]:
+        """``(grad H, (d^2 H / dq^2) q_dot)`` as :meth:`gradient` and :meth:`hessian_times`, with the
+        manipulability gradient at ``q`` and ``q +- h q_dot`` in one batched call."""
+        g = np.zeros(q.shape)
+        out = np.zeros(q.shape)
+        if self.manipulability_weight > 0:
+            h = 1e-6
+            qs = np.stack((q, q + h * q_dot, q - h * q_dot))
+            g3 = U.manipulability_gradient(params, qs, self.sqrt_manipulability)
+            g = g + self.manipulability_weight * g3[0]
+            out = out + self.manipulability_weight * (g3[1] - g3[2]) / (2.0 * h)
+        if self.joint_limit_weight > 0:
+            g = g - self.joint_limit_weight * U.joint_limit_gradient(q, self.q_min, self.q_max, self.c)
+            out = out - self.joint_limit_weight * U.joint_limit_hessian(q, self.q_min, self.q_max, self.c) * q_dot
+        return g, out
+
     def hessian_times(self, params: U.UVMSParams, q: Array, q_dot: Array) -> Array:
         """``(d^2 H / dq^2) q_dot`` ``(..., n)`` (central difference for the manipulability part)."""
         out = np.zeros(q.shape)
@@ -232,9 +248,35 @@ class SubTask:
         return out
 
 
+def _rot(e: Array) -> Array:
+    """``R(e)`` ``(..., 3, 3)``; an unbatched quaternion skips the axis moves of :func:`quat_to_rot`."""
+    return rot_cf(e) if e.ndim == 1 else quat_to_rot(e)
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """``a x b`` over the last axis (``np.cross`` without its axis handling; hot path)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:
     """``e~ = e^* (x) e_d`` ``(..., 4)`` with ``e~0 >= 0``: ``R(e~) = R^T R_d`` (see the module docstring)."""
-    et = quat_multiply(quat_conjugate(np.asarray(e, dtype=float)), np.asarray(e_d, dtype=float))
+    e = np.asarray(e, dtype=float)
+    e_d = np.asarray(e_d, dtype=float)
+    if e.shape == e_d.shape == (4,):  # hot path: Hamilton product of [w, -v] and [w_d, v_d] written out
+        w, x, y, z = e
+        wd, xd, yd, zd = e_d
+        et = np.array(
+            (
+                w * wd + x * xd + y * yd + z * zd,
+                w * xd - wd * x - (y * zd - z * yd),
+                w * yd - wd * y - (z * xd - x * zd),
+                w * zd - wd * z - (x * yd - y * xd),
+            )
+        )
+    else:
+        et = quat_multiply(quat_conjugate(e), e_d)
     return np.where(et[..., :1] < 0.0, -et, et)
 
 
@@ -349,7 +391,7 @@ class UVMSSubRegionController:
         p, e = state[..., 0:3], state[..., 3:7]
         nu, q, qd = state[..., 7:13], state[..., 13 : 13 + n], state[..., 13 + n :]
         v, w = nu[..., :3], nu[..., 3:]
-        rot = quat_to_rot(e)
+        rot = _rot(e)
         rt = np.swapaxes(rot, -1, -2)
 
         def mv(m: Array, x: Array) -> Array:
@@ -361,7 +403,7 @@ class UVMSSubRegionController:
         # attitude [B 23]-[B 24]
         et = attitude_error(e, ref.e_v)
         e0, e1 = et[..., 0], et[..., 1:]
-        rtil = quat_to_rot(et)
+        rtil = _rot(et)
         w_db = mv(rtil, np.asarray(ref.w_v, dtype=float))
         # end-effector sub-region [B 17], [B 46] (vehicle frame, x-z)
         jac = U.arm_jacobian(prm, q)
@@ -379,8 +421,9 @@ class UVMSSubRegionController:
         jp = jt @ a_inv
         nsp = np.eye(n) - jp @ jac
         if self.subtask.active:
-            z = g.k_sub * self.subtask.gradient(prm, q)
-            z_dot = g.k_sub * self.subtask.hessian_times(prm, q, qd)
+            grad, hess_qd = self.subtask.gradient_and_hessian_times(prm, q, qd)
+            z = g.k_sub * grad
+            z_dot = g.k_sub * hess_qd
         else:
             z = np.zeros_like(q)
             z_dot = np.zeros_like(q)
@@ -394,10 +437,10 @@ class UVMSSubRegionController:
         p_dot = mv(rot, v)
         e_pv_dot = mv(hess_v, np.asarray(ref.p_v_dot) - p_dot)
         sv_dot = np.asarray(ref.p_v_ddot) + g.lambda_v1 * e_pv_dot
-        nu_r1_dot = -np.cross(w, nu_r1) + mv(rt, sv_dot)
+        nu_r1_dot = mv(rt, sv_dot) - _cross(w, nu_r1)
         w_til = w_db - w
-        e1_dot = 0.5 * (e0[..., None] * w_til - mv(skew(e1), w_til))
-        w_db_dot = mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - np.cross(w, w_db)
+        e1_dot = 0.5 * (e0[..., None] * w_til - _cross(e1, w_til))
+        w_db_dot = mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - _cross(w, w_db)
         nu_r2_dot = w_db_dot + g.lambda_v2 * e1_dot
         jd = U.arm_jacobian_dot(prm, q, qd)
         e_pm_dot = mv(hess_m, pmd_dot - mv(jac, qd))
@@ -427,19 +470,9 @@ class UVMSSubRegionController:
         }
 
     def _regressor(self, state: Array, zeta_r: Array, zeta_r_dot: Array) -> Array:
-        prm = self.params
-        y = U.regressor(prm, state, zeta_r, zeta_r_dot, "paper")
         if self.regressor == "coupled":
-            return y
-        kb = self._k_body
-        vr, ar = np.array(zeta_r), np.array(zeta_r_dot)
-        vr[..., :6] = 0.0
-        ar[..., :6] = 0.0
-        y_m = U.regressor(prm, state, vr, ar, "paper", still=True)
-        out = np.zeros_like(y)
-        out[..., :6, :kb] = y[..., :6, :kb]
-        out[..., 6:, kb:] = y_m[..., 6:, kb:]
-        return out
+            return U.regressor(self.params, state, zeta_r, zeta_r_dot, "paper")
+        return U.regressor_blockdiag(self.params, state, zeta_r, zeta_r_dot, "paper")
 
     def compute(self, state: Array, ref: UVMSReference, t: float) -> Array:
         g = self.gains

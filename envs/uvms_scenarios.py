@@ -133,6 +133,9 @@ class UVMSScenario:
         pv, pvd, pvdd = self.vehicle_centre.sample(t)
         pm, pmd, pmdd = self.ee_centre.sample(t)
         z3 = np.zeros(3)
+        if not batch_shape:  # hot path of simulate_uvms: no broadcasting needed
+            e_d = np.asarray(self.attitude_d, dtype=float)
+            return UVMSReference(pv, pvd, pvdd, e_d, z3, z3, pm, pmd, pmdd)
 
         def b(x: Any) -> Array:
             x = np.asarray(x, dtype=float)

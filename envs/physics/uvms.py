@@ -82,10 +82,11 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from . import dynamics as dyn
 from .params import GRAVITY, SEAWATER_DENSITY, VehicleParams
-from .rotations import down_axis_cf, quat_derivative_cf, quat_normalize, quat_to_rot, skew
+from .rotations import quat_derivative_cf, quat_normalize, quat_to_rot, rot_cf
 
 Array = NDArray[np.float64]
 
@@ -116,6 +117,7 @@ __all__ = [
     "null_space_projector",
     "pseudo_inverse",
     "regressor",
+    "regressor_blockdiag",
     "rk4_step",
     "state_derivative",
     "state_size",
@@ -469,8 +471,16 @@ def arm_kinematics(params: UVMSParams, q: ArrayLike) -> ArmKinematics:
 
 
 def end_effector_position(params: UVMSParams, q: ArrayLike) -> Array:
-    """End-effector position in the vehicle frame ``(..., 3)`` (m)."""
-    return arm_kinematics(params, q).joints[..., -1, :]
+    """End-effector position in the vehicle frame ``(..., 3)`` (m): ``base + L sum_i u_i``."""
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1] != params.n_links:
+        raise ValueError(f"q: expected last axis {params.n_links}, got shape {q.shape}")
+    th = np.cumsum(q, axis=-1)
+    length = params.link_length
+    bx, by, bz = params.base_position
+    x = bx + length * np.sum(np.cos(th), axis=-1)
+    z = bz + length * np.sum(np.sin(th), axis=-1)
+    return np.stack((x, np.full_like(x, by), z), axis=-1)
 
 
 def end_effector_inertial(params: UVMSParams, state: Array) -> Array:
@@ -498,14 +508,29 @@ def arm_jacobian(params: UVMSParams, q: ArrayLike, task: str = "position") -> Ar
     rows = _check_task(task)
     q = np.asarray(q, dtype=float)
     th = np.cumsum(q, axis=-1)
-    length = params.link_length
-    # reverse cumulative sums: sum_{k >= j}
-    jx = -length * np.flip(np.cumsum(np.flip(np.sin(th), -1), -1), -1)
-    jz = length * np.flip(np.cumsum(np.flip(np.cos(th), -1), -1), -1)
-    parts = [jx, jz]
+    n = q.shape[-1]
+    # column j = L sum_{k >= j} w_k: reverse cumulative sums as a product with tril(ones)
+    jac = (np.stack((np.sin(th), np.cos(th)), axis=-2) @ _tril(n)) * _sign_l(params.link_length)
     if rows == 3:
-        parts.append(np.ones_like(jx))
-    return np.stack(parts, axis=-2)
+        jac = np.concatenate((jac, np.ones_like(jac[..., :1, :])), axis=-2)
+    return jac
+
+
+_TRIL: dict[int, Array] = {}
+
+
+def _tril(n: int) -> Array:
+    """``tril(ones((n, n)))`` (cached): ``x @ _tril(n)`` gives the reverse cumulative sums ``sum_{k >= j} x_k``."""
+    if n not in _TRIL:
+        t = np.tril(np.ones((n, n)))
+        t.setflags(write=False)
+        _TRIL[n] = t
+    return _TRIL[n]
+
+
+def _sign_l(length: float) -> Array:
+    """Row factors ``[-L, L]`` of the planar Jacobian (x row from ``-sin``, z row from ``cos``)."""
+    return np.array([[-length], [length]])
 
 
 def arm_jacobian_partials(params: UVMSParams, q: ArrayLike, task: str = "position") -> Array:
@@ -517,19 +542,27 @@ def arm_jacobian_partials(params: UVMSParams, q: ArrayLike, task: str = "positio
     q = np.asarray(q, dtype=float)
     n = q.shape[-1]
     th = np.cumsum(q, axis=-1)
-    length = params.link_length
-    rc = np.flip(np.cumsum(np.flip(np.cos(th), -1), -1), -1)  # sum_{m >= i} cos
-    rs = np.flip(np.cumsum(np.flip(np.sin(th), -1), -1), -1)
+    rcs = (np.stack((np.cos(th), np.sin(th)), axis=-2) @ _tril(n)) * (-params.link_length)  # (..., 2, n)
     idx = np.maximum.outer(np.arange(n), np.arange(n))  # [k, j] -> max(j, k)
-    out = np.zeros((*q.shape[:-1], n, rows, n))
-    out[..., :, 0, :] = -length * rc[..., idx]
-    out[..., :, 1, :] = -length * rs[..., idx]
+    out = np.moveaxis(rcs[..., idx], -3, -2)  # (..., n_k, 2, n_j)
+    if rows == 3:
+        out = np.concatenate((out, np.zeros_like(out[..., :1, :])), axis=-2)
     return out
 
 
 def arm_jacobian_dot(params: UVMSParams, q: ArrayLike, q_dot: ArrayLike, task: str = "position") -> Array:
-    """``J_M_dot = sum_k dJ_M/dq_k q_dot_k`` ``(..., m, n)``."""
-    return np.einsum("...kij,...k->...ij", arm_jacobian_partials(params, q, task), np.asarray(q_dot, dtype=float))
+    """``J_M_dot = sum_k dJ_M/dq_k q_dot_k`` ``(..., m, n)``.
+
+    Column ``j``: ``-L sum_{k >= j} theta_dot_k [cos theta_k, sin theta_k]`` (orientation row 0).
+    """
+    rows = _check_task(task)
+    q = np.asarray(q, dtype=float)
+    th = np.cumsum(q, axis=-1)
+    td = np.cumsum(np.broadcast_to(np.asarray(q_dot, dtype=float), q.shape), axis=-1)
+    jd = (np.stack((np.cos(th) * td, np.sin(th) * td), axis=-2) @ _tril(q.shape[-1])) * (-params.link_length)
+    if rows == 3:
+        jd = np.concatenate((jd, np.zeros_like(jd[..., :1, :])), axis=-2)
+    return jd
 
 
 def pseudo_inverse(jac: ArrayLike) -> Array:
@@ -564,7 +597,8 @@ def manipulability_gradient(params: UVMSParams, q: ArrayLike, sqrt: bool = False
     a = jac @ np.swapaxes(jac, -1, -2)
     det = np.linalg.det(a)
     ainv = np.linalg.inv(a)
-    tr = np.einsum("...ij,...kjl,...il->...k", ainv, dj, jac)
+    # tr(A^-1 dJ_k J^T) = sum_{j, l} dJ_k[j, l] (A^-1 J)[j, l]  (A symmetric)
+    tr = np.sum(dj * (ainv @ jac)[..., None, :, :], axis=(-1, -2))
     grad = 2.0 * det[..., None] * tr
     if sqrt:
         grad = grad / (2.0 * np.sqrt(np.maximum(det, 1e-300))[..., None])
@@ -633,9 +667,143 @@ def _centre_coefficients(n: int) -> Array:
     return _COEF[n]
 
 
-def body_jacobians(
-    params: UVMSParams, q: ArrayLike, q_dot: ArrayLike | None = None, kin: ArmKinematics | None = None
-) -> tuple[Array, Array | None]:
+class _JacPlan(NamedTuple):
+    """Constant maps of the fused body-Jacobian evaluation of one arm (cached per ``params``).
+
+    Every entry of the link blocks of ``J`` and ``J_dot`` is linear in a per-link feature
+    vector (:func:`_link_jacobians`), so both come out of one batched product
+    ``features (B, n, 1, F) @ weights (n, F, 2 * 6 * (6 + n))``.
+    """
+
+    n: int
+    nd: int
+    upper: Array  # (n, n): x @ upper = cumulative sums
+    centre: Array  # (n, n): L (k < i) + L/2 (k == i), so x @ centre = L (cumsum - x/2)
+    weights: Array  # (n, F, 12 (6 + n))
+    vehicle: Array  # (6, 6 + n) J of the vehicle, [I6 0]
+
+
+#: Names of the feature products ``p * t`` (index ``5 p + t``) of :func:`_link_jacobians`.
+_FEAT_P = ("1", "px", "pz", "pdx", "pdz")
+_FEAT_T = ("c", "s", "cd", "sd", "1")
+
+
+def _jac_plan(params: UVMSParams) -> _JacPlan:
+    """Build (once per ``params``) the weights of :func:`_link_jacobians` from the entry formulas."""
+    cache = params.__dict__.setdefault("_terms_cache", {})
+    plan = cache.get("jac_plan")
+    if plan is not None:
+        return plan
+    n = params.n_links
+    nd = 6 + n
+    length = params.link_length
+    by = params.base_position[1]
+    coef = _centre_coefficients(n)
+    lower = np.tril(np.ones((n, n)))
+    n_feat = 25 + 6 * n
+    w = np.zeros((n, n_feat, 2, 6, nd))
+
+    def pt(p: str, t: str) -> int:
+        return 5 * _FEAT_P.index(p) + _FEAT_T.index(t)
+
+    sd_, cd_, sdt, cdt, tsd, tcd = (25 + m * n for m in range(6))
+    # J (block 0) and J_dot (block 1) entries that do not depend on the link index:
+    # (block, row, col, [(weight, p, t), ...]); c = cos theta_i, cd = theta_dot_i cos theta_i, ...
+    entries = [
+        *((0, r, col, [(sg, "1", t)]) for r, col, sg, t in _ROT_CELLS),
+        *((1, r, col, [(sg, "1", t)]) for r, col, sg, t in _ROT_DOT_CELLS),
+        (0, 1, 1, [(1.0, "1", "1")]), (0, 4, 4, [(1.0, "1", "1")]),
+        (0, 0, 3, [(by, "1", "s")]), (0, 0, 4, [(1.0, "pz", "c"), (-1.0, "px", "s")]), (0, 0, 5, [(-by, "1", "c")]),
+        (0, 1, 3, [(-1.0, "pz", "1")]), (0, 1, 5, [(1.0, "px", "1")]),
+        (0, 2, 3, [(by, "1", "c")]), (0, 2, 4, [(-1.0, "pz", "s"), (-1.0, "px", "c")]), (0, 2, 5, [(by, "1", "s")]),
+        (1, 0, 3, [(by, "1", "cd")]),
+        (1, 0, 4, [(1.0, "pdz", "c"), (-1.0, "pdx", "s"), (-1.0, "pz", "sd"), (-1.0, "px", "cd")]),
+        (1, 0, 5, [(by, "1", "sd")]), (1, 1, 3, [(-1.0, "pdz", "1")]), (1, 1, 5, [(1.0, "pdx", "1")]),
+        (1, 2, 3, [(-by, "1", "sd")]),
+        (1, 2, 4, [(-1.0, "pdz", "s"), (-1.0, "pdx", "c"), (-1.0, "pz", "cd"), (1.0, "px", "sd")]),
+        (1, 2, 5, [(by, "1", "cd")]),
+    ]  # fmt: skip
+    for blk, r, col, terms in entries:
+        for weight, p, t in terms:
+            w[:, pt(p, t), blk, r, col] += weight
+    for i in range(n):
+        w[i, pt("1", "1"), 0, 4, 6:] = -lower[i]  # omega_i . e_y = omega_y - theta_dot_i
+        for j in range(n):
+            for k in range(n):
+                lc = length * coef[i, j, k]
+                w[i, sd_ + k, 0, 0, 6 + j] += lc  # u_i . dc_i/dq_j = L sum coef sin(th_i - th_k)
+                w[i, cd_ + k, 0, 2, 6 + j] += lc  # w_i . dc_i/dq_j = L sum coef cos(th_i - th_k)
+                w[i, tcd + k, 1, 0, 6 + j] += lc  # d/dt: th_dot_i (w.dc) - L sum coef th_dot_k cos
+                w[i, cdt + k, 1, 0, 6 + j] -= lc
+                w[i, sdt + k, 1, 2, 6 + j] += lc  # d/dt: -th_dot_i (u.dc) + L sum coef th_dot_k sin
+                w[i, tsd + k, 1, 2, 6 + j] -= lc
+    upper = np.triu(np.ones((n, n)))
+    centre = length * (np.triu(np.ones((n, n)), 1) + 0.5 * np.eye(n))
+    vehicle = np.zeros((6, nd))
+    vehicle[:, :6] = np.eye(6)
+    plan = _JacPlan(n, nd, upper, centre, w.reshape(n, n_feat, 2 * 6 * nd), vehicle)
+    cache["jac_plan"] = plan
+    return plan
+
+
+# Rows of R_i^T are u_i = (c, 0, s), e_y, w_i = (-s, 0, c), in the linear (rows 0-2, cols 0-2)
+# and angular (rows 3-5, cols 3-5) blocks; d/dt R_i^T = theta_dot_i [w_i; 0; -u_i].
+_ROT_CELLS = tuple(
+    (r0 + r, r0 + col, sg, t)
+    for r0 in (0, 3)
+    for r, col, sg, t in ((0, 0, 1.0, "c"), (0, 2, 1.0, "s"), (2, 0, -1.0, "s"), (2, 2, 1.0, "c"))
+)
+_ROT_DOT_CELLS = tuple(
+    (r0 + r, r0 + col, sg, t)
+    for r0 in (0, 3)
+    for r, col, sg, t in ((0, 0, -1.0, "sd"), (0, 2, 1.0, "cd"), (2, 0, -1.0, "cd"), (2, 2, -1.0, "sd"))
+)
+
+
+def _link_jacobians(params: UVMSParams, q: Array, qd: Array) -> tuple[Array, Array, Array, Array]:
+    """Fused body Jacobians for flat ``q, qd (B, n)``: ``(J, J_dot, cos theta, sin theta)``.
+
+    Link ``i``'s blocks are written out from ``theta_i``, the link centre ``p_i = (px, by, pz)``
+    and its rate ``(pdx, 0, pdz)``: rows of ``R_i^T`` are ``u_i, e_y, w_i``, ``-R_i^T S(p_i)``
+    has rows ``p_i x u_i, p_i x e_y, p_i x w_i``, ``d u_i/dt = theta_dot_i w_i``,
+    ``d w_i/dt = -theta_dot_i u_i``, and ``R_i^T dc_i/dq_j`` has components
+    ``L sum_k coef[i, j, k] (sin, 0, cos)(theta_i - theta_k)``. Every entry is linear in the
+    features ``[p (x) t (25), sin/cos(theta_i - theta_k), ... times theta_dot (6 n)]``, so the
+    blocks are one batched product with the weights of :func:`_jac_plan`: about twenty numpy
+    calls however many links (the hot path of every model evaluation).
+    """
+    plan = _jac_plan(params)
+    n, nd = plan.n, plan.nd
+    flat = q.shape[0]
+    bx, _, bz = params.base_position
+    th = q @ plan.upper
+    td = qd @ plan.upper  # theta_dot_i
+    c, s = np.cos(th), np.sin(th)
+    cd, sd = c * td, s * td
+    ct = np.stack((c, s, cd, sd), axis=1)  # (B, 4, n)
+    cen = ct @ plan.centre  # L (cumsum - x/2) of c, s, cd, sd
+    one = np.ones_like(c)
+    pvec = np.stack((one, bx + cen[:, 0], bz + cen[:, 1], -cen[:, 3], cen[:, 2]), axis=-1)  # (B, n, 5)
+    tvec = np.stack((c, s, cd, sd, one), axis=-1)
+    diff = th[:, :, None] - th[:, None, :]
+    sdf, cdf = np.sin(diff), np.cos(diff)  # (B, n_i, n_k)
+    tdk = td[:, None, :]
+    tdi = td[:, :, None]
+    feats = np.concatenate(
+        ((pvec[..., :, None] * tvec[..., None, :]).reshape(flat, n, 25), sdf, cdf, sdf * tdk, cdf * tdk,
+         sdf * tdi, cdf * tdi),
+        axis=-1,
+    )  # fmt: skip
+    blocks = (feats[:, :, None, :] @ plan.weights).reshape(flat, n, 2, 6, nd)
+    jac = np.empty((flat, 1 + n, 6, nd))
+    jac[:, 0] = plan.vehicle
+    jac[:, 1:] = blocks[:, :, 0]
+    jdot = np.zeros((flat, 1 + n, 6, nd))
+    jdot[:, 1:] = blocks[:, :, 1]
+    return jac, jdot, c, s
+
+
+def body_jacobians(params: UVMSParams, q: ArrayLike, q_dot: ArrayLike | None = None) -> tuple[Array, Array | None]:
     """Body-frame spatial-velocity Jacobians ``V_b = J_b(q) zeta`` and their derivatives.
 
     Returns ``J (..., 1 + n, 6, 6 + n)`` (body 0 the vehicle, ``[I6 0]``; body ``1 + i``
@@ -647,41 +815,14 @@ def body_jacobians(
     """
     q = np.asarray(q, dtype=float)
     n = params.n_links
-    kin = arm_kinematics(params, q) if kin is None else kin
+    if q.shape[-1] != n:
+        raise ValueError(f"q: expected last axis {n}, got shape {q.shape}")
     batch = q.shape[:-1]
-    length = params.link_length
-    nd = 6 + n
-    jac = np.zeros((*batch, 1 + n, 6, nd))
-    jac[..., 0, :, :6] = np.eye(6)
-    rt = np.swapaxes(kin.rotations, -1, -2)  # (..., n, 3, 3) vehicle -> link
-    # dc_i/dq (..., n_links i, 3, n cols j) = sum_k coef[i, j, k] L w_k (see _centre_coefficients)
-    coef = _centre_coefficients(n)
-    lw = length * kin.normals  # (..., n, 3)
-    jc = np.einsum("ijk,...kc->...icj", coef, lw)
-    s_c = skew(kin.centres)
-    jac[..., 1:, :3, :3] = rt
-    jac[..., 1:, :3, 3:6] = -rt @ s_c
-    jac[..., 1:, :3, 6:] = rt @ jc
-    jac[..., 1:, 3:6, 3:6] = rt
-    lower = np.tril(np.ones((n, n)))  # theta_dot_i = sum_{j <= i} q_dot_j
-    jac[..., 1:, 4, 6:] = -lower
-    if q_dot is None:
-        return jac, None
-    q_dot = np.asarray(q_dot, dtype=float)
-    th_dot = q_dot @ lower.T  # (..., n)
-    # d/dt R_i^T = theta_dot_i [w_i^T; 0; -u_i^T]
-    drt = np.zeros_like(rt)
-    drt[..., 0, :] = th_dot[..., None] * kin.normals
-    drt[..., 2, :] = -th_dot[..., None] * kin.axes
-    c_dot = np.einsum("...icj,...j->...ic", jc, q_dot)
-    lu = length * kin.axes * th_dot[..., None]  # L u_k theta_dot_k
-    djc = -np.einsum("ijk,...kc->...icj", coef, lu)
-    jdot = np.zeros_like(jac)
-    jdot[..., 1:, :3, :3] = drt
-    jdot[..., 1:, :3, 3:6] = -drt @ s_c - rt @ skew(c_dot)
-    jdot[..., 1:, :3, 6:] = drt @ jc + rt @ djc
-    jdot[..., 1:, 3:6, 3:6] = drt
-    return jac, jdot
+    flat = int(np.prod(batch, dtype=int))
+    qd = np.zeros(q.shape) if q_dot is None else np.broadcast_to(np.asarray(q_dot, dtype=float), q.shape)
+    jac, jdot, _, _ = _link_jacobians(params, q.reshape(flat, n), qd.reshape(flat, n))
+    shape = (*batch, 1 + n, 6, 6 + n)
+    return jac.reshape(shape), None if q_dot is None else jdot.reshape(shape)
 
 
 # ============================================================================ dynamics
@@ -721,29 +862,57 @@ class _Geometry(NamedTuple):
     batch: tuple[int, ...]
     e: Array  # (B, 4)
     zeta: Array  # (B, 6 + n)
-    kin: ArmKinematics
+    cos: Array  # (B, n) cos theta_i
+    sin: Array  # (B, n) sin theta_i
+    rot: Array  # (3, 3, B) R(e), vehicle -> NED, component-first
     jac: Array  # (B, nb, 6, 6 + n)
     jdot: Array
     vel: Array  # (B, nb, 6) body velocities
     k: Array  # (B, nb, 3) inertial down axis in body frames
 
 
+def _to_bodies(jac: Array, vec: Array) -> Array:
+    """A vehicle-frame vector ``(B, 3)`` in every body frame ``(B, nb, 3)``: ``[vec, R_i^T vec]``.
+
+    ``R_b^T`` is the angular block ``J_b[3:6, 3:6]`` of the body Jacobians (identity for the vehicle).
+    """
+    return (jac[:, :, 3:6, 3:6] @ vec[:, None, :, None])[..., 0]
+
+
+#: One-entry cache of the last geometry: ``(params, still, shape, state bytes, geometry)``.
+_GEO_CACHE: list = [None]
+
+
 def _geometry(params: UVMSParams, state: Array, still: bool = False) -> _Geometry:
-    """Shared kinematics; ``still=True`` evaluates it with the vehicle velocity ``nu`` set to 0."""
-    _, e, nu, q, qd = _split(params, state)
+    """Shared kinematics; ``still=True`` evaluates it with the vehicle velocity ``nu`` set to 0.
+
+    The last result is kept (keyed on ``params`` identity and the exact state bytes), so a
+    controller and the plant's first RK4 stage evaluated at the same state share one
+    Jacobian computation. Callers must not modify the returned arrays.
+    """
+    state = np.asarray(state, dtype=float)
+    key = state.tobytes()
+    hit = _GEO_CACHE[0]
+    if hit is not None and hit[0] is params and hit[1] == still and hit[2] == state.shape and hit[3] == key:
+        return hit[4]
+    n = params.n_links
+    if state.shape[-1] != state_size(n):
+        raise ValueError(f"state: expected last axis {state_size(n)}, got shape {state.shape}")
     batch = state.shape[:-1]
     flat = int(np.prod(batch, dtype=int))
-    e, nu, q, qd = (x.reshape(flat, -1) for x in (e, nu, q, qd))
+    xs = state.reshape(flat, -1)
+    e, q = xs[:, 3:7], xs[:, 13 : 13 + n]
+    zeta = xs[:, 7:]
+    zeta = np.concatenate((zeta[:, :6], xs[:, 13 + n :]), axis=-1)
     if still:
-        nu = np.zeros_like(nu)
-    kin = arm_kinematics(params, q)
-    jac, jdot = body_jacobians(params, q, qd, kin)
-    zeta = np.concatenate((nu, qd), axis=-1)
-    vel = np.einsum("bkij,bj->bki", jac, zeta)
-    kv = down_axis_cf(e.T).T  # (B, 3): R^T e_z, the inertial down axis in the vehicle frame
-    k_links = np.einsum("bnji,bj->bni", kin.rotations, kv)  # R_i^T k_v
-    k = np.concatenate((kv[:, None, :], k_links), axis=1)
-    return _Geometry(batch, e, zeta, kin, jac, jdot, vel, k)
+        zeta[:, :6] = 0.0
+    jac, jdot, c, s = _link_jacobians(params, q, zeta[:, 6:])
+    vel = (jac @ zeta[:, None, :, None])[..., 0]
+    rot = rot_cf(e.T)  # (3, 3, B)
+    k = _to_bodies(jac, rot[2].T)  # R^T e_z in every body frame
+    geo = _Geometry(batch, e, zeta, c, s, rot, jac, jdot, vel, k)
+    _GEO_CACHE[0] = (params, still, state.shape, key, geo)
+    return geo
 
 
 def _flat_vec(x: ArrayLike, batch: tuple[int, ...], flat: int, size: int) -> Array:
@@ -762,37 +931,48 @@ def _body_forces(
     params: UVMSParams,
     terms: dyn.ModelTerms,
     geo: _Geometry,
-    v: Array,
-    a: Array,
+    vv: Array,
+    acc: Array,
     current: tuple[ArrayLike, ArrayLike] | None,
+    vel: Array | None = None,
 ) -> Array:
-    """Per-body wrenches ``f_b`` ``(B, nb, P, 6)`` in the bodies' frames.
+    """Per-body wrenches ``f_b`` component-first ``(6, B, nb, P)`` in the bodies' frames.
 
-    The one place where the UVMS model is written: body velocities from the Jacobians,
-    then :func:`shoal.envs.physics.dynamics.lhs_cf` per body.
+    The one place where the UVMS model is written: :func:`shoal.envs.physics.dynamics.lhs_cf`
+    per body at the body velocities ``vel`` (default the state's, ``J_b zeta``), the
+    velocities ``vv = J_b v`` it multiplies and the accelerations ``acc = J_b a + J_b_dot v``
+    (all ``(B, nb, 6)``).
     """
     flat = geo.zeta.shape[0]
-    nd = params.n_dof
-    v, a = (_flat_vec(x, geo.batch, flat, nd) for x in (v, a))
-    vv = np.einsum("bkij,bj->bki", geo.jac, v)
-    acc = np.einsum("bkij,bj->bki", geo.jac, a) + np.einsum("bkij,bj->bki", geo.jdot, v)
-    nu_cf, v_cf, a_cf, k_cf = _cf(geo.vel), _cf(vv), _cf(acc), _cf(geo.k)
+    vel = geo.vel if vel is None else vel
+    nu_cf, v_cf, a_cf, k_cf = _cf(vel), _cf(vv), _cf(acc), _cf(geo.k)
     if current is None:
         f = dyn.lhs_cf(terms, k_cf, nu_cf, v_cf, a_cf, nu_cf, v_cf, a_cf)
     else:
         v_c = _flat_vec(current[0], geo.batch, flat, 3)
         v_c_dot = _flat_vec(current[1], geo.batch, flat, 3)
-        rv = quat_to_rot(geo.e)  # (B, 3, 3) vehicle -> NED
-        rwb = np.concatenate((rv[:, None], rv[:, None] @ geo.kin.rotations), axis=1)  # (B, nb, 3, 3)
-        cb = np.einsum("bkji,bj->bki", rwb, v_c)  # R_wb^T v_c
-        cb_dot = np.einsum("bkji,bj->bki", rwb, v_c_dot) - np.cross(geo.vel[..., 3:], cb)
+        rt = geo.rot.transpose(2, 1, 0)  # (B, 3, 3) R^T, NED -> vehicle
+        cb = _to_bodies(geo.jac, (rt @ v_c[..., None])[..., 0])  # R_wb^T v_c
+        cb_dot = _to_bodies(geo.jac, (rt @ v_c_dot[..., None])[..., 0]) - np.cross(vel[..., 3:], cb)
         zeros = np.zeros_like(cb)
         c6 = np.concatenate((cb, zeros), axis=-1)
-        nu_h, v_h = geo.vel - c6, vv - c6
+        nu_h, v_h = vel - c6, vv - c6
         a_h = acc - np.concatenate((cb_dot, zeros), axis=-1)
         f = dyn.lhs_cf(terms, k_cf, nu_cf, v_cf, a_cf, _cf(nu_h), _cf(v_h), _cf(a_h))
-    f = np.broadcast_to(f, (6, flat, params.n_bodies, f.shape[-1]))
-    return f.transpose(1, 2, 3, 0)
+    return np.broadcast_to(f, (6, flat, params.n_bodies, f.shape[-1]))
+
+
+def _body_motion(geo: _Geometry, v: Array, a: Array) -> tuple[Array, Array]:
+    """``(J_b v, J_b a + J_b_dot v)`` ``(B, nb, 6)`` for flat ``v, a (B, 6 + n)``."""
+    vc = v[:, None, :, None]
+    return (geo.jac @ vc)[..., 0], (geo.jac @ a[:, None, :, None] + geo.jdot @ vc)[..., 0]
+
+
+def _project(geo: _Geometry, f: Array) -> Array:
+    """``sum_b J_b^T f_b`` for one parameter column: ``f (6, B, nb, 1)`` -> ``(B, 6 + n)``."""
+    flat, nb, _, nd = geo.jac.shape
+    fb = f[..., 0].transpose(1, 2, 0).reshape(flat, 1, nb * 6)
+    return (fb @ geo.jac.reshape(flat, nb * 6, nd))[:, 0]
 
 
 def lhs(
@@ -812,17 +992,18 @@ def lhs(
     ``theta`` (``theta_size(params, structure)``) replaces the true parameters; the
     result is linear in it: ``lhs(theta) == regressor(...) @ theta``.
     """
-    state = np.asarray(state, dtype=float)
     geo = _geometry(params, state) if _geo is None else _geo
     nd = params.n_dof
-    if v is None:
-        v = geo.zeta
-    if a is None:
-        a = np.zeros(nd)
+    flat = geo.zeta.shape[0]
+    v = geo.zeta if v is None else _flat_vec(v, geo.batch, flat, nd)
     terms = _terms_true(params, "full") if theta is None else _terms_theta(params, theta, structure)
-    f = _body_forces(params, terms, geo, v, a, current)
-    tau = np.einsum("bkin,bki->bn", geo.jac, f[:, :, 0, :])
-    return tau.reshape(*geo.batch, nd)
+    if a is None:  # forward dynamics: acc = J_dot v only
+        vv = (geo.jac @ v[:, None, :, None])[..., 0]
+        acc = (geo.jdot @ v[:, None, :, None])[..., 0]
+    else:
+        vv, acc = _body_motion(geo, v, _flat_vec(a, geo.batch, flat, nd))
+    f = _body_forces(params, terms, geo, vv, acc, current)
+    return _project(geo, f).reshape(*geo.batch, nd)
 
 
 def regressor(
@@ -842,16 +1023,56 @@ def regressor(
     current ([B 29]). ``still=True`` evaluates it as if the vehicle velocity in ``state``
     were zero (used for the paper's block-diagonal arm regressor).
     """
-    geo = _geometry(params, np.asarray(state, dtype=float), still)
-    f = _body_forces(params, _terms_unit(structure), geo, v, a, current)  # (B, nb, K, 6)
-    y = np.einsum("bkin,bkpi->bnkp", geo.jac, f)  # (B, N, nb, K)
-    return y.reshape(*geo.batch, params.n_dof, -1)
+    geo = _geometry(params, state, still)
+    nd = params.n_dof
+    flat = geo.zeta.shape[0]
+    v, a = (_flat_vec(x, geo.batch, flat, nd) for x in (v, a))
+    vv, acc = _body_motion(geo, v, a)
+    f = _body_forces(params, _terms_unit(structure), geo, vv, acc, current)  # (6, B, nb, K)
+    y = np.swapaxes(geo.jac, -1, -2) @ f.transpose(1, 2, 0, 3)  # (B, nb, N, K)
+    return y.transpose(0, 2, 1, 3).reshape(*geo.batch, nd, -1)
+
+
+def regressor_blockdiag(params: UVMSParams, state: Array, v: Array, a: Array, structure: str = "paper") -> Array:
+    """The paper's block-diagonal regressor ``blockdiag(Y_v, Y_m)`` [B 89] ``(..., 6 + n, (1 + n) K)``.
+
+    ``Y_v`` (rows 0-5, body-0 columns) is the vehicle alone at the state's ``nu`` and the
+    vehicle parts of ``(v, a)``; ``Y_m`` (rows ``6:``, link columns) is the arm's
+    joint-torque regressor with the vehicle held still (``nu = 0`` and the vehicle parts of
+    ``v, a`` zero), gravity still seen through the vehicle attitude. Equal to assembling
+    those blocks from :func:`regressor` (``still=False`` and ``still=True``), but one kernel
+    call: every body gets its own inputs in the same batch.
+    """
+    geo = _geometry(params, state)
+    nd, n = params.n_dof, params.n_links
+    flat = geo.zeta.shape[0]
+    v, a = (_flat_vec(x, geo.batch, flat, nd) for x in (v, a))
+    jm = geo.jac[:, 1:, :, 6:]  # (B, n, 6, n) joint columns of the link Jacobians
+    vm = v[:, None, 6:, None]
+    vel = np.concatenate((geo.zeta[:, None, :6], (jm @ geo.zeta[:, None, 6:, None])[..., 0]), axis=1)
+    vv = np.concatenate((v[:, None, :6], (jm @ vm)[..., 0]), axis=1)
+    acc = np.concatenate((a[:, None, :6], (jm @ a[:, None, 6:, None] + geo.jdot[:, 1:, :, 6:] @ vm)[..., 0]), axis=1)
+    f = _body_forces(params, _terms_unit(structure), geo, vv, acc, None, vel=vel)  # (6, B, nb, K)
+    kk = f.shape[-1]
+    out = np.zeros((flat, nd, 1 + n, kk))
+    out[:, :6, 0, :] = f[:, :, 0, :].transpose(1, 0, 2)  # J_vehicle = [I6 0]
+    out[:, 6:, 1:, :] = (np.swapaxes(jm, -1, -2) @ f[:, :, 1:, :].transpose(1, 2, 0, 3)).transpose(0, 2, 1, 3)
+    return out.reshape(*geo.batch, nd, -1)
+
+
+def _mass(params: UVMSParams, jac: Array) -> Array:
+    """``sum_b J_b^T M_b J_b`` for flat ``jac (B, nb, 6, N)`` -> ``(B, N, N)``."""
+    flat, nb, _, nd = jac.shape
+    mj = params.body_mass_matrices @ jac
+    return np.swapaxes(jac.reshape(flat, nb * 6, nd), -1, -2) @ mj.reshape(flat, nb * 6, nd)
 
 
 def mass_matrix(params: UVMSParams, q: ArrayLike) -> Array:
     """``M(q) = sum_b J_b^T (M_RB,b + M_A,b) J_b`` ``(..., 6 + n, 6 + n)``, symmetric positive definite."""
+    q = np.asarray(q, dtype=float)
     jac, _ = body_jacobians(params, q)
-    return np.einsum("...kin,kij,...kjm->...nm", jac, params.body_mass_matrices, jac)
+    nd = params.n_dof
+    return _mass(params, jac.reshape(-1, params.n_bodies, 6, nd)).reshape(*q.shape[:-1], nd, nd)
 
 
 def coriolis_matrix(params: UVMSParams, state: Array) -> Array:
@@ -869,6 +1090,19 @@ def coriolis_matrix(params: UVMSParams, state: Array) -> Array:
     return np.stack(cols, axis=-1)
 
 
+def _forward(params: UVMSParams, geo: _Geometry, tau: ArrayLike, current: tuple[ArrayLike, ArrayLike] | None) -> Array:
+    """Flat ``zeta_dot (B, 6 + n)`` on a computed geometry."""
+    flat, nd = geo.zeta.shape
+    h = lhs(params, None, current=current, _geo=geo).reshape(flat, nd)
+    rhs = _flat_vec(tau, geo.batch, flat, nd) - h
+    m = _mass(params, geo.jac)
+    if flat == 1:  # one system: LAPACK gesv directly (the LU solve np.linalg.solve wraps, without its overhead)
+        _, _, x, info = _dgesv(m[0], rhs[0])
+        if info == 0:
+            return x[None]
+    return np.linalg.solve(m, rhs[..., None])[..., 0]
+
+
 def forward_dynamics(
     params: UVMSParams,
     state: Array,
@@ -876,12 +1110,24 @@ def forward_dynamics(
     current: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Array:
     """``zeta_dot = M(q)^-1 (tau - lhs(zeta, a=0))`` ``(..., 6 + n)``."""
-    state = np.asarray(state, dtype=float)
     geo = _geometry(params, state)
-    h = lhs(params, state, current=current, _geo=geo)
-    rhs = np.broadcast_to(np.asarray(tau, dtype=float), h.shape) - h
-    m = np.einsum("...kin,kij,...kjm->...nm", geo.jac, params.body_mass_matrices, geo.jac)
-    return np.linalg.solve(m.reshape(*h.shape, h.shape[-1]), rhs[..., None])[..., 0]
+    return _forward(params, geo, tau, current).reshape(*geo.batch, params.n_dof)
+
+
+def _quat_rate_tensor() -> Array:
+    """``T (3, 16)`` with ``(omega @ T).reshape(4, 4) @ e == quat_derivative_cf(e, omega)``.
+
+    Built once from :func:`.rotations.quat_derivative_cf` at unit vectors (bilinear in ``e, omega``),
+    so the quaternion kinematics stay written once.
+    """
+    eye4, eye3 = np.eye(4), np.eye(3)
+    t = np.empty((3, 4, 4))
+    for k in range(3):
+        t[k] = quat_derivative_cf(eye4, np.repeat(eye3[:, k : k + 1], 4, axis=1))  # column j: E(e_j) omega_k
+    return t.reshape(3, 16)
+
+
+_QUAT_RATE = _quat_rate_tensor()
 
 
 def state_derivative(
@@ -891,11 +1137,15 @@ def state_derivative(
     current: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Array:
     """``d state/dt``: ``[R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]``."""
-    _, e, nu, _, qd = _split(params, state)
-    p_dot = (quat_to_rot(e) @ nu[..., :3, None])[..., 0]
-    e_dot = np.swapaxes(quat_derivative_cf(np.swapaxes(e, 0, -1), np.swapaxes(nu[..., 3:], 0, -1)), 0, -1)
-    zd = forward_dynamics(params, state, tau, current)
-    return np.concatenate((p_dot, e_dot, zd[..., :6], qd, zd[..., 6:]), axis=-1)
+    geo = _geometry(params, state)
+    n = params.n_links
+    zd = _forward(params, geo, tau, current)
+    flat = zd.shape[0]
+    nu = geo.zeta[:, :6]
+    p_dot = (geo.rot.transpose(2, 0, 1) @ nu[:, :3, None])[..., 0]  # R(e) v
+    e_dot = ((nu[:, 3:] @ _QUAT_RATE).reshape(flat, 4, 4) @ geo.e[..., None])[..., 0]  # 1/2 E(e) omega
+    out = np.concatenate((p_dot, e_dot, zd[:, :6], geo.zeta[:, 6:], zd[:, 6:]), axis=-1)
+    return out.reshape(*geo.batch, 13 + 2 * n)
 
 
 def rk4_step(
@@ -916,9 +1166,10 @@ def rk4_step(
     def f(x: Array, tt: float) -> Array:
         return state_derivative(params, x, tau, None if current is None else current(tt))
 
+    h = 0.5 * dt
     k1 = f(state, t)
-    k2 = f(state + 0.5 * dt * k1, t + 0.5 * dt)
-    k3 = f(state + 0.5 * dt * k2, t + 0.5 * dt)
+    k2 = f(state + h * k1, t + h)
+    k3 = f(state + h * k2, t + h)
     k4 = f(state + dt * k3, t + dt)
     out = state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     out[..., 3:7] = quat_normalize(out[..., 3:7])
