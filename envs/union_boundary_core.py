@@ -517,9 +517,7 @@ class UnionBoundaryCore:
         k = min(self.n_neighbours, self.n_vehicles - 1)
         if k > 0:
             n = self.n_vehicles
-            dist = np.linalg.norm(pos[:, None, :, :] - pos[:, :, None, :], axis=-1)  # [b, i, j]
-            dist[:, np.arange(n), np.arange(n)] = np.inf
-            order = np.argsort(dist, axis=-1, kind="stable")[..., :k]  # (B, N, k)
+            order = np.argsort(st.separations, axis=-1, kind="stable")[..., :k]  # (B, N, k)
             # [p, v_NED] of every vehicle, gathered by flat index: neighbour minus self.
             pv = np.empty((*self.batch_shape, 6))
             pv[..., :3] = pos
@@ -601,7 +599,7 @@ class UnionBoundaryCore:
         else:
             terms["potential"] = phi
         terms["on_boundary"] = self.on_boundary_bonus * on_boundary
-        terms["effort"] = 0.0 - self.effort_weight * np.sum(a * a, axis=-1) / 6.0
+        terms["effort"] = 0.0 - self.effort_weight * np.einsum("...i,...i->...", a, a) / 6.0
         terms["collision"] = 0.0 - self.collision_penalty * collisions
         if self.team_reward:
             terms = {
@@ -612,7 +610,8 @@ class UnionBoundaryCore:
 
         ref = w.reference()
         with np.errstate(invalid="ignore"):
-            offset = np.linalg.norm(state.position - (ref.position + self.slots), axis=-1)
+            rel = state.position - (ref.position + self.slots)
+            offset = np.sqrt(np.einsum("...i,...i->...", rel, rel))
             out = np.any(offset > self.max_offset, axis=-1) & ~nonfinite
         collided = np.any(collisions > 0, axis=-1) & self.terminate_on_collision
         terminated = nonfinite | out | collided

@@ -191,10 +191,7 @@ class MultiAUVWorld:
 
     def separations(self) -> Array:
         """Pairwise centre distances ``(B, N, N)`` (m), ``inf`` on the diagonal."""
-        p = self.state.position
-        d = np.linalg.norm(p[:, :, None, :] - p[:, None, :, :], axis=-1)
-        d[:, np.arange(self.n_vehicles), np.arange(self.n_vehicles)] = np.inf
-        return d
+        return self.state.separations
 
     # ------------------------------------------------------------------ dynamics
     def realise(self, tau: Array) -> StepResult:

@@ -50,12 +50,11 @@ _LAYOUT = {
 _N_FEATURES = {False: 42, True: 66}
 
 
-def _symmetric_products(v: Array, out: Array) -> None:
-    """``out (21, W)`` = ``v_l v_j`` for ``l <= j`` of ``v (6, W)``, row by row."""
-    start = 0
-    for l in range(6):
-        np.multiply(v[l], v[l:], out=out[start : start + 6 - l])
-        start += 6 - l
+def _symmetric_products(pairs: list[tuple[Array, Array]], out: list[Array]) -> None:
+    """``v_l v_j`` for ``l <= j`` into the rows of ``out`` (see :func:`_symmetric_views`);
+    ``pairs`` from :func:`_pair_views`."""
+    for (v_l, v_tail), rows in zip(pairs, out, strict=True):
+        np.multiply(v_l, v_tail, out=rows)
 
 
 def _fold_symmetric(coef: Array) -> Array:
@@ -90,7 +89,9 @@ BLOCK = 64
 
 
 class _Workspace:
-    """Preallocated buffers for ``m`` vehicles, padded to whole blocks (component-first).
+    """Preallocated buffers for ``m`` vehicles, padded to whole blocks (component-first), and
+    the views the derivative works on (made once: at small batches the Python cost of
+    slicing and reshaping is a good part of a step).
 
     Padding columns hold a vehicle at rest at the origin (unit quaternion, no force), so they
     stay finite; they are never returned.
@@ -100,7 +101,9 @@ class _Workspace:
         self.m = m
         self.blocks = -(-m // BLOCK)
         width = self.blocks * BLOCK
-        self.features = np.zeros((_N_FEATURES[with_current], width))
+        lay = _LAYOUT[with_current]
+        self.with_current = with_current
+        self.features = f = np.zeros((_N_FEATURES[with_current], width))
         self.qq = np.empty((16, width))
         self.qw = np.empty((12, width))
         self.rot = np.empty((9, width))
@@ -111,10 +114,50 @@ class _Workspace:
         self.k = [np.zeros((13, width)) for _ in range(2)]
         self.acc = np.zeros((13, width))
         self.current = (np.zeros((3, width)), np.zeros((3, width))) if with_current else None
+        # views
+        self.qq_outer = self.qq.reshape(4, 4, width)
+        self.qw_outer = self.qw.reshape(4, 3, width)
+        self.rot_matrix = self.rot.reshape(3, 3, width)
+        self.rot_diagonal = self.rot[0::4]
+        self.down_axis = self.rot[6:9]
+        self.blocked_qq, self.blocked_qw, self.blocked_rot = (self.blocked(a) for a in (self.qq, self.qw, self.rot))
+        self.blocked_features = self.blocked(f)
+        self.f_k, self.f_lin, self.f_abs, self.f_tau = (f[lay[n]] for n in ("k", "lin", "abs", "tau"))
+        self.f_nn = _symmetric_views(f[lay["nn"]])
+        if with_current:
+            self.f_vcd = f[lay["vcd"]]
+            self.f_hh = _symmetric_views(f[lay["hh"]])
+            self.h_pairs = _pair_views(self.f_lin)
+        self.inputs = {id(a): _InputViews(a) for a in (self.x, self.stage)}
+        self.outputs = {id(a): (a[0:3], self.blocked(a[3:7]), self.blocked(a[7:13])) for a in self.k}
 
     def blocked(self, a: Array) -> Array:
         """View of ``a (rows, width)`` as ``(blocks, rows, BLOCK)`` for stacked products."""
         return a.reshape(a.shape[0], self.blocks, BLOCK).transpose(1, 0, 2)
+
+
+def _symmetric_views(out: Array) -> list[Array]:
+    """The row ranges of :func:`_symmetric_products`' output ``(21, W)``, one per ``l``."""
+    starts = np.cumsum([0, 6, 5, 4, 3, 2])
+    return [out[s : s + 6 - l] for l, s in enumerate(starts)]
+
+
+def _pair_views(v: Array) -> list[tuple[Array, Array]]:
+    """``(v[l], v[l:])`` for ``l = 0..5`` of ``v (6, W)``."""
+    return [(v[l], v[l:]) for l in range(6)]
+
+
+class _InputViews:
+    """Views of one state buffer ``(13, W)``."""
+
+    def __init__(self, x: Array) -> None:
+        q, nu = x[3:7], x[7:13]
+        self.q_col, self.q_row = q[:, None], q[None]
+        self.nu = nu
+        self.linear = nu[None, :3]
+        self.angular_row = nu[None, 3:]
+        self.angular = nu[3:]
+        self.pairs = _pair_views(nu)
 
 
 class PlantKernel:
@@ -196,11 +239,7 @@ class PlantKernel:
         """Copy ``x (13, m)`` into ``ws.x`` and hold ``tau (6, m)`` (constant over a step)."""
         m = ws.m
         ws.x[:, :m] = x
-        ws.features[_LAYOUT[ws.current is not None]["tau"], :m] = tau
-
-    def _product(self, ws: _Workspace, a: Array, f: Array, out: Array) -> None:
-        """``out = a @ f`` block by block, with one BLAS shape whatever the batch size."""
-        np.matmul(a, ws.blocked(f), out=ws.blocked(out))
+        ws.f_tau[:, :m] = tau
 
     # ------------------------------------------------------------------ derivative
     def derivative(
@@ -210,38 +249,37 @@ class PlantKernel:
         out: Array,
         current: tuple[Array, Array] | None = None,
     ) -> Array:
-        """Write ``x_dot`` of the padded ``x (13, width)`` into ``out`` (a workspace buffer);
-        the force is the one held by :meth:`load`. ``current``: component-first NED
-        ``(v_c, v_c_dot)``, ``(3, m)`` each, for a workspace built with current."""
-        width = x.shape[1]
-        q, nu = x[3:7], x[7:13]
-        f = ws.features
-        lay = _LAYOUT[ws.current is not None]
-        np.multiply(q[:, None], q[None], out=ws.qq.reshape(4, 4, width))
-        self._product(ws, self.rot_form, ws.qq, ws.rot)
-        ws.rot[0::4] += 1.0  # + I3 (entries 0, 4, 8)
-        rot = ws.rot.reshape(3, 3, width)
-        np.multiply(rot, nu[None, :3], out=ws.prod)
-        np.sum(ws.prod, axis=1, out=out[0:3])
-        np.multiply(q[:, None], nu[None, 3:], out=ws.qw.reshape(4, 3, width))
-        self._product(ws, self.quat_form, ws.qw, out[3:7])
-        _symmetric_products(nu, f[lay["nn"]])
-        f[lay["k"]] = ws.rot[6:9]
-        nu_h = f[lay["lin"]]
-        nu_h[...] = nu
-        if ws.current is not None:
+        """Write ``x_dot`` of ``x`` (``ws.x`` or ``ws.stage``, padded ``(13, width)``) into
+        ``out`` (one of ``ws.k``); the force is the one held by :meth:`load`. ``current``:
+        component-first NED ``(v_c, v_c_dot)``, ``(3, m)`` each, for a workspace built with
+        current. Every product is one stacked BLAS call over ``BLOCK``-wide column blocks."""
+        xv = ws.inputs[id(x)]
+        p_dot, e_dot, nu_dot = ws.outputs[id(out)]
+        np.multiply(xv.q_col, xv.q_row, out=ws.qq_outer)
+        np.matmul(self.rot_form, ws.blocked_qq, out=ws.blocked_rot)
+        ws.rot_diagonal += 1.0  # + I3 (entries 0, 4, 8)
+        rot = ws.rot_matrix
+        np.multiply(rot, xv.linear, out=ws.prod)
+        np.sum(ws.prod, axis=1, out=p_dot)
+        np.multiply(xv.q_col, xv.angular_row, out=ws.qw_outer)
+        np.matmul(self.quat_form, ws.blocked_qw, out=e_dot)
+        _symmetric_products(xv.pairs, ws.f_nn)
+        ws.f_k[...] = ws.down_axis
+        nu_h = ws.f_lin
+        nu_h[...] = xv.nu
+        if ws.with_current:
             v_c, v_c_dot = ws.current
             v_c[:, : ws.m], v_c_dot[:, : ws.m] = current
             np.multiply(rot, v_c[:, None], out=ws.prod)
             vc_b = ws.prod.sum(axis=0)  # R^T v_c
             np.multiply(rot, v_c_dot[:, None], out=ws.prod)
-            vcd = f[lay["vcd"]]
+            vcd = ws.f_vcd
             np.sum(ws.prod, axis=0, out=vcd)
-            vcd -= cross_cf(nu[3:], vc_b)  # d/dt (R^T v_c) = R^T v_c_dot - omega x R^T v_c
+            vcd -= cross_cf(xv.angular, vc_b)  # d/dt (R^T v_c) = R^T v_c_dot - omega x R^T v_c
             nu_h[:3] -= vc_b
-            _symmetric_products(nu_h, f[lay["hh"]])
-        d = f[lay["abs"]]
+            _symmetric_products(ws.h_pairs, ws.f_hh)
+        d = ws.f_abs
         np.abs(nu_h, out=d)
         d *= nu_h
-        self._product(ws, self.current if ws.current is not None else self.still, f, out[7:13])
+        np.matmul(self.current if ws.with_current else self.still, ws.blocked_features, out=nu_dot)
         return out

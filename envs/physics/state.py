@@ -108,6 +108,20 @@ class VehicleState:
         return np.isfinite(self.data).all(axis=-1)
 
     @cached_property
+    def separations(self) -> Array:
+        """Centre distances ``(..., N, N)`` (m) between the vehicles of the last batch axis,
+        ``inf`` on the diagonal (computed once, read-only)."""
+        if self.data.ndim < 2:
+            raise ValueError(f"separations: need a vehicle axis, state shape is {self.data.shape}")
+        p = self.position
+        rel = p[..., None, :, :] - p[..., :, None, :]
+        out = np.sqrt(np.einsum("...i,...i->...", rel, rel))
+        n = p.shape[-2]
+        out[..., np.arange(n), np.arange(n)] = np.inf
+        out.setflags(write=False)
+        return out
+
+    @cached_property
     def rotation(self) -> Array:
         """``R (..., 3, 3)`` body -> NED (computed once; the state is immutable)."""
         return quat_to_rot(self.quaternion)

@@ -75,16 +75,16 @@ def squared_hinge(
         gain: ``k`` (not validated here).
         lower: penalise ``f < 0`` instead of ``f > 0``.
     """
-    if lower:
-        hinge = np.minimum(f, 0.0)
-        active = (f < 0.0).astype(float)
+    hinge = np.minimum(f, 0.0) if lower else np.maximum(f, 0.0)
+    if f.shape[-1] == 1:  # scalar region: no sums over a length-1 axis (hot path of the union)
+        p = 0.5 * gain * np.square(hinge[..., 0])
+        grad = gain * hinge * g[..., 0, :]
     else:
-        hinge = np.maximum(f, 0.0)
-        active = (f > 0.0).astype(float)
-    p = 0.5 * gain * np.sum(hinge * hinge, axis=-1)
-    grad = gain * np.sum(hinge[..., None] * g, axis=-2)
+        p = 0.5 * gain * np.einsum("...c,...c->...", hinge, hinge)
+        grad = gain * np.einsum("...c,...ci->...i", hinge, g)
     if h is None:
         return p, grad, None
+    active = (f < 0.0 if lower else f > 0.0).astype(float)
     hess = gain * (np.einsum("...c,...ci,...cj->...ij", active, g, g) + np.sum(hinge[..., None, None] * h, axis=-3))
     return p, grad, hess
 
@@ -279,6 +279,20 @@ class EdgeSlots:
 # --------------------------------------------------------------------------- union
 
 
+def _leave_one_out_products(p: np.ndarray) -> np.ndarray:
+    """``prod_{j != l} p_j`` for every ``l`` over the last axis, without dividing by a ``p_l``
+    that may be zero (exclusive prefix times exclusive suffix products)."""
+    n = p.shape[-1]
+    if n == 1:
+        return np.ones_like(p)
+    if n == 2:
+        return p[..., ::-1].copy()
+    out = np.ones_like(p)
+    out[..., 1:] = np.cumprod(p[..., :-1], axis=-1)
+    out[..., :-1] *= np.cumprod(p[..., :0:-1], axis=-1)[..., ::-1]
+    return out
+
+
 @dataclass(frozen=True)
 class UnionPotential:
     """Union of boundaries by multiplication [A 16]-[A 18].
@@ -353,9 +367,9 @@ class UnionPotential:
         """``(P_T, Delta_xi, Hessian or None, P_l)`` in one pass (see :meth:`potential`)."""
         p, g, h = self._terms(self._check(d), hessian)
         eye, two, off = self._masks
-        loo = np.prod(np.where(eye, 1.0, p[..., None, :]), axis=-1)  # (..., L)
+        loo = _leave_one_out_products(p)  # (..., L)
         p_t = np.prod(p, axis=-1)
-        grad = np.sum(loo[..., None] * g, axis=-2)
+        grad = np.einsum("...l,...li->...i", loo, g)
         if not hessian:
             return p_t, grad, None, p
         lto = np.prod(np.where(two, 1.0, p[..., None, None, :]), axis=-1)  # (..., L, L)

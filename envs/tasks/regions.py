@@ -225,7 +225,7 @@ class Sphere(Region):
 
     def value(self, d: np.ndarray) -> np.ndarray:
         d = check_offset(d)
-        return self._scale * (np.sum(d * d, axis=-1) - self.radius**2)
+        return self._scale * (np.einsum("...i,...i->...", d, d) - self.radius**2)
 
     def grad(self, d: np.ndarray) -> np.ndarray:
         return 2.0 * self._scale * check_offset(d)
