@@ -325,6 +325,8 @@ def _listing() -> str:
     lines.append("  pd: PD toward the slot with nominal restoring-force compensation")
     lines.append("  oracle: computed-torque slot tracking with the plant's true parameters")
     lines.append("  zero: no force")
+    lines.append("  residual-ppo, sb3:RUN_DIR: trained SB3 policies (train extra)")
+    lines.append("  rllib:CHECKPOINT: an RLlib shoal-train run folder or checkpoint (ray extra)")
     return "\n".join(lines)
 
 
@@ -336,7 +338,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--scenario", action="append", help="scenario name(s); repeatable or comma-separated "
                         "(default ismail2012)")  # fmt: skip
     parser.add_argument("--policy", action="append", help=f"policy name(s) out of {list(POLICIES)}, "
-                        "residual-ppo or sb3:RUN_DIR; repeatable or comma-separated (default adaptive)")  # fmt: skip
+                        "residual-ppo, sb3:RUN_DIR or rllib:CHECKPOINT; repeatable or comma-separated "
+                        "(default adaptive)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=1, help="episodes per pair (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     parser.add_argument("--out", default="results/", help="output folder (default results/)")

@@ -287,9 +287,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.sweep is not None or args.backend == "ray":
         return _main_sweep(args)
-    if args.backend != "rllib" and (args.address is not None or args.num_cpus is not None):
-        print("shoal-train: error: --address and --num-cpus apply to --backend rllib or ray only", file=sys.stderr)
-        return 2
     try:
         if args.resume:
             config = load_any_config(Path(args.resume) / "config.yaml")
@@ -316,6 +313,8 @@ def main(argv: list[str] | None = None) -> int:
             return _main_rllib(args, config, out)
         if args.backend not in (None, "sb3"):
             raise ValueError(f"--backend {args.backend}: {out} is an SB3 run")
+        if args.address is not None or args.num_cpus is not None:
+            raise ValueError("--address and --num-cpus apply to --backend rllib or ray only")
         summary = train(
             config,
             out,
