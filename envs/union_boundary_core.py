@@ -507,13 +507,12 @@ class UnionBoundaryCore:
         s = self.obs_slices
         out[..., s["slot_offset"]] = d - self.slots
         out[..., s["boundary_log1p"]] = np.log1p(np.clip(per, 0.0, BIG_POTENTIAL))
-        norm = np.linalg.norm(g, axis=-1, keepdims=True)
-        safe = np.where(norm > 0, norm, 1.0)
-        out[..., s["descent_dir"]] = np.where(norm > 0, -g / safe, 0.0)
+        norm = np.sqrt(np.einsum("...i,...i->...", g, g))[..., None]
+        out[..., s["descent_dir"]] = np.divide(-g, norm, out=np.zeros_like(g), where=norm > 0)
         out[..., s["union_log1p"]] = np.log1p(np.clip(p_t, 0.0, BIG_POTENTIAL))[..., None]
         out[..., s["body_velocity"]] = st.velocity
         out[..., s["euler"]] = euler
-        out[..., s["target_velocity"]] = np.broadcast_to(ref.velocity, (*self.batch_shape, 3))
+        out[..., s["target_velocity"]] = ref.velocity
         k = min(self.n_neighbours, self.n_vehicles - 1)
         if k > 0:
             n = self.n_vehicles
@@ -549,9 +548,8 @@ class UnionBoundaryCore:
         expected = (*self.batch_shape, 6)
         if a.shape != expected:
             raise ValueError(f"actions: expected shape {expected}, got {a.shape}")
-        bad = ~np.all(np.isfinite(a), axis=-1)
-        if bad.any():
-            b, i = (int(x) for x in np.argwhere(bad)[0])
+        if not np.isfinite(a).all():
+            b, i = (int(x) for x in np.argwhere(~np.isfinite(a).all(axis=-1))[0])
             where = f" of env {b}" if self.n_envs > 1 else ""
             raise ValueError(f"action for agent auv_{i}{where} contains non-finite values")
         return a
@@ -578,8 +576,10 @@ class UnionBoundaryCore:
             envs = np.flatnonzero(self._done).tolist()
             raise RuntimeError(f"step() called after the episode ended (environments {envs}); call reset()")
         a = self.check_actions(actions)
-        clipped = np.sum(np.abs(a) > 1.0, axis=-1)
-        a = np.clip(a, -1.0, 1.0)
+        outside = np.abs(a) > 1.0
+        clipped = outside.sum(axis=-1)
+        if outside.any():
+            a = np.clip(a, -1.0, 1.0)
         tau = self.force_for(a)
         w = self.world
         w.step(tau)
@@ -591,8 +591,7 @@ class UnionBoundaryCore:
         phi = -np.log1p(p_t / self.p0)
         on_boundary = p_t <= self.scenario.settle_tolerance
         with np.errstate(invalid="ignore"):
-            sep = w.separations()
-            collisions = np.sum(sep < self.scenario.safety_distance, axis=-1)
+            collisions = (w.separations() < self.scenario.safety_distance).sum(axis=-1)
         terms: dict[str, Array] = {}
         if self.reward_kind == "shaped":
             terms["shaping"] = self.gamma * phi - self._phi
@@ -612,8 +611,8 @@ class UnionBoundaryCore:
         with np.errstate(invalid="ignore"):
             rel = state.position - (ref.position + self.slots)
             offset = np.sqrt(np.einsum("...i,...i->...", rel, rel))
-            out = np.any(offset > self.max_offset, axis=-1) & ~nonfinite
-        collided = np.any(collisions > 0, axis=-1) & self.terminate_on_collision
+            out = (offset > self.max_offset).any(axis=-1) & ~nonfinite
+        collided = (collisions > 0).any(axis=-1) & self.terminate_on_collision
         terminated = nonfinite | out | collided
         truncated = (w.steps >= self.horizon) & ~terminated
         reasons = [""] * self.n_envs

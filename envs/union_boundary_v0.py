@@ -179,16 +179,15 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
             raise ValueError(f"actions: missing action for agent(s) {missing}")
         batch = np.zeros((1, self.core.n_vehicles, 6))
         for agent, action in actions.items():
-            i = self._index[agent]
+            if np.shape(action) != (6,):
+                self._raise_bad_action(agent, action)
             try:
-                a = np.asarray(action, dtype=float)
+                batch[0, self._index[agent]] = action
             except (TypeError, ValueError):
-                raise ValueError(f"action for agent {agent}: not a numeric array: {action!r}") from None
-            if a.shape != (6,):
-                raise ValueError(f"action for agent {agent}: expected shape (6,), got {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"action for agent {agent}: contains non-finite values {a}")
-            batch[0, i] = a
+                self._raise_bad_action(agent, action)
+        if not np.isfinite(batch).all():
+            agent = next(a for a in actions if not np.isfinite(batch[0, self._index[a]]).all())
+            raise ValueError(f"action for agent {agent}: contains non-finite values {batch[0, self._index[agent]]}")
         out = self.core.step(batch)
         agents = self.agents
         observations = {a: out.obs[0, self._index[a]] for a in agents}
@@ -201,6 +200,17 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
             self.agents = []
         self._render_step()
         return observations, rewards, terminations, truncations, infos
+
+    @staticmethod
+    def _raise_bad_action(agent: str, action: Any) -> None:
+        """The clear error for an action that is not a numeric array of shape ``(6,)``."""
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action for agent {agent}: not a numeric array: {action!r}") from None
+        if a.shape != (6,):
+            raise ValueError(f"action for agent {agent}: expected shape (6,), got {a.shape}")
+        raise ValueError(f"action for agent {agent}: not a numeric array: {action!r}")
 
     def state(self) -> np.ndarray:
         """Global state (``state_space``): every agent's observation, concatenated."""

@@ -136,6 +136,10 @@ def _rk4_cf(
 def check_force(tau: Array, batch_shape: tuple[int, ...]) -> Array:
     """Validate a generalised force against the state's batch shape; clear errors."""
     tau = np.asarray(tau, dtype=float)
+    if tau.shape == (*batch_shape, 6):
+        if not np.isfinite(tau).all():
+            raise ValueError("tau: contains non-finite values")
+        return tau
     try:
         tau = np.broadcast_to(tau, (*batch_shape, 6))
     except ValueError:

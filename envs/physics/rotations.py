@@ -110,8 +110,9 @@ def _last_to_first(a: ArrayLike) -> Array:
 
 def quat_to_rot(e: ArrayLike) -> Array:
     """Rotation matrix body -> inertial from a unit quaternion (scalar first); ``(...,4) -> (...,3,3)``."""
-    r = rot_cf(_last_to_first(e))
-    return np.moveaxis(np.moveaxis(r, 0, -1), 0, -1)
+    e = np.asarray(e, dtype=float)
+    r = rot_cf(e.T)  # component-first with the batch axes reversed: (3, 3, *reversed batch)
+    return r.transpose((*range(r.ndim - 1, 1, -1), 0, 1))
 
 
 def gravity_direction_body(e: ArrayLike) -> Array:

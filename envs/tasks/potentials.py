@@ -98,9 +98,9 @@ def _band_hinge(
     x: np.ndarray, half: np.ndarray, gain: float, normalized: bool | str, hessian: bool = True
 ) -> PotentialTriple:
     """``gain/2 sum_k max(0, f_k)^2`` for the per-axis band of :func:`band_terms`."""
-    f, df, d2f = band_terms(x, half, normalized)
+    f, df, d2f = band_terms(x, half, normalized, second=hessian)
     hinge = np.maximum(f, 0.0)
-    p = 0.5 * gain * np.sum(hinge * hinge, axis=-1)
+    p = 0.5 * gain * np.einsum("...k,...k->...", hinge, hinge)
     if not hessian:
         return p, gain * hinge * df, None
     active = (f > 0.0).astype(float)
@@ -184,9 +184,21 @@ class Boundary:
             k_in,
         )
 
+    @cached_property
+    def _scalar_outer(self) -> bool:
+        """True when ``outer`` is a scalar region (one inequality component)."""
+        return type(self.outer).components is Region.components
+
     def potential(self, d: np.ndarray, hessian: bool = True) -> PotentialTriple:
         """``P_o + P_s`` with gradient and Hessian (``None`` unless ``hessian``); ``d (..., 3)`` (m)."""
         d = check_offset(d)
+        if not hessian and self._scalar_outer:  # the RL hot path: same terms, fewer array passes
+            hinge_o = np.maximum(self.outer.value(d), 0.0)
+            hinge_i = np.minimum(self.inner.value(d), 0.0)
+            p = 0.5 * (self.k_out * hinge_o * hinge_o + self.k_in * hinge_i * hinge_i)
+            g = (self.k_out * hinge_o)[..., None] * self.outer.grad(d)
+            g += (self.k_in * hinge_i)[..., None] * self.inner.grad(d)
+            return p, g, None
         p_o, g_o, h_o = squared_hinge(*self.outer.components(d, hessian), self.k_out)
         f_in = self.inner.value(d)[..., None]
         g_in = self.inner.grad(d)[..., None, :]
@@ -366,12 +378,12 @@ class UnionPotential:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
         """``(P_T, Delta_xi, Hessian or None, P_l)`` in one pass (see :meth:`potential`)."""
         p, g, h = self._terms(self._check(d), hessian)
-        eye, two, off = self._masks
         loo = _leave_one_out_products(p)  # (..., L)
         p_t = np.prod(p, axis=-1)
         grad = np.einsum("...l,...li->...i", loo, g)
         if not hessian:
             return p_t, grad, None, p
+        _, two, off = self._masks
         lto = np.prod(np.where(two, 1.0, p[..., None, None, :]), axis=-1)  # (..., L, L)
         hess = np.sum(loo[..., None, None] * h, axis=-3) + np.einsum(
             "...lm,...li,...mj->...ij", np.where(off, lto, 0.0), g, g

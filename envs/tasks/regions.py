@@ -130,8 +130,8 @@ def band_form(owner: str, name: str, x: Any) -> bool | str:
 
 
 def band_terms(
-    x: np.ndarray, half_widths: np.ndarray, normalized: bool | str = True
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    x: np.ndarray, half_widths: np.ndarray, normalized: bool | str = True, second: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Per-axis band ``|x_k| <= h_k`` as smooth functions, with derivatives.
 
     ``f_k = (x_k^2 - h_k^2) / (2 h_k)`` when ``normalized`` is True (metres, slope 1 at
@@ -147,6 +147,7 @@ def band_terms(
         x: offsets ``(..., 3)`` (m, or rad for attitude errors).
         half_widths: ``h`` ``(3,)``, > 0 (not checked here).
         normalized: distance-like form (True) or raw form (False).
+        second: also return the second derivative (else ``None`` in its place).
 
     Returns:
         ``(f, df, d2f)``, each ``(..., 3)``: the value and the first and second
@@ -157,7 +158,7 @@ def band_terms(
     if normalized == "distance":
         delta2 = (BAND_DISTANCE_SMOOTHING * h) ** 2
         s = np.sqrt(x * x + delta2)
-        return s - np.sqrt(h * h + delta2), x / s, delta2 / (s * s * s)
+        return s - np.sqrt(h * h + delta2), x / s, (delta2 / (s * s * s) if second else None)
     if normalized:
         return (x * x - h * h) / (2.0 * h), x / h, np.broadcast_to(1.0 / h, x.shape).copy()
     return x * x - h * h, 2.0 * x, np.full(x.shape, 2.0)

@@ -124,6 +124,12 @@ def union_mask(u: UnionPotential, x: np.ndarray) -> np.ndarray:
 @given(x=points((8, 3)))
 def test_boundary_derivatives(boundary: Boundary, x: np.ndarray) -> None:
     check_potential(boundary.potential, x, boundary_mask(boundary, x))
+    # the first-order path (RL observations and rewards) gives the same value and gradient
+    p, g, _ = boundary.potential(x, hessian=True)
+    p1, g1, h1 = boundary.potential(x, hessian=False)
+    assert h1 is None
+    np.testing.assert_allclose(p1, p, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(g1, g, rtol=1e-12, atol=1e-14)
 
 
 def test_boundary_terms_follow_a7_a8() -> None:
@@ -186,6 +192,11 @@ def test_union_derivatives_three_boundaries(x: np.ndarray) -> None:
         boundary_centers=[[0.0, 0.0, 0.0], ELLIPSOID_CENTER, [0.0, 0.3, 0.0]],
     )
     check_potential(u.potential, x, union_mask(u, x))
+    p_t, grad, _, per = u.evaluate(x, hessian=True)
+    p_t1, grad1, hess1, per1 = u.evaluate(x, hessian=False)
+    assert hess1 is None
+    for a, b in ((p_t1, p_t), (grad1, grad), (per1, per)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
 
 
 @SETTINGS
