@@ -302,11 +302,15 @@ class UVMSSubRegionController:
         regressor: ``"blockdiag"`` (paper) or ``"coupled"`` (exact).
         phi0_scale: ``Phi_hat(0) = phi0_scale * Phi_nominal`` (adaptive parameters).
         sigma_r, rho, phi_lower: robust-law constants (``phi_lower`` scalar or vector for
-            the robust block; the paper: 0).
+            the robust block, or ``"nominal"`` for the nominal parameters of that block; the paper: 0).
         robust_block: ``"vehicle"`` (paper) or ``"all"``: the parameters under [B 54].
         robust_sign: -1 as printed in [B 54]; +1 the stabilising sign (module docstring).
         robust_delta: smoothing of the direction of ``eps`` (N m units of ``Y^T r``).
         tau_max: optional per-axis saturation ``(6 + n,)`` (None: none).
+        current: ``None`` (the paper's robust simulation: the current is an unknown bounded
+            disturbance, [B 97]) or a measured current ``current(t) -> (v_c, v_c_dot)`` (NED)
+            whose relative velocities enter the regressor's hydrodynamic terms: the dynamic
+            compensation of [B 96] (vehicle block only with ``regressor="blockdiag"``).
     """
 
     params: U.UVMSParams
@@ -324,6 +328,7 @@ class UVMSSubRegionController:
     robust_sign: float = -1.0
     robust_delta: float = 1e-3
     tau_max: Any = None
+    current: Any = None
 
     name = "uvms-subregion"
 
@@ -344,6 +349,10 @@ class UVMSSubRegionController:
             raise ValueError(f"{o}.robust_sign: expected -1 or +1, got {self.robust_sign!r}")
         if not (np.isfinite(self.sigma_r) and self.sigma_r > 0):
             raise ValueError(f"{o}.sigma_r: must be positive")
+        if isinstance(self.phi_lower, str) and self.phi_lower != "nominal":
+            raise ValueError(f"{o}.phi_lower: expected a number, a vector or 'nominal', got {self.phi_lower!r}")
+        if self.current is not None and not callable(self.current):
+            raise ValueError(f"{o}.current: expected None or a callable current(t) -> (v_c, v_c_dot)")
         if not (np.isfinite(self.rho) and self.rho >= 0):
             raise ValueError(f"{o}.rho: must be non-negative")
         if len(self.gains.kr) != self.params.n_dof:
@@ -469,10 +478,16 @@ class UVMSSubRegionController:
             "e_sub": mv(nsp, r[..., 6:]),
         }
 
-    def _regressor(self, state: Array, zeta_r: Array, zeta_r_dot: Array) -> Array:
+    def _regressor(self, state: Array, zeta_r: Array, zeta_r_dot: Array, t: float = 0.0) -> Array:
+        cur = None if self.current is None else self.current(t)
         if self.regressor == "coupled":
-            return U.regressor(self.params, state, zeta_r, zeta_r_dot, "paper")
-        return U.regressor_blockdiag(self.params, state, zeta_r, zeta_r_dot, "paper")
+            return U.regressor(self.params, state, zeta_r, zeta_r_dot, "paper", current=cur)
+        return U.regressor_blockdiag(self.params, state, zeta_r, zeta_r_dot, "paper", current=cur)
+
+    def _phi_lower(self, cols: slice) -> Array:
+        if isinstance(self.phi_lower, str):
+            return U.theta_from_params(self.params, "paper")[cols]
+        return np.asarray(self.phi_lower, dtype=float)
 
     def compute(self, state: Array, ref: UVMSReference, t: float) -> Array:
         g = self.gains
@@ -483,7 +498,7 @@ class UVMSSubRegionController:
         moment = kp[3:6] * s["e1"]
         joint = (s["jacobian"].swapaxes(-1, -2) @ (kp[6:8] * s["e_pm"])[..., None])[..., 0]
         tau_p = np.concatenate((force, moment, joint), axis=-1)  # K0 Kp e  [B 30]
-        y = self._regressor(state, s["zeta_r"], s["zeta_r_dot"])
+        y = self._regressor(state, s["zeta_r"], s["zeta_r_dot"], t)
         dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
         self._t_last = t
         gamma = np.asarray(g.gamma_inv)
@@ -498,7 +513,7 @@ class UVMSSubRegionController:
             yb = y[..., cols]
             ytr = (np.swapaxes(yb, -1, -2) @ r[..., None])[..., 0]
             phi_rob = self.robust_sign * (2.0 / self.sigma_r) * np.exp(-self.sigma_r * t) * ytr + np.broadcast_to(
-                np.asarray(self.phi_lower, dtype=float), ytr.shape
+                self._phi_lower(cols), ytr.shape
             )  # [B 54]
             phi = np.array(self.phi_hat)
             phi[..., cols] = phi_rob

@@ -37,7 +37,8 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
             and ``plant`` (a :class:`UVMSParams` to simulate instead of the nominal model).
 
     Returns:
-        dict of arrays over the recording times ``t (T,)``: ``vehicle_position (T, 3)``,
+        dict of arrays over the recording times ``t (T,)``: ``vehicle_position (T, 3)`` (NED),
+        ``quaternion (T, 4)`` (vehicle attitude, scalar first),
         ``vehicle_centre (T, 3)``, ``vehicle_distance`` (|p_v - p_vd|, m),
         ``vehicle_outside`` (max region function, ~m outside; 0 inside every sub-region),
         ``vehicle_error`` (|e_pv|), ``ee_position (T, 3)`` (vehicle frame), ``ee_centre``,
@@ -63,6 +64,7 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         for k in (
             "t",
             "vehicle_position",
+            "quaternion",
             "vehicle_centre",
             "vehicle_distance",
             "vehicle_outside",
@@ -94,6 +96,7 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         d = ctrl.diagnostics
         rec["t"].append(t)
         rec["vehicle_position"].append(pv)
+        rec["quaternion"].append(x[3:7])
         rec["vehicle_centre"].append(ref.p_v)
         rec["vehicle_distance"].append(np.linalg.norm(pv - ref.p_v))
         rec["vehicle_outside"].append(_outside(sc.vehicle_region, pv - ref.p_v))

@@ -935,13 +935,15 @@ def _body_forces(
     acc: Array,
     current: tuple[ArrayLike, ArrayLike] | None,
     vel: Array | None = None,
+    current_bodies: Array | None = None,
 ) -> Array:
     """Per-body wrenches ``f_b`` component-first ``(6, B, nb, P)`` in the bodies' frames.
 
     The one place where the UVMS model is written: :func:`shoal.envs.physics.dynamics.lhs_cf`
     per body at the body velocities ``vel`` (default the state's, ``J_b zeta``), the
     velocities ``vv = J_b v`` it multiplies and the accelerations ``acc = J_b a + J_b_dot v``
-    (all ``(B, nb, 6)``).
+    (all ``(B, nb, 6)``). ``current_bodies`` (``(nb,)`` of 0/1, default all ones) masks the
+    bodies whose hydrodynamic terms see the current.
     """
     flat = geo.zeta.shape[0]
     vel = geo.vel if vel is None else vel
@@ -954,6 +956,9 @@ def _body_forces(
         rt = geo.rot.transpose(2, 1, 0)  # (B, 3, 3) R^T, NED -> vehicle
         cb = _to_bodies(geo.jac, (rt @ v_c[..., None])[..., 0])  # R_wb^T v_c
         cb_dot = _to_bodies(geo.jac, (rt @ v_c_dot[..., None])[..., 0]) - np.cross(vel[..., 3:], cb)
+        if current_bodies is not None:
+            mask = np.asarray(current_bodies, dtype=float)[None, :, None]
+            cb, cb_dot = cb * mask, cb_dot * mask
         zeros = np.zeros_like(cb)
         c6 = np.concatenate((cb, zeros), axis=-1)
         nu_h, v_h = vel - c6, vv - c6
@@ -1033,7 +1038,14 @@ def regressor(
     return y.transpose(0, 2, 1, 3).reshape(*geo.batch, nd, -1)
 
 
-def regressor_blockdiag(params: UVMSParams, state: Array, v: Array, a: Array, structure: str = "paper") -> Array:
+def regressor_blockdiag(
+    params: UVMSParams,
+    state: Array,
+    v: Array,
+    a: Array,
+    structure: str = "paper",
+    current: tuple[ArrayLike, ArrayLike] | None = None,
+) -> Array:
     """The paper's block-diagonal regressor ``blockdiag(Y_v, Y_m)`` [B 89] ``(..., 6 + n, (1 + n) K)``.
 
     ``Y_v`` (rows 0-5, body-0 columns) is the vehicle alone at the state's ``nu`` and the
@@ -1041,7 +1053,9 @@ def regressor_blockdiag(params: UVMSParams, state: Array, v: Array, a: Array, st
     joint-torque regressor with the vehicle held still (``nu = 0`` and the vehicle parts of
     ``v, a`` zero), gravity still seen through the vehicle attitude. Equal to assembling
     those blocks from :func:`regressor` (``still=False`` and ``still=True``), but one kernel
-    call: every body gets its own inputs in the same batch.
+    call: every body gets its own inputs in the same batch. ``current = (v_c, v_c_dot)``
+    (NED) puts the vehicle block's hydrodynamic terms on relative velocities ([B 95]-[B 96],
+    "only the vehicle motion is largely affected"); the arm block never sees it.
     """
     geo = _geometry(params, state)
     nd, n = params.n_dof, params.n_links
@@ -1052,7 +1066,8 @@ def regressor_blockdiag(params: UVMSParams, state: Array, v: Array, a: Array, st
     vel = np.concatenate((geo.zeta[:, None, :6], (jm @ geo.zeta[:, None, 6:, None])[..., 0]), axis=1)
     vv = np.concatenate((v[:, None, :6], (jm @ vm)[..., 0]), axis=1)
     acc = np.concatenate((a[:, None, :6], (jm @ a[:, None, 6:, None] + geo.jdot[:, 1:, :, 6:] @ vm)[..., 0]), axis=1)
-    f = _body_forces(params, _terms_unit(structure), geo, vv, acc, None, vel=vel)  # (6, B, nb, K)
+    mask = None if current is None else np.eye(1 + n)[0]
+    f = _body_forces(params, _terms_unit(structure), geo, vv, acc, current, vel=vel, current_bodies=mask)
     kk = f.shape[-1]
     out = np.zeros((flat, nd, 1 + n, kk))
     out[:, :6, 0, :] = f[:, :, 0, :].transpose(1, 0, 2)  # J_vehicle = [I6 0]

@@ -269,3 +269,43 @@ def test_batched_and_single_agree(params):
     np.testing.assert_allclose(batched, single, rtol=1e-12, atol=1e-12)
     x2 = np.stack([x, x])  # (2, 3, N)
     np.testing.assert_allclose(U.lhs(params, x2)[1], U.lhs(params, x), atol=1e-12)
+
+
+def test_blockdiag_regressor_is_the_two_blocks_of_the_model_regressor(params):
+    """One-call ``blockdiag(Y_v, Y_m)`` == the blocks of the full and the "vehicle still" regressors."""
+    rng = np.random.default_rng(11)
+    x = random_states(params, rng, 3)
+    v = rng.normal(size=(3, params.n_dof))
+    a = rng.normal(size=(3, params.n_dof))
+    kb = 20
+    y_full = U.regressor(params, x, v, a, "paper")
+    vm, am = v.copy(), a.copy()
+    vm[:, :6] = 0.0
+    am[:, :6] = 0.0
+    y_still = U.regressor(params, x, vm, am, "paper", still=True)
+    ref = np.zeros_like(y_full)
+    ref[:, :6, :kb] = y_full[:, :6, :kb]
+    ref[:, 6:, kb:] = y_still[:, 6:, kb:]
+    y = U.regressor_blockdiag(params, x, v, a, "paper")
+    assert np.max(np.abs(y - ref)) <= 1e-12 * np.max(np.abs(ref))
+    # with a measured current only the vehicle block changes, to the model's vehicle block with current
+    cur = (np.array([0.3, -0.1, 0.05]), np.array([0.01, 0.0, 0.02]))
+    yc = U.regressor_blockdiag(params, x, v, a, "paper", current=cur)
+    y_cur = U.regressor(params, x, v, a, "paper", current=cur)
+    np.testing.assert_allclose(yc[:, :6, :kb], y_cur[:, :6, :kb], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(yc[:, 6:], y[:, 6:])
+
+
+def test_shared_geometry_follows_the_state(params):
+    """The one-entry geometry cache never serves a stale state (in-place edits included)."""
+    rng = np.random.default_rng(12)
+    x = random_states(params, rng, 1)[0]
+    tau = rng.normal(size=params.n_dof)
+    first = U.state_derivative(params, x, tau)
+    x[13] += 0.3  # same array object, new joint angle
+    second = U.state_derivative(params, x, tau)
+    fresh = U.state_derivative(params, x.copy(), tau)
+    assert not np.allclose(first, second)
+    np.testing.assert_array_equal(second, fresh)
+    other = U.UVMSParams(link_mass=4.0)
+    assert not np.allclose(U.state_derivative(other, x, tau), fresh)
