@@ -160,6 +160,12 @@ def run(
     """Evaluate every policy on every scenario for ``episodes`` seeds (see the module
     docstring for the result layout and the files written into ``out``; ``out=None``
     writes nothing)."""
+    from .uvms_eval import requested as _uvms_requested
+
+    if _uvms_requested(scenario):  # uvms-* scenarios: same files and schema, UVMS metrics
+        from .uvms_eval import run as _uvms_run
+
+        return _uvms_run(scenario, policy, episodes, seed, overrides, out, plots, progress)
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
     scenarios, policies = resolve(scenario, policy, overrides)
@@ -272,6 +278,10 @@ def assemble_results(
 
 def format_table(results: dict[str, Any]) -> str:
     """One line per (policy, scenario): ``mean +- ci95`` (``mean`` alone with one episode)."""
+    if results.get("config", {}).get("system") == "uvms":
+        from .uvms_eval import format_table as _uvms_table
+
+        return _uvms_table(results)
     header = ["scenario", "policy", "n", *[h for _, h, _ in TABLE_COLUMNS]]
     lines = []
     for row in results["rows"]:
@@ -327,6 +337,9 @@ def _listing() -> str:
     lines.append("  zero: no force")
     lines.append("  residual-ppo, sb3:RUN_DIR: trained SB3 policies (train extra)")
     lines.append("  rllib:CHECKPOINT: an RLlib shoal-train run folder or checkpoint (ray extra)")
+    from .uvms_eval import listing as _uvms_listing
+
+    lines += _uvms_listing()
     return "\n".join(lines)
 
 
