@@ -193,11 +193,13 @@ class Boundary:
         """``P_o + P_s`` with gradient and Hessian (``None`` unless ``hessian``); ``d (..., 3)`` (m)."""
         d = check_offset(d)
         if not hessian and self._scalar_outer:  # the RL hot path: same terms, fewer array passes
-            hinge_o = np.maximum(self.outer.value(d), 0.0)
-            hinge_i = np.minimum(self.inner.value(d), 0.0)
+            f_o, g_o = self.outer.value_and_grad(d)
+            f_i, g_i = self.inner.value_and_grad(d)
+            hinge_o = np.maximum(f_o, 0.0)
+            hinge_i = np.minimum(f_i, 0.0)
             p = 0.5 * (self.k_out * hinge_o * hinge_o + self.k_in * hinge_i * hinge_i)
-            g = (self.k_out * hinge_o)[..., None] * self.outer.grad(d)
-            g += (self.k_in * hinge_i)[..., None] * self.inner.grad(d)
+            g = (self.k_out * hinge_o)[..., None] * g_o
+            g += (self.k_in * hinge_i)[..., None] * g_i
             return p, g, None
         p_o, g_o, h_o = squared_hinge(*self.outer.components(d, hessian), self.k_out)
         f_in = self.inner.value(d)[..., None]

@@ -187,6 +187,10 @@ class Region(ABC):
     def hessian(self, d: np.ndarray) -> np.ndarray:
         """Hessian ``d2f/dd2`` ``(..., 3, 3)``."""
 
+    def value_and_grad(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(value(d), grad(d))`` (regions whose two share work override this)."""
+        return self.value(d), self.grad(d)
+
     def components(self, d: np.ndarray, hessian: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Vector-inequality form ``(f (..., m), grad (..., m, 3), hess (..., m, 3, 3))``.
 
@@ -231,6 +235,10 @@ class Sphere(Region):
     def grad(self, d: np.ndarray) -> np.ndarray:
         return 2.0 * self._scale * check_offset(d)
 
+    def value_and_grad(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = check_offset(d)
+        return self._scale * (np.einsum("...i,...i->...", d, d) - self.radius**2), 2.0 * self._scale * d
+
     def hessian(self, d: np.ndarray) -> np.ndarray:
         d = check_offset(d)
         return _const_matrix(2.0 * self._scale * _EYE3, d.shape[:-1])
@@ -265,7 +273,7 @@ class Ellipsoid(Region):
 
     def value(self, d: np.ndarray) -> np.ndarray:
         d = check_offset(d)
-        return self._scale * (np.sum(d * d * self._inv_a2, axis=-1) - 1.0)
+        return self._scale * (np.einsum("...i,...i->...", d * self._inv_a2, d) - 1.0)
 
     def grad(self, d: np.ndarray) -> np.ndarray:
         return 2.0 * self._scale * self._inv_a2 * check_offset(d)

@@ -193,6 +193,9 @@ def test_batched_matches_single_calls(region: Region) -> None:
             np.testing.assert_allclose(region.hessian(x[b, i]), h[b, i], rtol=1e-14, atol=0)
     f, cg, ch = region.components(x)
     assert f.shape[:2] == (5, 4) and cg.shape[-1] == 3 and ch.shape[-2:] == (3, 3)
+    fv, fg = region.value_and_grad(x)
+    np.testing.assert_array_equal(fv, v)
+    np.testing.assert_array_equal(fg, g)
 
 
 def test_band_terms_shapes_and_values() -> None:
