@@ -7,10 +7,10 @@ those algorithm checkpoints itself (a folder with ``rllib_checkpoint.json`` and 
 (``RLModule.from_checkpoint`` of ``learner_group/learner/rl_module/<module>``): no Ray
 cluster is started for evaluation.
 
-Like :class:`~.sb3_policy.SB3Policy`, an :class:`RLlibPolicy` owns a one-environment
-:class:`~shoal.envs.union_boundary_core.UnionBoundaryCore` seeded like the rollout's
-world (checked bit-identical at every step) that provides each agent's observation, the
-one the PettingZoo env gave it during training. The action is the mean of the policy's
+Like :class:`~.sb3_policy.SB3Policy`, an :class:`RLlibPolicy` is an
+:class:`~.env_policy.EnvBackedPolicy`: its own env core, checked bit-identical to the
+rollout's world at every step, provides each agent's observation, the one the PettingZoo
+env gave it during training. The action is the mean of the policy's
 Gaussian (deterministic), clipped to ``[-1, 1]``. With ``policies: shared`` every AUV
 uses the module ``shared``; with ``per-agent`` AUV ``auv_i`` uses the module ``auv_i``.
 """
@@ -23,11 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.controllers.base import Controller
-from shoal.envs.physics.state import VehicleState
-from shoal.envs.tasks.scenarios import Scenario
-from shoal.envs.tasks.task import PoseReference
-from shoal.envs.union_boundary_core import UnionBoundaryCore, split_kwargs
+from .env_policy import EnvBackedPolicy
 
 #: Module id of the policy every agent shares (``policies: shared``).
 SHARED_MODULE = "shared"
@@ -121,11 +117,10 @@ def module_actions(modules: dict[str, Any], layout: str, obs: np.ndarray) -> np.
     return np.clip(actions, -1.0, 1.0)
 
 
-class RLlibPolicy(Controller):
+class RLlibPolicy(EnvBackedPolicy):
     """A trained RLlib multi-agent policy driving one environment of a rollout."""
 
     def __init__(self, checkpoint: str | Path, name: str = "rllib") -> None:
-        super().__init__()
         try:
             import ray.rllib  # noqa: F401
             import torch  # noqa: F401
@@ -134,37 +129,17 @@ class RLlibPolicy(Controller):
             raise ImportError(
                 f"policy {name!r} needs the ray extra: pip install -c constraints.txt -e '.[ray]' ({exc})"
             ) from exc
-        self.name = name
         self.checkpoint = resolve_checkpoint(f"rllib:{checkpoint}")
         with open(self.checkpoint / CONFIG_FILE) as fh:
-            self.config: dict[str, Any] = yaml.safe_load(fh)
+            super().__init__(name, yaml.safe_load(fh))
         self.layout = str(self.config.get("policies", "shared"))
         self._modules: dict[str, Any] | None = None
-        self.core: UnionBoundaryCore | None = None
-        self._scenario: Scenario | None = None
-        self._seed: int | None = None
-
-    def attach(self, scenario: Scenario, seed: int | None) -> None:
-        """Called by the rollout before :meth:`reset`: the episode's scenario and seed."""
-        self._scenario, self._seed = scenario, seed
 
     def reset(self, batch_shape, rng=None, nominal=None) -> None:
         super().reset(batch_shape, rng, nominal)
-        if batch_shape[0] != 1 or self._scenario is None:
-            raise ValueError("RLlibPolicy drives one environment of a rollout (attach(scenario, seed) first)")
-        # The env's own options of the training config; its scenario overrides do not apply.
-        env_kwargs, _ = split_kwargs(self.config.get("env_kwargs", {}))
-        self.core = UnionBoundaryCore(self._scenario, 1, residual=bool(self.config.get("residual")), **env_kwargs)
-        self.core.reset([self._seed])
         if self._modules is None:
             ids = sorted({module_for(self.layout, a) for a in agent_ids(self.core.n_vehicles)})
             self._modules = load_modules(self.checkpoint, ids)
 
-    def compute(self, state: VehicleState, reference: PoseReference, t: float) -> np.ndarray:
-        core = self.core
-        if not np.array_equal(core.measured, state.data):
-            raise RuntimeError("RLlibPolicy: its environment diverged from the rollout's world")
-        a = module_actions(self._modules, self.layout, core.observation[0])[None]
-        tau = core.force_for(a)
-        core.step(a)
-        return tau
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        return module_actions(self._modules, self.layout, obs)
