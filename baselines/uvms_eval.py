@@ -127,6 +127,8 @@ UVMS_METRICS: dict[str, str] = {
     "min_manipulability": "det(J J^T) minimum (m^4) [B 91]",
     "final_manipulability": "det(J J^T) at the end (m^4)",
     "energy_vehicle": "N^2 s, int |tau_vehicle|^2 dt (6 generalised forces)",
+    "energy_vehicle_dynamic": "N^2 s, int |tau_vehicle - tau_vehicle(end)|^2 dt on the env_dt records: the part of "
+    "energy_vehicle that is not the final static hold (e.g. of the arm's weight)",
     "energy_arm": "N^2 m^2 s, int |tau_arm|^2 dt (joint torques)",
     "min_e0": "minimum of the scalar part of the attitude error quaternion (1 = no error)",
     "final_e0": "e~0 at the end",
@@ -150,6 +152,7 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("min_manipulability", "det_min", ".4f"),
     ("final_manipulability", "det_end", ".4f"),
     ("energy_vehicle", "E_v", ".5g"),
+    ("energy_vehicle_dynamic", "E_v_dyn", ".4g"),
     ("energy_arm", "E_arm", ".5g"),
     ("min_e0", "e0_min", ".5f"),
     ("final_e0", "e0_end", ".5f"),
@@ -327,6 +330,9 @@ def uvms_episode_metrics(
     out["min_manipulability"] = float(np.min(man))
     out["final_manipulability"] = float(man[-1])
     out["energy_vehicle"] = float(s["energy_vehicle"])
+    tau = np.asarray(record["tau"], dtype=float)
+    dt_rec = float(t[1] - t[0]) if t.size > 1 else 0.0
+    out["energy_vehicle_dynamic"] = float(np.sum((tau[:-1, :6] - tau[-1, :6]) ** 2) * dt_rec)
     out["energy_arm"] = float(s["energy_arm"])
     e0 = np.asarray(record["e0"], dtype=float)
     out["min_e0"] = float(np.min(e0))
@@ -337,7 +343,6 @@ def uvms_episode_metrics(
     out["q2_max"] = float(np.max(q2))
     q_min, q_max = (np.broadcast_to(np.asarray(x, dtype=float), q.shape[1:]) for x in q_limits)
     out["joint_limit_margin"] = float(np.min(np.minimum(q_max - q, q - q_min)))
-    tau = np.asarray(record["tau"], dtype=float)
     out["max_abs_tau_vehicle"] = float(np.max(np.abs(tau[:, :6])))
     out["max_abs_tau_arm"] = float(np.max(np.abs(tau[:, 6:])))
     out["diverged"] = float(bool(s["diverged"]))

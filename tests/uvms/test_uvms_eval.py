@@ -50,6 +50,7 @@ def test_metrics_on_synthetic_record():
     assert m["q2_min"] == m["q2_max"] == pytest.approx(-1.8)
     assert m["joint_limit_margin"] == pytest.approx(0.3)  # q2 = -1.8 is 0.3 rad from -2.1
     assert m["energy_vehicle"] == 12.0 and m["energy_arm"] == 3.0 and m["diverged"] == 0.0
+    assert m["energy_vehicle_dynamic"] == 0.0  # constant forces: all of it is the static hold
     assert set(m) == set(UE.UVMS_METRICS)
 
 

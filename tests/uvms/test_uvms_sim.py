@@ -58,3 +58,16 @@ def test_simulate_uvms_outputs_and_plant_mismatch():
     assert out["q"].shape == (n_rec, 3) and out["tau"].shape == (n_rec, 9)
     assert out["summary"]["scenario"] == "uvms-sim2" and not out["summary"]["diverged"]
     assert plant.link_mass != UVMSParams().link_mass
+
+
+@pytest.mark.slow
+def test_uvms_robust_full_run_claims():
+    """[B section 7] robust simulation, 60 s, as printed: joint 2 inside its limits, the end-effector
+    tracks its circles, e~0 stays near 1; the vehicle is pushed out of its sphere intersection by the
+    current and, as printed, does not come back (README "Underwater vehicle-manipulator system")."""
+    s = simulate_uvms("uvms-robust")["summary"]
+    assert not s["diverged"]
+    assert s["q2_min"] > -2.10 and s["q2_max"] < 2.10
+    assert s["max_ee_outside"] == 0.0
+    assert s["final_e0"] > 0.998
+    assert s["max_vehicle_outside"] > 0.0  # the current pushes the vehicle out
