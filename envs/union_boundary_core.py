@@ -495,6 +495,12 @@ class UnionBoundaryCore:
     def _observe(self, measured: VehicleState, union: tuple[Array, Array, Array] | None = None) -> NDArray[np.float32]:
         """Observations ``(B, N, obs_dim)`` of a measured state (see the module docstring);
         ``union`` is :meth:`_union` of that state when already computed."""
+        with np.errstate(over="ignore"):  # a float64 beyond float32 becomes +-inf, then clipped
+            return self._assemble_observation(measured, union)
+
+    def _assemble_observation(
+        self, measured: VehicleState, union: tuple[Array, Array, Array] | None
+    ) -> NDArray[np.float32]:
         finite = self._finite_envs(measured)
         st = self._sanitise(measured)
         w = self.world
@@ -503,7 +509,9 @@ class UnionBoundaryCore:
         euler = st.euler
         d = pos - ref.position
         p_t, g, per = self._union(measured) if union is None else union
-        out = np.zeros((*self.batch_shape, self.obs_dim))
+        # float32 from the start: each float64 value is rounded once, on assignment (values
+        # beyond float32 become +-inf there and are clipped to the bounds at the end).
+        out = np.zeros((*self.batch_shape, self.obs_dim), dtype=np.float32)
         s = self.obs_slices
         out[..., s["slot_offset"]] = d - self.slots
         out[..., s["boundary_log1p"]] = np.log1p(np.clip(per, 0.0, BIG_POTENTIAL))
@@ -529,13 +537,12 @@ class UnionBoundaryCore:
         out[..., s["time_fraction"]] = frac[:, None, None]
         if self.residual:
             out[..., s["controller_force"]] = self._tau_c / self.tau_max
-        out[~finite] = 0.0
-        with np.errstate(over="ignore"):  # beyond float32: +-inf, clipped to the bounds below
-            obs = out.astype(np.float32)
-        obs[np.isnan(obs)] = 0.0
-        np.minimum(obs, self.obs_high, out=obs)  # np.clip with array bounds is ~10x slower
-        np.maximum(obs, self.obs_low, out=obs)
-        return obs
+        if not finite.all():
+            out[~finite] = 0.0
+        out[np.isnan(out)] = 0.0
+        np.minimum(out, self.obs_high, out=out)  # np.clip with array bounds is ~10x slower
+        np.maximum(out, self.obs_low, out=out)
+        return out
 
     # ------------------------------------------------------------------ stepping
     def check_actions(self, actions: Any) -> Array:
