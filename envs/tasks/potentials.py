@@ -359,16 +359,20 @@ class UnionPotential:
         return _check_vehicles(d, self.slots.n_vehicles)
 
     def _terms(self, d: np.ndarray, hessian: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        parts = [b.potential(d - c, hessian) for b, c in zip(self.boundaries, self._b, strict=True)]
-        p = np.stack([q[0] for q in parts], axis=-1)
-        g = np.stack([q[1] for q in parts], axis=-2)
-        h = np.stack([q[2] for q in parts], axis=-3) if hessian else None
+        n = len(self.boundaries)
+        p = np.empty((*d.shape[:-1], n))
+        g = np.empty((*d.shape[:-1], n, 3))
+        h = np.empty((*d.shape[:-1], n, 3, 3)) if hessian else None
+        for l, (b, c) in enumerate(zip(self.boundaries, self._b, strict=True)):
+            p[..., l], g[..., l, :], h_l = b.potential(d - c, hessian)
+            if hessian:
+                h[..., l, :, :] = h_l
         if self.slots is not None:
             p_d, g_d, h_d = self.slots.potential(d, hessian)
-            p = p + p_d[..., None]
-            g = g + g_d[..., None, :]
+            p += p_d[..., None]
+            g += g_d[..., None, :]
             if hessian:
-                h = h + h_d[..., None, :, :]
+                h += h_d[..., None, :, :]
         return p, g, h
 
     def per_boundary(self, d: np.ndarray) -> np.ndarray:
