@@ -22,7 +22,11 @@ the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means
 * ``uvms-adaptive-coupled``: the same law with the exact coupled regressor;
 * ``uvms-robust``: the adaptive-robust law [B 49]-[B 56] as printed (block-diagonal);
 * ``uvms-robust-stable``: [B 54] with the stabilising sign (``robust_sign=+1``, see the
-  controller's module docstring), otherwise as printed.
+  controller's module docstring), otherwise as printed;
+* ``uvms-robust-current-ff``: a documented variant, not the paper's robust simulation: the
+  controller measures the current and puts it in the regressor (the dynamic compensation
+  of [B 96] the paper mentions and sets aside), the exact coupled regressor, and
+  ``Phi_lower`` = the nominal vehicle parameters instead of 0 (printed sign of [B 54]).
 
 Overrides (``--set KEY=VALUE``; :data:`UVMS_OVERRIDES`): ``duration``, ``control_dt``,
 ``k_sub``, ``manipulability`` (sim scenarios), ``divide_by_gain``, ``robust_sign``,
@@ -89,8 +93,9 @@ UVMS_POLICIES: dict[str, tuple[dict[str, Any], str]] = {
         "[B 49]-[B 56] with the stabilising sign of [B 54] (robust_sign=+1)",
     ),
     "uvms-robust-current-ff": (
-        {"law": "robust", "regressor": "blockdiag", "phi_lower": "nominal", "current": "measured"},
-        "[B 49]-[B 56] with the current measured in the regressor [B 96] and Phi_lower = nominal vehicle parameters",
+        {"law": "robust", "regressor": "coupled", "phi_lower": "nominal", "current": "measured"},
+        "[B 49]-[B 56] (printed sign), current measured in the regressor [B 96], exact coupled regressor, "
+        "Phi_lower = nominal vehicle parameters",
     ),
 }
 
