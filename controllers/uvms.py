@@ -65,6 +65,16 @@ the printed minus sign of [B 54] makes ``Y Phi_hat`` contribute ``-(2/sigma_r) e
 i.e. ``+r^T (2/sigma_r) e^{-sigma_r t} Y Y^T r >= 0`` in ``V_dot`` (destabilising);
 ``robust_sign=+1`` flips it. As in [B section 7] the robust part applies to the vehicle
 parameters only (``robust_block="vehicle"``); the arm's parameters follow [B 31].
+(iv) ``Y`` is evaluated at the reference velocities (``zeta_r``, ``zeta_r_dot``): for a
+vehicle whose sub-region moves slowly they are about zero, so ``Y^T r``, ``Phi_hat`` and
+``v_R`` act through the restoring columns only (heave, roll, pitch) and never in surge;
+inside the intersection ``e_pv = 0``, so at rest no surge force is produced at all and a
+steady current cannot be balanced there (measured in the README: the vehicle leaves the
+sphere intersection under the current of [B 98] and does not return).
+``current=`` (a measured current, the dynamic compensation of [B 96]) puts the current
+into the regressor's hydrodynamic terms (vehicle block only with the block-diagonal
+regressor); with ``phi_lower="nominal"`` and the coupled regressor this is the
+``uvms-robust-current-ff`` variant of :mod:`shoal.baselines.uvms_eval`.
 """
 
 from __future__ import annotations
@@ -257,7 +267,11 @@ def _cross(a: Array, b: Array) -> Array:
     """``a x b`` over the last axis (``np.cross`` without its axis handling; hot path)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
 
 
 def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:

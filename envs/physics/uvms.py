@@ -480,7 +480,11 @@ def end_effector_position(params: UVMSParams, q: ArrayLike) -> Array:
     bx, by, bz = params.base_position
     x = bx + length * np.sum(np.cos(th), axis=-1)
     z = bz + length * np.sum(np.sin(th), axis=-1)
-    return np.stack((x, np.full_like(x, by), z), axis=-1)
+    out = np.empty((*x.shape, 3))
+    out[..., 0] = x
+    out[..., 1] = by
+    out[..., 2] = z
+    return out
 
 
 def end_effector_inertial(params: UVMSParams, state: Array) -> Array:
@@ -510,13 +514,24 @@ def arm_jacobian(params: UVMSParams, q: ArrayLike, task: str = "position") -> Ar
     th = np.cumsum(q, axis=-1)
     n = q.shape[-1]
     # column j = L sum_{k >= j} w_k: reverse cumulative sums as a product with tril(ones)
-    jac = (np.stack((np.sin(th), np.cos(th)), axis=-2) @ _tril(n)) * _sign_l(params.link_length)
+    jac = (_stack_last((np.sin(th), np.cos(th)), axis=-2) @ _tril(n)) * _sign_l(params.link_length)
     if rows == 3:
         jac = np.concatenate((jac, np.ones_like(jac[..., :1, :])), axis=-2)
     return jac
 
 
 _TRIL: dict[int, Array] = {}
+
+
+def _stack_last(parts: tuple[Array, ...], axis: int = -1) -> Array:
+    """``np.stack(parts, axis)`` for equal-shaped arrays, preallocated (``np.stack`` is slow on tiny arrays)."""
+    shape = list(parts[0].shape)
+    ax = axis if axis >= 0 else len(shape) + 1 + axis
+    out = np.empty((*shape[:ax], len(parts), *shape[ax:]))
+    view = np.moveaxis(out, ax, 0)
+    for i, x in enumerate(parts):
+        view[i] = x
+    return out
 
 
 def _tril(n: int) -> Array:
@@ -542,7 +557,7 @@ def arm_jacobian_partials(params: UVMSParams, q: ArrayLike, task: str = "positio
     q = np.asarray(q, dtype=float)
     n = q.shape[-1]
     th = np.cumsum(q, axis=-1)
-    rcs = (np.stack((np.cos(th), np.sin(th)), axis=-2) @ _tril(n)) * (-params.link_length)  # (..., 2, n)
+    rcs = (_stack_last((np.cos(th), np.sin(th)), axis=-2) @ _tril(n)) * (-params.link_length)  # (..., 2, n)
     idx = np.maximum.outer(np.arange(n), np.arange(n))  # [k, j] -> max(j, k)
     out = np.moveaxis(rcs[..., idx], -3, -2)  # (..., n_k, 2, n_j)
     if rows == 3:
@@ -559,7 +574,7 @@ def arm_jacobian_dot(params: UVMSParams, q: ArrayLike, q_dot: ArrayLike, task: s
     q = np.asarray(q, dtype=float)
     th = np.cumsum(q, axis=-1)
     td = np.cumsum(np.broadcast_to(np.asarray(q_dot, dtype=float), q.shape), axis=-1)
-    jd = (np.stack((np.cos(th) * td, np.sin(th) * td), axis=-2) @ _tril(q.shape[-1])) * (-params.link_length)
+    jd = (_stack_last((np.cos(th) * td, np.sin(th) * td), axis=-2) @ _tril(q.shape[-1])) * (-params.link_length)
     if rows == 3:
         jd = np.concatenate((jd, np.zeros_like(jd[..., :1, :])), axis=-2)
     return jd
@@ -760,6 +775,10 @@ _ROT_DOT_CELLS = tuple(
 )
 
 
+#: ``[cen_c, cen_s, cen_cd, cen_sd] @ _PVEC_MAP = [px - bx, pz - bz, pdx, pdz]`` (pdx = -cen_sd, pdz = cen_cd).
+_PVEC_MAP = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0], [0, 0, -1.0, 0]])
+
+
 def _link_jacobians(params: UVMSParams, q: Array, qd: Array) -> tuple[Array, Array, Array, Array]:
     """Fused body Jacobians for flat ``q, qd (B, n)``: ``(J, J_dot, cos theta, sin theta)``.
 
@@ -778,13 +797,21 @@ def _link_jacobians(params: UVMSParams, q: Array, qd: Array) -> tuple[Array, Arr
     bx, _, bz = params.base_position
     th = q @ plan.upper
     td = qd @ plan.upper  # theta_dot_i
-    c, s = np.cos(th), np.sin(th)
-    cd, sd = c * td, s * td
-    ct = np.stack((c, s, cd, sd), axis=1)  # (B, 4, n)
+    ct = np.empty((flat, 4, n))  # rows c, s, cd, sd (cd = theta_dot cos theta, ...)
+    c, s, cd, sd = ct[:, 0], ct[:, 1], ct[:, 2], ct[:, 3]
+    np.cos(th, out=c)
+    np.sin(th, out=s)
+    np.multiply(c, td, out=cd)
+    np.multiply(s, td, out=sd)
     cen = ct @ plan.centre  # L (cumsum - x/2) of c, s, cd, sd
-    one = np.ones_like(c)
-    pvec = np.stack((one, bx + cen[:, 0], bz + cen[:, 1], -cen[:, 3], cen[:, 2]), axis=-1)  # (B, n, 5)
-    tvec = np.stack((c, s, cd, sd, one), axis=-1)
+    pvec = np.empty((flat, n, 5))  # 1, px, pz, pdx, pdz
+    pvec[..., 0] = 1.0
+    pvec[..., 1:] = cen.transpose(0, 2, 1) @ _PVEC_MAP
+    pvec[..., 1] += bx
+    pvec[..., 2] += bz
+    tvec = np.empty((flat, n, 5))  # c, s, cd, sd, 1
+    tvec[..., :4] = ct.transpose(0, 2, 1)
+    tvec[..., 4] = 1.0
     diff = th[:, :, None] - th[:, None, :]
     sdf, cdf = np.sin(diff), np.cos(diff)  # (B, n_i, n_k)
     tdk = td[:, None, :]
@@ -964,7 +991,8 @@ def _body_forces(
         nu_h, v_h = vel - c6, vv - c6
         a_h = acc - np.concatenate((cb_dot, zeros), axis=-1)
         f = dyn.lhs_cf(terms, k_cf, nu_cf, v_cf, a_cf, _cf(nu_h), _cf(v_h), _cf(a_h))
-    return np.broadcast_to(f, (6, flat, params.n_bodies, f.shape[-1]))
+    shape = (6, flat, params.n_bodies, f.shape[-1])
+    return f if f.shape == shape else np.broadcast_to(f, shape)
 
 
 def _body_motion(geo: _Geometry, v: Array, a: Array) -> tuple[Array, Array]:
