@@ -324,7 +324,10 @@ class UVMSSubRegionController:
         current: ``None`` (the paper's robust simulation: the current is an unknown bounded
             disturbance, [B 97]) or a measured current ``current(t) -> (v_c, v_c_dot)`` (NED)
             whose relative velocities enter the regressor's hydrodynamic terms: the dynamic
-            compensation of [B 96] (vehicle block only with ``regressor="blockdiag"``).
+            compensation of [B 96] (vehicle block only with ``regressor="blockdiag"``). The
+            paper's parameter structure lumps the added mass into the rigid-body mass, so
+            only the damping (and restoring) terms see the relative velocity: the
+            compensation is exact for drag, not for the added-mass (Munk) terms.
     """
 
     params: U.UVMSParams

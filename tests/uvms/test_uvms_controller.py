@@ -132,7 +132,13 @@ def test_subtask_gradient_signs():
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"law": "pid"}, "law"), ({"regressor": "diag"}, "regressor"), ({"robust_sign": 2.0}, "robust_sign")],
+    [
+        ({"law": "pid"}, "law"),
+        ({"regressor": "diag"}, "regressor"),
+        ({"robust_sign": 2.0}, "robust_sign"),
+        ({"phi_lower": "upper"}, "phi_lower"),
+        ({"current": (0.3, 0.0, 0.0)}, "current"),
+    ],
 )
 def test_controller_validation(kwargs, match):
     sc = make_uvms_scenario("uvms-sim1")
@@ -170,3 +176,32 @@ def test_controller_batched_matches_single(scenario):
         c1 = scenario.make_controller()
         c1.reset(())
         np.testing.assert_allclose(tb[i], c1(xs[i], scenario.reference(20.0), 20.0), rtol=1e-10, atol=1e-10)
+
+
+def test_measured_current_and_nominal_lower_bound():
+    """``current=`` [B 96] and ``phi_lower="nominal"``: with the coupled regressor and the true
+    parameters the robust law's feedforward is the plant's own inverse dynamics under that current.
+
+    Exact only without added mass: the paper's parameter structure lumps the added mass into the
+    rigid-body mass, so its terms see the absolute velocity (documented on ``current``)."""
+    from dataclasses import replace
+
+    from shoal.envs.physics.current import SinusoidalCurrent
+
+    prm = U.UVMSParams(
+        vehicle=replace(U.ellipsoid_vehicle(), added_mass=np.zeros((6, 6))), link_added_mass_fraction=(0.0,) * 6
+    )
+    sc = make_uvms_scenario("uvms-robust", params=prm)
+    cur = SinusoidalCurrent()
+    rng = np.random.default_rng(5)
+    x = _off_region_state(rng)
+    ctrl = sc.make_controller(regressor="coupled", current=cur, phi_lower="nominal", law="robust")
+    ctrl.reset(())
+    t = 3.0
+    s = ctrl.reference_velocity(x, sc.reference(t))
+    y = ctrl._regressor(x, s["zeta_r"], s["zeta_r_dot"], t)
+    ref = U.lhs(sc.params, x, s["zeta_r"], s["zeta_r_dot"], current=cur(t))
+    np.testing.assert_allclose(y @ U.theta_from_params(sc.params, "paper"), ref, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(ctrl._phi_lower(slice(0, 20)), U.theta_from_params(sc.params, "paper")[:20])
+    tau = ctrl(x, sc.reference(t), t)
+    assert np.all(np.isfinite(tau))
