@@ -597,8 +597,12 @@ class UnionBoundaryCore:
         p_t = true_union[0]
         phi = -np.log1p(p_t / self.p0)
         on_boundary = p_t <= self.scenario.settle_tolerance
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore"):  # non-finite states compare False; flagged below
             collisions = (w.separations() < self.scenario.safety_distance).sum(axis=-1)
+            ref = w.reference()
+            rel = state.position - (ref.position + self.slots)
+            offset = np.sqrt(np.einsum("...i,...i->...", rel, rel))
+            out = (offset > self.max_offset).any(axis=-1) & ~nonfinite
         terms: dict[str, Array] = {}
         if self.reward_kind == "shaped":
             terms["shaping"] = self.gamma * phi - self._phi
@@ -614,16 +618,11 @@ class UnionBoundaryCore:
         reward = sum(terms.values())
         self._phi = phi
 
-        ref = w.reference()
-        with np.errstate(invalid="ignore"):
-            rel = state.position - (ref.position + self.slots)
-            offset = np.sqrt(np.einsum("...i,...i->...", rel, rel))
-            out = (offset > self.max_offset).any(axis=-1) & ~nonfinite
         collided = (collisions > 0).any(axis=-1) & self.terminate_on_collision
         terminated = nonfinite | out | collided
         truncated = (w.steps >= self.horizon) & ~terminated
         reasons = [""] * self.n_envs
-        for b in np.flatnonzero(terminated).tolist():
+        for b in np.flatnonzero(terminated).tolist() if terminated.any() else ():
             reasons[b] = "non_finite_state" if nonfinite[b] else "out_of_bounds" if out[b] else "collision"
 
         measured = self._measure()

@@ -27,7 +27,7 @@ from .physics.current import (
     SinusoidalCurrent,
     SumCurrent,
 )
-from .physics.integrator import check_force, step
+from .physics.integrator import advance, check_force
 from .physics.params import VehicleParams, get_vehicle
 from .physics.state import VehicleState
 from .physics.thrusters import ThrusterFault, ThrusterLayout
@@ -210,7 +210,7 @@ class MultiAUVWorld:
         """Advance every environment by one control period with ``tau`` held (N, N m)."""
         tau = check_force(tau, self.batch_shape)
         result = self.realise(tau)
-        self.state = step(
+        self.state = advance(  # tau checked above, dt by the scenario
             self.plant,
             self.state,
             result.tau_applied,

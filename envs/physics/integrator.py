@@ -15,6 +15,7 @@ after each step.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -171,11 +172,24 @@ def step(
         t: time at the start of the step (s), passed to ``current``.
         n_substeps: physics substeps per control period.
     """
-    if not (np.isfinite(dt) and dt > 0):
+    if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt: must be positive and finite, got {dt}")
     if n_substeps < 1:
         raise ValueError(f"n_substeps: must be >= 1, got {n_substeps}")
-    tau = check_force(tau, state.batch_shape)
+    return advance(params, state, check_force(tau, state.batch_shape), dt, current, t, n_substeps)
+
+
+def advance(
+    params: VehicleParams,
+    state: VehicleState,
+    tau: Array,
+    dt: float,
+    current: CurrentFn | None = None,
+    t: float = 0.0,
+    n_substeps: int = 1,
+) -> VehicleState:
+    """:func:`step` for arguments already validated (``tau`` finite, of shape ``(..., 6)``
+    matching the state; ``dt > 0``): the world's inner loop, which checks them once."""
     shape = state.batch_shape
     xf = np.ascontiguousarray(state.data.reshape(-1, 13).T)
     tf = np.ascontiguousarray(tau.reshape(-1, 6).T)
