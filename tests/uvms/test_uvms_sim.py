@@ -1,12 +1,12 @@
 """UVMS closed-loop reproduction checks ([B section 7] simulation 1).
 
 The fast test runs only the first 2 s of uvms-sim1 (of the scenario's 60 s; 4000 steps of
-0.5 ms, about 11 s of CPU) so that it stays under 30 s. In that window the vehicle sinks
+0.5 ms, about 5 s of CPU) so that it stays under 30 s. In that window the vehicle sinks
 under the arm's unmodelled net weight (~21 N: the block-diagonal regressor ignores the
 coupling) until the restoring-parameter adaptation catches it, about 2 cm deep, inside its
 5 cm sphere; the end-effector keeps its initial 3 mm offset from the moving circle centre
 and the manipulability sub-task has raised det(J J^T) by 13 %. The full-length comparison
-(sub-task on / off, ~10 min) is the ``slow`` test.
+(sub-task on / off, ~5 min) and the 60 s robust run (~3.5 min) are ``slow`` tests.
 """
 
 from __future__ import annotations
