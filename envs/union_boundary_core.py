@@ -485,7 +485,8 @@ class UnionBoundaryCore:
             p_t = np.where(finite[:, None], p_t, BIG_POTENTIAL)
             grad = np.where(finite[:, None, None], grad, 0.0)
             per = np.where(finite[:, None, None], per, BIG_POTENTIAL)
-        p_t = np.where(np.isfinite(p_t), p_t, BIG_POTENTIAL)
+        if not np.isfinite(p_t).all():
+            p_t = np.where(np.isfinite(p_t), p_t, BIG_POTENTIAL)
         return p_t, grad, per
 
     def _true_union(self) -> Array:

@@ -41,13 +41,15 @@ Array = NDArray[np.float64]
 # components appear once each (upper triangle, row by row: nu_l nu_j for l <= j).
 _N_SYM = 21
 _SYM_L, _SYM_J = np.triu_indices(6)
+# The rotation matrix R (9 entries, row by row) is itself a block of features, written there
+# by its own product; only its third row ``k = R^T e_z`` has non-zero coefficients.
 _LAYOUT = {
-    False: {"nn": slice(0, 21), "abs": slice(21, 27), "lin": slice(27, 33), "k": slice(33, 36),
-            "tau": slice(36, 42)},
+    False: {"nn": slice(0, 21), "abs": slice(21, 27), "lin": slice(27, 33), "rot": slice(33, 42),
+            "k": slice(39, 42), "tau": slice(42, 48)},
     True: {"nn": slice(0, 21), "hh": slice(21, 42), "abs": slice(42, 48), "lin": slice(48, 54),
-           "vcd": slice(54, 57), "k": slice(57, 60), "tau": slice(60, 66)},
+           "vcd": slice(54, 57), "rot": slice(57, 66), "k": slice(63, 66), "tau": slice(66, 72)},
 }  # fmt: skip
-_N_FEATURES = {False: 42, True: 66}
+_N_FEATURES = {False: 48, True: 72}
 
 
 def _symmetric_products(pairs: list[tuple[Array, Array]], out: list[Array]) -> None:
@@ -106,7 +108,7 @@ class _Workspace:
         self.features = f = np.zeros((_N_FEATURES[with_current], width))
         self.qq = np.empty((16, width))
         self.qw = np.empty((12, width))
-        self.rot = np.empty((9, width))
+        self.rot = f[lay["rot"]]
         self.prod = np.empty((3, 3, width))
         self.x = np.zeros((13, width))
         self.x[3] = 1.0
@@ -119,10 +121,9 @@ class _Workspace:
         self.qw_outer = self.qw.reshape(4, 3, width)
         self.rot_matrix = self.rot.reshape(3, 3, width)
         self.rot_diagonal = self.rot[0::4]
-        self.down_axis = self.rot[6:9]
         self.blocked_qq, self.blocked_qw, self.blocked_rot = (self.blocked(a) for a in (self.qq, self.qw, self.rot))
         self.blocked_features = self.blocked(f)
-        self.f_k, self.f_lin, self.f_abs, self.f_tau = (f[lay[n]] for n in ("k", "lin", "abs", "tau"))
+        self.f_lin, self.f_abs, self.f_tau = (f[lay[n]] for n in ("lin", "abs", "tau"))
         self.f_nn = _symmetric_views(f[lay["nn"]])
         if with_current:
             self.f_vcd = f[lay["vcd"]]
@@ -264,7 +265,6 @@ class PlantKernel:
         np.multiply(xv.q_col, xv.angular_row, out=ws.qw_outer)
         np.matmul(self.quat_form, ws.blocked_qw, out=e_dot)
         _symmetric_products(xv.pairs, ws.f_nn)
-        ws.f_k[...] = ws.down_axis
         nu_h = ws.f_lin
         nu_h[...] = xv.nu
         if ws.with_current:
