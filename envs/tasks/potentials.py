@@ -185,6 +185,13 @@ class Boundary:
         )
 
     @cached_property
+    def _spheres(self) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """``((scale, r^2) outer, (scale, r^2) inner)`` when both regions are spheres."""
+        if isinstance(self.outer, Sphere) and isinstance(self.inner, Sphere):
+            return tuple((r._scale, r.radius**2) for r in (self.outer, self.inner))
+        return None
+
+    @cached_property
     def _scalar_outer(self) -> bool:
         """True when ``outer`` is a scalar region (one inequality component)."""
         return type(self.outer).components is Region.components
@@ -192,6 +199,14 @@ class Boundary:
     def potential(self, d: np.ndarray, hessian: bool = True) -> PotentialTriple:
         """``P_o + P_s`` with gradient and Hessian (``None`` unless ``hessian``); ``d (..., 3)`` (m)."""
         d = check_offset(d)
+        if not hessian and self._spheres is not None:  # spherical shell [A 32]: |d|^2 once
+            (s_o, r2_o), (s_i, r2_i) = self._spheres
+            q = np.einsum("...i,...i->...", d, d)
+            hinge_o = np.maximum(s_o * (q - r2_o), 0.0)
+            hinge_i = np.minimum(s_i * (q - r2_i), 0.0)
+            p = 0.5 * (self.k_out * hinge_o * hinge_o + self.k_in * hinge_i * hinge_i)
+            c = (2.0 * self.k_out * s_o) * hinge_o + (2.0 * self.k_in * s_i) * hinge_i
+            return p, c[..., None] * d, None
         if not hessian and self._scalar_outer:  # the RL hot path: same terms, fewer array passes
             f_o, g_o = self.outer.value_and_grad(d)
             f_i, g_i = self.inner.value_and_grad(d)
