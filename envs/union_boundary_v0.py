@@ -189,14 +189,15 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
             agent = next(a for a in actions if not np.isfinite(batch[0, self._index[a]]).all())
             raise ValueError(f"action for agent {agent}: contains non-finite values {batch[0, self._index[agent]]}")
         out = self.core.step(batch)
-        agents = self.agents
-        observations = {a: out.obs[0, self._index[a]] for a in agents}
-        rewards = {a: float(out.reward[0, self._index[a]]) for a in agents}
-        terminations = {a: bool(out.terminated[0]) for a in agents}
-        truncations = {a: bool(out.truncated[0]) for a in agents}
-        per_agent = out.agent_infos()[0]
-        infos = {a: per_agent[self._index[a]] for a in agents}
-        if out.terminated[0] or out.truncated[0]:
+        agents = self.agents  # all agents act until the episode ends, in index order
+        obs, reward, per_agent = out.obs[0], out.reward[0].tolist(), out.agent_infos()[0]
+        observations = {a: obs[i] for i, a in enumerate(agents)}
+        rewards = dict(zip(agents, reward, strict=True))
+        terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        infos = dict(zip(agents, per_agent, strict=True))
+        if terminated or truncated:
             self.agents = []
         self._render_step()
         return observations, rewards, terminations, truncations, infos
