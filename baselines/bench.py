@@ -2,7 +2,8 @@
 
 Prints, for this machine: one RK4 step of the physics (1 x 4 vehicles, and vehicle-steps/s
 at B x 4 for several B), the PettingZoo parallel env (1 env x 4 vehicles, env-steps/s and
-agent-steps/s) and the SB3 VecEnv at B = 1, 64 and 1024 (agent-steps/s; with
+agent-steps/s; with ``--compare-mpe N`` alternately with PettingZoo's MPE ``simple_spread``,
+4 agents, when ``mpe2`` is installed) and the SB3 VecEnv at B = 1, 64 and 1024 (agent-steps/s; with
 ``info_level="minimal"``, the training setting, and with full per-slot info dicts), each with the
 peak resident memory of the process. Numbers only; nothing here asserts a speed.
 """
@@ -22,8 +23,11 @@ def _peak_mb() -> float:
 
 
 def _timeit(fn: Callable[[], object], min_time: float) -> float:
-    """Seconds per call, repeating ``fn`` for at least ``min_time`` seconds."""
-    fn()
+    """Seconds per call, repeating ``fn`` for at least ``min_time`` seconds after a warm-up
+    of ``min_time / 2`` (the first second of a process runs up to 25 % slower here)."""
+    start = time.perf_counter()
+    while time.perf_counter() - start < 0.5 * min_time:
+        fn()
     n, start = 0, time.perf_counter()
     while True:
         fn()
@@ -70,6 +74,26 @@ def bench_parallel_env(min_time: float) -> list[str]:
     ]
 
 
+def bench_mpe_reference(min_time: float) -> list[str]:
+    """PettingZoo's MPE ``simple_spread_v3`` with 4 agents (the issue's yardstick), when the
+    ``mpe2`` package is installed (``pip install mpe2``; not a dependency of shoal)."""
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError:
+        return ["MPE simple_spread (reference): mpe2 is not installed (pip install mpe2), not measured"]
+    env = simple_spread_v3.parallel_env(N=4, max_cycles=25, continuous_actions=True)
+    env.reset(seed=0)
+    actions = {a: np.zeros(5, dtype=np.float32) for a in env.agents}
+
+    def one() -> None:
+        if not env.agents:
+            env.reset()
+        env.step({a: actions[a] for a in env.agents})
+
+    sec = _timeit(one, min_time)
+    return [f"MPE simple_spread_v3, 4 agents (reference): {1 / sec:10,.0f} env-steps/s"]
+
+
 def bench_vec_env(batch_sizes: tuple[int, ...], min_time: float, info_level: str = "minimal") -> list[str]:
     from shoal.envs.vec_env import UnionBoundaryVecEnv
 
@@ -91,6 +115,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
     parser.add_argument("--physics-only", action="store_true")
+    parser.add_argument("--compare-mpe", type=int, default=0, metavar="ROUNDS",
+                        help="measure the parallel env and MPE simple_spread alternately, ROUNDS times "
+                        "(needs mpe2; the machine's speed drifts, so compare within one run)")  # fmt: skip
     args = parser.parse_args(argv)
     for line in bench_physics((1, 64, 1024), args.min_time):
         print(line, flush=True)
@@ -98,6 +125,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     for line in bench_parallel_env(args.min_time):
         print(line, flush=True)
+    for _ in range(args.compare_mpe):
+        for line in (*bench_mpe_reference(args.min_time), *bench_parallel_env(args.min_time)):
+            print(line, flush=True)
     for level in ("minimal", "full"):
         for line in bench_vec_env((1, 64, 1024), args.min_time, level):
             print(line, flush=True)

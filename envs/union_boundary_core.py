@@ -515,10 +515,10 @@ class UnionBoundaryCore:
         out = np.zeros((*self.batch_shape, self.obs_dim), dtype=np.float32)
         s = self.obs_slices
         out[..., s["slot_offset"]] = d - self.slots
-        out[..., s["boundary_log1p"]] = np.log1p(np.clip(per, 0.0, BIG_POTENTIAL))
+        out[..., s["boundary_log1p"]] = np.log1p(np.maximum(np.minimum(per, BIG_POTENTIAL), 0.0))
         norm = np.sqrt(np.einsum("...i,...i->...", g, g))[..., None]
         out[..., s["descent_dir"]] = np.divide(-g, norm, out=np.zeros_like(g), where=norm > 0)
-        out[..., s["union_log1p"]] = np.log1p(np.clip(p_t, 0.0, BIG_POTENTIAL))[..., None]
+        out[..., s["union_log1p"]] = np.log1p(np.maximum(np.minimum(p_t, BIG_POTENTIAL), 0.0))[..., None]
         out[..., s["body_velocity"]] = st.velocity
         out[..., s["euler"]] = euler
         out[..., s["target_velocity"]] = ref.velocity

@@ -195,10 +195,12 @@ def quat_to_euler(e: ArrayLike) -> Array:
 
 def rot_to_euler(r: Array) -> Array:
     """Rotation matrices ``(..., 3, 3)`` -> ZYX Euler angles ``[phi, theta, psi]`` (rad)."""
-    phi = np.arctan2(r[..., 2, 1], r[..., 2, 2])
-    theta = -np.arcsin(np.clip(r[..., 2, 0], -1.0, 1.0))
-    psi = np.arctan2(r[..., 1, 0], r[..., 0, 0])
-    return np.stack((phi, theta, psi), axis=-1)
+    out = np.empty((*r.shape[:-2], 3))
+    np.arctan2(r[..., 2, 1], r[..., 2, 2], out=out[..., 0])
+    np.arcsin(np.minimum(np.maximum(r[..., 2, 0], -1.0), 1.0), out=out[..., 1])
+    np.negative(out[..., 1], out=out[..., 1])
+    np.arctan2(r[..., 1, 0], r[..., 0, 0], out=out[..., 2])
+    return out
 
 
 def euler_rate_matrix(euler: ArrayLike) -> Array:

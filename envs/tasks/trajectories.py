@@ -123,11 +123,19 @@ class Line(Trajectory):
         v = _array("Line", "velocity_vector", self.velocity_vector, (3,))
         object.__setattr__(self, "velocity_vector", _as_tuple(v))
 
+    @cached_property
+    def _start(self) -> np.ndarray:
+        return np.asarray(self.start)
+
+    @cached_property
+    def _velocity(self) -> np.ndarray:
+        return np.asarray(self.velocity_vector)
+
     def position(self, t: Any) -> np.ndarray:
-        return np.asarray(self.start) + np.asarray(self.velocity_vector) * _time(t)[..., None]
+        return self._start + self._velocity * _time(t)[..., None]
 
     def velocity(self, t: Any) -> np.ndarray:
-        return np.broadcast_to(np.asarray(self.velocity_vector), (*_time(t).shape, 3)).copy()
+        return np.zeros((*_time(t).shape, 3)) + self._velocity
 
     def acceleration(self, t: Any) -> np.ndarray:
         return np.zeros((*_time(t).shape, 3))
