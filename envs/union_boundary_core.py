@@ -326,6 +326,7 @@ class UnionBoundaryCore:
             high[base + 3 : base + 6] = 2 * VELOCITY_LIMIT
         self.obs_low, self.obs_high = low, high
 
+        self._first_vehicle = (np.arange(self.n_envs) * self.n_vehicles)[:, None, None]
         self._started = False
         self._done = np.ones(self.n_envs, dtype=bool)
         self._phi = np.zeros(self.batch_shape)
@@ -517,20 +518,20 @@ class UnionBoundaryCore:
         out[..., s["slot_offset"]] = d - self.slots
         out[..., s["boundary_log1p"]] = np.log1p(np.maximum(np.minimum(per, BIG_POTENTIAL), 0.0))
         norm = np.sqrt(np.einsum("...i,...i->...", g, g))[..., None]
-        out[..., s["descent_dir"]] = np.divide(-g, norm, out=np.zeros_like(g), where=norm > 0)
+        # -g / |g| (0 where g = 0, on the target: 0 / tiny)
+        out[..., s["descent_dir"]] = g / -np.maximum(norm, np.finfo(float).tiny)
         out[..., s["union_log1p"]] = np.log1p(np.maximum(np.minimum(p_t, BIG_POTENTIAL), 0.0))[..., None]
         out[..., s["body_velocity"]] = st.velocity
         out[..., s["euler"]] = euler
         out[..., s["target_velocity"]] = ref.velocity
         k = min(self.n_neighbours, self.n_vehicles - 1)
         if k > 0:
-            n = self.n_vehicles
             order = np.argsort(st.separations, axis=-1, kind="stable")[..., :k]  # (B, N, k)
             # [p, v_NED] of every vehicle, gathered by flat index: neighbour minus self.
             pv = np.empty((*self.batch_shape, 6))
             pv[..., :3] = pos
             pv[..., 3:] = np.einsum("bnij,bnj->bni", st.rotation, st.linear_velocity)
-            flat = order + (np.arange(self.n_envs) * n)[:, None, None]
+            flat = order + self._first_vehicle  # index into the (B * N) vehicles
             neigh = np.take(pv.reshape(-1, 6), flat, axis=0) - pv[:, :, None, :]  # (B, N, k, 6)
             start = s["neighbours"].start
             out[..., start : start + 6 * k] = neigh.reshape(*self.batch_shape, 6 * k)

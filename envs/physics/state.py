@@ -117,7 +117,7 @@ class VehicleState:
         rel = p[..., None, :, :] - p[..., :, None, :]
         out = np.sqrt(np.einsum("...i,...i->...", rel, rel))
         n = p.shape[-2]
-        out[..., np.arange(n), np.arange(n)] = np.inf
+        out.reshape(*out.shape[:-2], n * n)[..., :: n + 1] = np.inf  # the diagonal
         out.setflags(write=False)
         return out
 
