@@ -276,21 +276,21 @@ def assemble_results(
     return results
 
 
-def format_table(results: dict[str, Any]) -> str:
-    """One line per (policy, scenario): ``mean +- ci95`` (``mean`` alone with one episode)."""
-    if results.get("config", {}).get("system") == "uvms":
-        from .uvms_eval import format_table as _uvms_table
-
-        return _uvms_table(results)
-    header = ["scenario", "policy", "n", *[h for _, h, _ in TABLE_COLUMNS]]
+def format_rows(
+    rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str, str]], hide_zero_ci: bool = False
+) -> str:
+    """A fixed-width table, one line per row: scenario, policy, episodes and, for each
+    ``(key, header, format)`` column, ``mean±ci95`` (the mean alone without an interval,
+    or with a zero one when ``hide_zero_ci``)."""
+    header = ["scenario", "policy", "n", *[h for _, h, _ in columns]]
     lines = []
-    for row in results["rows"]:
+    for row in rows:
         cells = [row["scenario"], row["policy"], str(row["n_episodes"])]
-        for key, _, fmt in TABLE_COLUMNS:
+        for key, _, fmt in columns:
             m, ci = row[f"{key}_mean"], row[f"{key}_ci95"]
             if m is None or (isinstance(m, float) and math.isnan(m)):
                 cells.append("nan")
-            elif ci is None or (isinstance(ci, float) and math.isnan(ci)):
+            elif ci is None or (isinstance(ci, float) and math.isnan(ci)) or (hide_zero_ci and ci == 0):
                 cells.append(format(m, fmt))
             else:
                 cells.append(f"{format(m, fmt)}±{format(ci, fmt)}")
@@ -300,6 +300,15 @@ def format_table(results: dict[str, Any]) -> str:
     out = [fmt_line.format(*header), fmt_line.format(*("-" * w for w in widths))]
     out += [fmt_line.format(*c) for c in lines]
     return "\n".join(out)
+
+
+def format_table(results: dict[str, Any]) -> str:
+    """One line per (policy, scenario): ``mean +- ci95`` (``mean`` alone with one episode)."""
+    if results.get("config", {}).get("system") == "uvms":
+        from .uvms_eval import format_table as _uvms_table
+
+        return _uvms_table(results)
+    return format_rows(results["rows"], TABLE_COLUMNS)
 
 
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:

@@ -573,21 +573,6 @@ def run(
 
 def format_table(results: Mapping[str, Any]) -> str:
     """One line per (scenario, policy) with the :data:`TABLE_COLUMNS` (``mean +- ci95`` with several episodes)."""
-    header = ["scenario", "policy", "n", *[h for _, h, _ in TABLE_COLUMNS]]
-    lines = []
-    for row in results["rows"]:
-        cells = [row["scenario"], row["policy"], str(row["n_episodes"])]
-        for key, _, fmt in TABLE_COLUMNS:
-            m, ci = row[f"{key}_mean"], row[f"{key}_ci95"]
-            if m is None or (isinstance(m, float) and math.isnan(m)):
-                cells.append("nan")
-            elif ci is None or (isinstance(ci, float) and math.isnan(ci)) or ci == 0:
-                cells.append(format(m, fmt))
-            else:
-                cells.append(f"{format(m, fmt)}±{format(ci, fmt)}")
-        lines.append(cells)
-    widths = [max(len(header[i]), *(len(c[i]) for c in lines)) for i in range(len(header))]
-    fmt_line = "  ".join(f"{{:<{w}}}" for w in widths)
-    out = [fmt_line.format(*header), fmt_line.format(*("-" * w for w in widths))]
-    out += [fmt_line.format(*c) for c in lines]
-    return "\n".join(out)
+    from .evaluate import format_rows
+
+    return format_rows(results["rows"], TABLE_COLUMNS, hide_zero_ci=True)
