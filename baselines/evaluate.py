@@ -267,13 +267,19 @@ def assemble_results(
         "files": files,
     }
     if out_dir is not None:
-        names = ("results.json", "results.csv", "episodes.csv")
-        results["files"] = [str(out_dir / n) for n in names] + files
-        _write_atomic(out_dir / "results.csv", _csv_text(_jsonable(rows)))
-        _write_atomic(out_dir / "episodes.csv", _csv_text(_jsonable(per_episode)))
-        text = json.dumps(_jsonable(results), indent=2, allow_nan=False)
-        _write_atomic(out_dir / "results.json", text + "\n")
+        write_result_files(results, out_dir)
     return results
+
+
+def write_result_files(results: dict[str, Any], out_dir: Path) -> None:
+    """Write ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``,
+    each atomically, and list them first in ``results["files"]`` (before the plots)."""
+    names = ("results.json", "results.csv", "episodes.csv")
+    results["files"] = [str(out_dir / n) for n in names] + list(results["files"])
+    _write_atomic(out_dir / "results.csv", _csv_text(_jsonable(results["rows"])))
+    _write_atomic(out_dir / "episodes.csv", _csv_text(_jsonable(results["episodes"])))
+    text = json.dumps(_jsonable(results), indent=2, allow_nan=False)
+    _write_atomic(out_dir / "results.json", text + "\n")
 
 
 def format_rows(

@@ -44,7 +44,6 @@ and ``<scenario>__<policy>__timeseries.png`` (distances to the sub-region centre
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import math
 import os
 import sys
@@ -562,12 +561,7 @@ def run(
         "files": files,
     }
     if out_dir is not None:
-        names = ("results.json", "results.csv", "episodes.csv")
-        results["files"] = [str(out_dir / n) for n in names] + files
-        ev._write_atomic(out_dir / "results.csv", ev._csv_text(ev._jsonable(rows)))
-        ev._write_atomic(out_dir / "episodes.csv", ev._csv_text(ev._jsonable(per_episode)))
-        text = json.dumps(ev._jsonable(results), indent=2, allow_nan=False)
-        ev._write_atomic(out_dir / "results.json", text + "\n")
+        ev.write_result_files(results, out_dir)
     return results
 
 
