@@ -14,6 +14,7 @@ from shoal.train import rllib_backend
 from shoal.train.cli import main as train_main
 
 pytestmark = pytest.mark.ray
+pytest.importorskip("ray.rllib")  # the ray extra (installed by the dev extra, so CI runs these)
 
 TINY = ["--scenario", "ismail2012", "--timesteps", "100", "--n-envs", "1", "--no-progress",
         "--set", "n_env_runners=0", "--set", "env_kwargs.duration=2.0", "--set", "eval.episodes=1",

@@ -11,6 +11,7 @@ from shoal.train.cli import main
 from shoal.train.sweep import load_sweep
 
 pytestmark = pytest.mark.ray
+pytest.importorskip("ray.tune")  # the ray extra (installed by the dev extra, so CI runs these)
 
 TINY_SB3 = ["scenario=ismail2012", "n_timesteps=512", "n_envs=2", "checkpoint_freq=100000", "eval.freq=100000000",
             "env_kwargs.duration=2.0", "hyperparams.n_steps=64", "hyperparams.batch_size=128",
