@@ -86,7 +86,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from shoal.envs.physics import uvms as U
-from shoal.envs.physics.rotations import quat_conjugate, quat_multiply, quat_to_rot, rot_cf
+from shoal.envs.physics.rotations import cross, quat_conjugate, quat_multiply, quat_to_rot
 from shoal.envs.tasks.potentials import IntersectionPotential
 
 Array = NDArray[np.float64]
@@ -258,22 +258,6 @@ class SubTask:
         return out
 
 
-def _rot(e: Array) -> Array:
-    """``R(e)`` ``(..., 3, 3)``; an unbatched quaternion skips the axis moves of :func:`quat_to_rot`."""
-    return rot_cf(e) if e.ndim == 1 else quat_to_rot(e)
-
-
-def _cross(a: Array, b: Array) -> Array:
-    """``a x b`` over the last axis (``np.cross`` without its axis handling; hot path)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
 def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:
     """``e~ = e^* (x) e_d`` ``(..., 4)`` with ``e~0 >= 0``: ``R(e~) = R^T R_d`` (see the module docstring)."""
     e = np.asarray(e, dtype=float)
@@ -417,7 +401,7 @@ class UVMSSubRegionController:
         p, e = state[..., 0:3], state[..., 3:7]
         nu, q, qd = state[..., 7:13], state[..., 13 : 13 + n], state[..., 13 + n :]
         v, w = nu[..., :3], nu[..., 3:]
-        rot = _rot(e)
+        rot = quat_to_rot(e)
         rt = np.swapaxes(rot, -1, -2)
 
         def mv(m: Array, x: Array) -> Array:
@@ -429,7 +413,7 @@ class UVMSSubRegionController:
         # attitude [B 23]-[B 24]
         et = attitude_error(e, ref.e_v)
         e0, e1 = et[..., 0], et[..., 1:]
-        rtil = _rot(et)
+        rtil = quat_to_rot(et)
         w_db = mv(rtil, np.asarray(ref.w_v, dtype=float))
         # end-effector sub-region [B 17], [B 46] (vehicle frame, x-z)
         jac = U.arm_jacobian(prm, q)
@@ -463,10 +447,10 @@ class UVMSSubRegionController:
         p_dot = mv(rot, v)
         e_pv_dot = mv(hess_v, np.asarray(ref.p_v_dot) - p_dot)
         sv_dot = np.asarray(ref.p_v_ddot) + g.lambda_v1 * e_pv_dot
-        nu_r1_dot = mv(rt, sv_dot) - _cross(w, nu_r1)
+        nu_r1_dot = mv(rt, sv_dot) - cross(w, nu_r1)
         w_til = w_db - w
-        e1_dot = 0.5 * (e0[..., None] * w_til - _cross(e1, w_til))
-        w_db_dot = mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - _cross(w, w_db)
+        e1_dot = 0.5 * (e0[..., None] * w_til - cross(e1, w_til))
+        w_db_dot = mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - cross(w, w_db)
         nu_r2_dot = w_db_dot + g.lambda_v2 * e1_dot
         jd = U.arm_jacobian_dot(prm, q, qd)
         e_pm_dot = mv(hess_m, pmd_dot - mv(jac, qd))
