@@ -64,8 +64,9 @@ def default_config_name(algo: str, env: str, residual: bool) -> str:
     return f"{algo}_{env}{'-residual' if residual else ''}"
 
 
-def load_config(path_or_name: str | Path) -> dict[str, Any]:
-    """Load a config by file path or shipped name; validates it."""
+def read_config_file(path_or_name: str | Path) -> dict[str, Any]:
+    """The YAML mapping of a config given by file path or shipped name (not validated;
+    shared by the SB3 and RLlib backends)."""
     path = Path(path_or_name)
     if not path.exists():
         candidate = config_dir() / f"{path_or_name}.yaml"
@@ -76,6 +77,12 @@ def load_config(path_or_name: str | Path) -> dict[str, Any]:
         data = yaml.safe_load(fh)
     if not isinstance(data, dict):
         raise ValueError(f"config {path}: expected a mapping at the top level")
+    return data
+
+
+def load_config(path_or_name: str | Path) -> dict[str, Any]:
+    """Load a config by file path or shipped name; validates it."""
+    data = read_config_file(path_or_name)
     validate_config(data)
     return data
 

@@ -134,17 +134,9 @@ def validate_config(config: dict[str, Any]) -> None:
 
 def load_config(path_or_name: str | Path) -> dict[str, Any]:
     """Load and validate an RLlib config by file path or shipped name."""
-    from .config import config_dir, list_configs
+    from .config import read_config_file
 
-    path = Path(path_or_name)
-    if not path.exists():
-        path = config_dir() / f"{path_or_name}.yaml"
-        if not path.exists():
-            raise ValueError(f"config {str(path_or_name)!r} not found; shipped configs: {list_configs()}")
-    with open(path) as fh:
-        data = yaml.safe_load(fh)
-    if not isinstance(data, dict):
-        raise ValueError(f"config {path}: expected a mapping at the top level")
+    data = read_config_file(path_or_name)
     validate_config(data)
     return data
 
