@@ -240,15 +240,47 @@ def assemble_results(
             pname = _policy_name(pol)
             metrics_list = [{k: v for k, v in ep.items() if k not in EPISODE_KEYS} for ep in per_episode
                             if ep["scenario"] == sc.name and ep["policy"] == pname]  # fmt: skip
-            summary = summarise(metrics_list)
-            row: dict[str, Any] = {"scenario": sc.name, "policy": pname, "n_episodes": episodes}
-            for k in METRICS:
-                row[f"{k}_mean"] = summary[k]["mean"]
-                row[f"{k}_ci95"] = summary[k]["ci95"]
-            rows.append(row)
+            rows.append(summary_row(sc.name, pname, episodes, metrics_list, METRICS))
+    return results_document(
+        [sc.name for sc in scenarios], [_policy_name(p) for p in policies], episodes, seed, overrides, out_dir,
+        plots, METRICS, {sc.name: sc.to_dict() for sc in scenarios}, rows, per_episode, files,
+    )  # fmt: skip
+
+
+def summary_row(
+    scenario: str, policy: str, episodes: int, metrics_list: list[dict[str, Any]], metrics: dict[str, str]
+) -> dict[str, Any]:
+    """One results row: ``<metric>_mean`` and ``<metric>_ci95`` over the episodes of a pair."""
+    summary = summarise(metrics_list)
+    row: dict[str, Any] = {"scenario": scenario, "policy": policy, "n_episodes": episodes}
+    for k in metrics:
+        row[f"{k}_mean"] = summary[k]["mean"]
+        row[f"{k}_ci95"] = summary[k]["ci95"]
+    return row
+
+
+def results_document(
+    scenarios: list[str],
+    policies: list[str],
+    episodes: int,
+    seed: int,
+    overrides: dict[str, Any] | None,
+    out_dir: Path | None,
+    plots: bool,
+    metrics: dict[str, str],
+    scenario_configs: dict[str, Any],
+    rows: list[dict[str, Any]],
+    per_episode: list[dict[str, Any]],
+    files: list[str],
+    **config_extra: Any,
+) -> dict[str, Any]:
+    """The results mapping of the module docstring (``schema_version``, ``config``, ``rows``,
+    ``episodes``, ``files``), written by :func:`write_result_files` unless ``out_dir`` is
+    ``None``; ``config_extra`` goes first into ``config`` (e.g. ``system="uvms"``)."""
     config = {
-        "scenarios": [sc.name for sc in scenarios],
-        "policies": [_policy_name(p) for p in policies],
+        **config_extra,
+        "scenarios": scenarios,
+        "policies": policies,
         "episodes": episodes,
         "seed": seed,
         "seeds": list(range(seed, seed + episodes)),
@@ -256,8 +288,8 @@ def assemble_results(
         "out": None if out_dir is None else str(out_dir),
         "plots": bool(plots),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "metric_units": dict(METRICS),
-        "scenario_configs": {sc.name: sc.to_dict() for sc in scenarios},
+        "metric_units": dict(metrics),
+        "scenario_configs": scenario_configs,
     }
     results: dict[str, Any] = {
         "schema_version": SCHEMA_VERSION,

@@ -43,7 +43,6 @@ and ``<scenario>__<policy>__timeseries.png`` (distances to the sub-region centre
 
 from __future__ import annotations
 
-import datetime as _dt
 import math
 import os
 import sys
@@ -483,7 +482,6 @@ def run(
     :func:`shoal.baselines.evaluate.run` (``schema_version``, ``config``, ``rows``,
     ``episodes``, ``files``; ``results.json``, ``results.csv``, ``episodes.csv`` in ``out``)."""
     from . import evaluate as ev
-    from .metrics import summarise
 
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
@@ -533,36 +531,11 @@ def run(
                 if plots and out_dir is not None and e == 0:
                     paths = plot_uvms_episode(rec, sc, out_dir, prefix=f"{name}__{pol}__")
                     files += [str(p) for p in paths]
-            summary = summarise(metrics_list)
-            row: dict[str, Any] = {"scenario": name, "policy": pol, "n_episodes": episodes}
-            for k in UVMS_METRICS:
-                row[f"{k}_mean"] = summary[k]["mean"]
-                row[f"{k}_ci95"] = summary[k]["ci95"]
-            rows.append(row)
-    config = {
-        "system": "uvms",
-        "scenarios": scen_names,
-        "policies": policies,
-        "episodes": episodes,
-        "seed": seed,
-        "seeds": list(range(seed, seed + episodes)),
-        "overrides": dict(overrides or {}),
-        "out": None if out_dir is None else str(out_dir),
-        "plots": bool(plots),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "metric_units": dict(UVMS_METRICS),
-        "scenario_configs": configs,
-    }
-    results: dict[str, Any] = {
-        "schema_version": ev.SCHEMA_VERSION,
-        "config": config,
-        "rows": rows,
-        "episodes": per_episode,
-        "files": files,
-    }
-    if out_dir is not None:
-        ev.write_result_files(results, out_dir)
-    return results
+            rows.append(ev.summary_row(name, pol, episodes, metrics_list, UVMS_METRICS))
+    return ev.results_document(
+        scen_names, policies, episodes, seed, overrides, out_dir, plots, UVMS_METRICS, configs, rows, per_episode,
+        files, system="uvms",
+    )  # fmt: skip
 
 
 def format_table(results: Mapping[str, Any]) -> str:
