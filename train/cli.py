@@ -127,7 +127,12 @@ def _eval_callback(config: dict[str, Any], run_dir: Path):
     # potential-based shaping reward is not a selection criterion: its (gamma - 1) sum(Phi)
     # term grows the longer a policy stays far from the target.
     eval_config = dict(config, env_kwargs=dict(config.get("env_kwargs", {}), reward="dense"))
-    eval_env = make_vec_env(eval_config, n_envs=1, seed=int(ev.get("seed", 1_000_000)), training=False)
+    # One team per evaluation episode, stepped as one batch; every evaluation re-seeds
+    # it to the same seeds (eval.seed .. eval.seed + episodes - 1), so successive
+    # evaluations compare policies on the same episodes (common random numbers).
+    n_episodes = int(ev.get("episodes", 2))
+    eval_seed = int(ev.get("seed", 1_000_000))
+    eval_env = make_vec_env(eval_config, n_envs=n_episodes, seed=eval_seed, training=False)
     n_vehicles = get_scenario(config["scenario"]).n_vehicles
 
     class SaveBest(BaseCallback):
@@ -136,11 +141,17 @@ def _eval_callback(config: dict[str, Any], run_dir: Path):
             checkpoints.save_vecnormalize(_vecnormalize_of(self.model.get_env()), run_dir / "best_vecnormalize.pkl")
             return True
 
+    class SameSeedsEval(EvalCallback):
+        def _on_step(self) -> bool:
+            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                self.eval_env.seed(eval_seed)
+            return super()._on_step()
+
     n_envs = int(config["n_envs"]) * n_vehicles
-    return EvalCallback(
+    return SameSeedsEval(
         eval_env,
         callback_on_new_best=SaveBest(),
-        n_eval_episodes=int(ev.get("episodes", 2)) * n_vehicles,
+        n_eval_episodes=n_episodes * n_vehicles,
         eval_freq=max(1, int(ev.get("freq", 50_000)) // n_envs),
         log_path=str(run_dir),
         deterministic=True,
