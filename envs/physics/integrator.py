@@ -51,8 +51,9 @@ def acceleration(
     current: CurrentFn | None = None,
     t: float = 0.0,
 ) -> Array:
-    """Body acceleration ``nu_dot (..., 6)`` of the plant for packed states ``x (..., 13)``."""
-    return state_derivative(params, x, tau, current, t)[..., VELOCITY]
+    """Body acceleration ``nu_dot (..., 6)`` of the plant for packed states ``x (..., 13)``
+    (a new array that the caller owns)."""
+    return np.ascontiguousarray(state_derivative(params, x, tau, current, t)[..., VELOCITY])
 
 
 def state_derivative(
@@ -62,7 +63,10 @@ def state_derivative(
     current: CurrentFn | None = None,
     t: float = 0.0,
 ) -> Array:
-    """``x_dot (..., 13)`` for packed states ``x (..., 13)`` and forces ``tau (..., 6)``."""
+    """``x_dot (..., 13)`` for packed states ``x (..., 13)`` and forces ``tau (..., 6)``.
+
+    The result is a new array that the caller owns: the kernel computes into this
+    thread's workspace, and the next call would overwrite a view of it."""
     shape = x.shape[:-1]
     xf = np.ascontiguousarray(x.reshape(-1, 13).T)
     tf = np.broadcast_to(tau, (*shape, 6)).reshape(-1, 6).T
@@ -71,7 +75,9 @@ def state_derivative(
     ws = kernel.workspace(xf.shape[1], current_cf is not None)
     kernel.load(ws, xf, tf)
     out = kernel.derivative(ws, ws.x, ws.k[0], None if current_cf is None else current_cf(t))
-    return out[:, : ws.m].T.reshape(*shape, 13)
+    result = np.empty((*shape, 13))
+    result.reshape(-1, 13)[...] = out[:, : ws.m].T
+    return result
 
 
 def rk4_step(

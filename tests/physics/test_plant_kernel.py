@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from shoal.envs.physics import VEHICLE_MODELS, ConstantCurrent, SinusoidalCurrent, get_vehicle, lhs, rk4_step
+from shoal.envs.physics import acceleration as kernel_acceleration
 from shoal.envs.physics import state_derivative as kernel_derivative
 from shoal.envs.physics.dynamics import body_current_cf
 from shoal.envs.physics.plant import BLOCK
@@ -92,6 +93,52 @@ def test_returned_states_do_not_alias_the_workspace():
     kept = first.copy()
     rk4_step(params, x * 0.5, np.ones((4, 6)), 0.05)
     np.testing.assert_array_equal(first, kept)
+
+
+@pytest.mark.parametrize("current", [None, ConstantCurrent([0.2, -0.1, 0.05])])
+@pytest.mark.parametrize("batch", [(4,), (2, 3)])
+def test_derivative_and_acceleration_results_are_owned_by_the_caller(batch, current):
+    """A held result of ``state_derivative`` / ``acceleration`` is not changed by the next call
+    with the same batch size (both used to be views into the per-thread workspace)."""
+    params = get_vehicle("odin")
+    rng = np.random.default_rng(5)
+    n = int(np.prod(batch))
+    x1, x2 = (random_packed(rng, n).reshape(*batch, 13) for _ in range(2))
+    tau1, tau2 = (rng.normal(size=(*batch, 6)) * 20 for _ in range(2))
+    d1 = kernel_derivative(params, x1, tau1, current)
+    a1 = kernel_acceleration(params, x1, tau1, current)
+    kept_d, kept_a = d1.copy(), a1.copy()
+    kernel_derivative(params, x2, tau2, current)
+    kernel_acceleration(params, x2, tau2, current)
+    rk4_step(params, x2, tau2, 0.05, current)
+    np.testing.assert_array_equal(d1, kept_d)
+    np.testing.assert_array_equal(a1, kept_a)
+    np.testing.assert_array_equal(a1, kept_d[..., 7:])
+    for arr in (d1, a1):
+        assert arr.flags.owndata and arr.flags.writeable and arr.flags.c_contiguous
+
+
+@pytest.mark.parametrize("current", [None, SinusoidalCurrent()])
+def test_rk4_written_on_state_derivative_matches_step(current):
+    """A textbook RK4 on the public derivative reproduces ``rk4_step`` (to round-off: the
+    stage arithmetic is ordered differently)."""
+    params = get_vehicle("odin")
+    rng = np.random.default_rng(6)
+    x = random_packed(rng, 6)
+    x[:, 3:7] /= np.linalg.norm(x[:, 3:7], axis=1, keepdims=True)
+    tau = rng.normal(size=(6, 6)) * 20
+    dt, t = 0.05, 0.7
+
+    def f(y, ti):
+        return kernel_derivative(params, y, tau, current, ti)
+
+    k1 = f(x, t)
+    k2 = f(x + 0.5 * dt * k1, t + 0.5 * dt)
+    k3 = f(x + 0.5 * dt * k2, t + 0.5 * dt)
+    k4 = f(x + dt * k3, t + dt)
+    y = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    y[:, 3:7] /= np.linalg.norm(y[:, 3:7], axis=1, keepdims=True)
+    np.testing.assert_allclose(y, rk4_step(params, x, tau, dt, current, t), rtol=0, atol=1e-12)
 
 
 def test_threads_do_not_share_workspaces():
