@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from shoal.envs.physics.validation import reject_unknown
 from shoal.envs.uvms_scenarios import UVMSScenario, make_uvms_scenario
 from shoal.envs.uvms_sim import simulate_uvms
 
@@ -218,8 +219,7 @@ def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[di
             if not 0.0 <= mismatch < 1.0:
                 raise ValueError(f"--set model_mismatch: expected 0 <= value < 1, got {value!r}")
             continue
-        if key not in valid:
-            raise ValueError(f"unknown override {key!r} for {base}; valid keys: {[*valid, 'model_mismatch']}")
+        reject_unknown(f"UVMS scenario {base!r}", [key], [*valid, "model_mismatch"], what="keys")
         v = _parse_value(key, value)
         if key in ("duration", "control_dt", "sigma_r") and v <= 0:
             raise ValueError(f"--set {key}: must be positive, got {value!r}")

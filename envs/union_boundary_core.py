@@ -75,6 +75,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .physics.state import VehicleState
+from .physics.validation import UnknownKeywordError
 from .tasks.scenarios import Scenario, get_scenario
 from .world import MultiAUVWorld
 
@@ -188,7 +189,7 @@ class UnionBoundaryCore:
         scenario: a :class:`Scenario` or registered name.
         n_envs: batch size ``B``.
         scenario_overrides: fields replaced in the scenario (validated by
-            :func:`get_scenario`, unknown names raise ``ValueError``).
+            :func:`get_scenario`; an unknown one raises ``UnknownKeywordError``, a ``TypeError``).
         reward: ``"shaped"`` or ``"dense"`` (see the module docstring).
         team_reward: every vehicle gets its environment's mean reward.
         residual: add the analytic controller's force to the scaled action.
@@ -224,10 +225,8 @@ class UnionBoundaryCore:
     ) -> None:
         try:
             self.scenario = get_scenario(scenario, **(scenario_overrides or {}))
-        except ValueError as exc:
-            if "unknown scenario field" in str(exc):
-                raise ValueError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
-            raise
+        except UnknownKeywordError as exc:
+            raise UnknownKeywordError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
         if reward not in REWARDS:
             raise ValueError(f"reward: expected one of {REWARDS}, got {reward!r}")
         for name, value in (

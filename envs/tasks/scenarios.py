@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ..physics.validation import reject_unknown
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .task import UnionBoundaryTask
 from .trajectories import Line
@@ -223,9 +224,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
         data = dict(data)
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ValueError(f"Scenario: unknown fields {sorted(unknown)}")
+        reject_unknown("Scenario.from_dict()", data, (f.name for f in fields(cls)), what="fields")
         if "boundaries" in data:
             data["boundaries"] = tuple(
                 b if isinstance(b, BoundarySpec) else BoundarySpec(**_tupled(b))
@@ -235,12 +234,10 @@ class Scenario:
 
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A validated copy with fields replaced; string values (``--set key=value``) are
-        parsed as JSON where that gives the field's type. Unknown keys raise listing the
-        valid ones."""
-        valid = {f.name: f for f in fields(self)}
-        unknown = sorted(set(overrides) - set(valid))
-        if unknown:
-            raise ValueError(f"unknown scenario field(s) {unknown}; valid fields: {sorted(valid)}")
+        parsed as JSON where that gives the field's type. Unknown keys raise
+        :class:`~shoal.envs.physics.validation.UnknownKeywordError` (a ``TypeError`` and a
+        ``ValueError``) listing the valid ones."""
+        reject_unknown(f"scenario {self.name!r}", overrides, (f.name for f in fields(self)), what="fields")
         parsed = {k: _parse_value(k, v, getattr(self, k)) for k, v in overrides.items()}
         data = self.to_dict()
         data.update(parsed)
@@ -361,7 +358,9 @@ def list_scenarios() -> list[str]:
 def get_scenario(name: str, **overrides: Any) -> Scenario:
     """A registered scenario by name, with optional field overrides.
 
-    Raises ``ValueError`` listing the known names (or the valid fields) otherwise.
+    Raises ``ValueError`` listing the known names for an unknown name, and
+    :class:`~shoal.envs.physics.validation.UnknownKeywordError` (a ``TypeError`` that is
+    also a ``ValueError``) listing the valid fields for an unknown override.
     """
     if isinstance(name, Scenario):
         base = name

@@ -1,0 +1,81 @@
+"""Input validation shared by every layer: one error for unknown keywords, one set of
+number checks (pure Python and numpy; no gymnasium).
+
+Errors name the owner and the field (``"VehicleParams.mass: must be finite and > 0, got
+-1.0"``) and are raised before any work is done.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+
+class UnknownKeywordError(TypeError, ValueError):
+    """An unknown keyword argument (scenario field, env option, ``gym.make`` kwarg).
+
+    A ``TypeError``, as Python raises for a function's unknown keyword (clients such as
+    TorchRL's ``GymEnv`` probe optional keywords like ``frameskip`` and catch exactly
+    that), and a ``ValueError`` for callers written against shoal's earlier error.
+    The message contains Python's own phrase ``unexpected keyword argument 'NAME'``.
+    """
+
+
+def reject_unknown(
+    owner: str, given: Iterable[str], valid: Iterable[str], hint: str = "", what: str = "keywords"
+) -> None:
+    """Raise :class:`UnknownKeywordError` if ``given`` holds names not in ``valid``.
+
+    Args:
+        owner: what was called (``"get_scenario('ismail2012')"``, ``"UnionBoundaryEnv()"``).
+        given: the keyword names passed.
+        valid: the accepted names (listed in the message).
+        hint: appended to the message (e.g. the other kind of accepted names).
+        what: what the valid names are called in the message (``"fields"``, ``"keys"``).
+    """
+    valid = set(valid)
+    unknown = sorted(set(given) - valid)
+    if unknown:
+        phrases = ", ".join(f"unexpected keyword argument {k!r}" for k in unknown)
+        extra = f"; {hint}" if hint else ""
+        raise UnknownKeywordError(f"{owner} got an {phrases}; valid {what}: {sorted(valid)}{extra}")
+
+
+def real_number(owner: str, name: str, value: Any) -> float:
+    """``value`` as a finite float; ``ValueError`` naming ``owner.name`` otherwise."""
+    if isinstance(value, bool):
+        raise ValueError(f"{owner}.{name}: must be a real number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{owner}.{name}: must be a real number, got {value!r}") from exc
+    if not math.isfinite(v):
+        raise ValueError(f"{owner}.{name}: must be finite, got {value!r}")
+    return v
+
+
+def positive_number(owner: str, name: str, value: Any) -> float:
+    """``value`` as a finite float ``> 0``; ``ValueError`` naming ``owner.name`` otherwise."""
+    v = real_number(owner, name, value)
+    if v <= 0.0:
+        raise ValueError(f"{owner}.{name}: must be finite and > 0, got {value!r}")
+    return v
+
+
+def non_negative_number(owner: str, name: str, value: Any) -> float:
+    """``value`` as a finite float ``>= 0``; ``ValueError`` naming ``owner.name`` otherwise."""
+    v = real_number(owner, name, value)
+    if v < 0.0:
+        raise ValueError(f"{owner}.{name}: must be finite and >= 0, got {value!r}")
+    return v
+
+
+def positive_numbers(owner: str, values: Mapping[str, Any]) -> dict[str, float]:
+    """:func:`positive_number` for every ``name -> value``; returns the floats."""
+    return {name: positive_number(owner, name, v) for name, v in values.items()}
+
+
+def non_negative_numbers(owner: str, values: Mapping[str, Any]) -> dict[str, float]:
+    """:func:`non_negative_number` for every ``name -> value``; returns the floats."""
+    return {name: non_negative_number(owner, name, v) for name, v in values.items()}
