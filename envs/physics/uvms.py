@@ -87,6 +87,7 @@ from scipy.linalg.lapack import dgesv as _dgesv
 from . import dynamics as dyn
 from .params import GRAVITY, SEAWATER_DENSITY, VehicleParams
 from .rotations import quat_derivative_cf, quat_normalize, quat_to_rot, rot_cf
+from .vehicle_models import lamb_k_factors
 
 Array = NDArray[np.float64]
 
@@ -144,26 +145,6 @@ def STATE_LAYOUT(n_links: int) -> dict[str, slice]:
 
 
 # ============================================================================ parameters
-
-
-def lamb_k_factors(a: float, b: float) -> tuple[float, float, float]:
-    """Lamb's added-mass k-factors ``(k1, k2, k')`` of a prolate spheroid, semi-axes ``a > b``.
-
-    ``e = sqrt(1 - (b/a)^2)``, ``alpha0 = 2 (1 - e^2)/e^3 (ln((1+e)/(1-e))/2 - e)``,
-    ``beta0 = 1/e^2 - (1 - e^2)/(2 e^3) ln((1+e)/(1-e))``, ``k1 = alpha0/(2 - alpha0)``,
-    ``k2 = beta0/(2 - beta0)``, ``k' = e^4 (beta0 - alpha0) / ((2 - e^2)(2 e^2 - (2 - e^2)(beta0 - alpha0)))``
-    (Fossen; reproduces the REMUS 100 factors of ``VEHICLES.md``).
-    """
-    if not (a > b > 0):
-        raise ValueError(f"lamb_k_factors: need a > b > 0, got a={a}, b={b}")
-    e = math.sqrt(1.0 - (b / a) ** 2)
-    log = math.log((1.0 + e) / (1.0 - e))
-    alpha0 = 2.0 * (1.0 - e * e) / e**3 * (0.5 * log - e)
-    beta0 = 1.0 / e**2 - (1.0 - e * e) / (2.0 * e**3) * log
-    k1 = alpha0 / (2.0 - alpha0)
-    k2 = beta0 / (2.0 - beta0)
-    kp = e**4 * (beta0 - alpha0) / ((2.0 - e * e) * (2.0 * e * e - (2.0 - e * e) * (beta0 - alpha0)))
-    return k1, k2, kp
 
 
 def ellipsoid_vehicle(

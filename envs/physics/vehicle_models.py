@@ -110,6 +110,27 @@ def bluerov2_heavy(max_thrust: float = 40.0) -> VehicleParams:
     )
 
 
+def lamb_k_factors(a: float, b: float) -> tuple[float, float, float]:
+    """Lamb's added-mass k-factors ``(k1, k2, k')`` of a prolate spheroid, semi-axes ``a > b``.
+
+    ``e = sqrt(1 - (b/a)^2)``, ``alpha0 = 2 (1 - e^2)/e^3 (ln((1+e)/(1-e))/2 - e)``,
+    ``beta0 = 1/e^2 - (1 - e^2)/(2 e^3) ln((1+e)/(1-e))``, ``k1 = alpha0/(2 - alpha0)``,
+    ``k2 = beta0/(2 - beta0)``, ``k' = e^4 (beta0 - alpha0) / ((2 - e^2)(2 e^2 - (2 - e^2)(beta0 - alpha0)))``
+    (Fossen, *Handbook of Marine Craft Hydrodynamics*; exact, where ``VEHICLES.md`` prints
+    the REMUS 100 factors to five digits). Used by :func:`remus100` and the UVMS ellipsoid vehicle.
+    """
+    if not (a > b > 0):
+        raise ValueError(f"lamb_k_factors: need a > b > 0, got a={a}, b={b}")
+    e = math.sqrt(1.0 - (b / a) ** 2)
+    log = math.log((1.0 + e) / (1.0 - e))
+    alpha0 = 2.0 * (1.0 - e * e) / e**3 * (0.5 * log - e)
+    beta0 = 1.0 / e**2 - (1.0 - e * e) / (2.0 * e**3) * log
+    k1 = alpha0 / (2.0 - alpha0)
+    k2 = beta0 / (2.0 - beta0)
+    kp = e**4 * (beta0 - alpha0) / ((2.0 - e * e) * (2.0 * e * e - (2.0 - e * e) * (beta0 - alpha0)))
+    return k1, k2, kp
+
+
 def remus100(
     cross_flow_drag: float = 1.1, tau_max: ArrayLike = (50.0, 50.0, 50.0, 10.0, 20.0, 20.0)
 ) -> VehicleParams:
@@ -130,7 +151,7 @@ def remus100(
     mass = 4.0 / 3.0 * math.pi * rho * a * b**2
     ix = 0.4 * mass * b**2
     iy = 0.2 * mass * (a**2 + b**2)
-    k1, k2, kp = 0.02704, 0.94870, 0.85065
+    k1, k2, kp = lamb_k_factors(a, b)  # VEHICLES.md prints 0.02704, 0.94870, 0.85065
     added = np.diag([mass * k1, mass * k2, mass * k2, 0.3 * ix, kp * iy, kp * iy])
     r_g = np.array([0.0, 0.0, 0.02])
     params_mass = VehicleParams(

@@ -104,3 +104,30 @@ def test_gauss_markov_is_seeded_and_stationary():
     assert 0.07 < a.std() < 0.13
     with pytest.raises(ValueError, match="time_constant"):
         GaussMarkovCurrent(time_constant=0.0)
+
+
+def test_remus100_added_mass_uses_exact_lamb_k_factors():
+    """Lamb's k-factors from the ellipsoid integrals (quadrature, independent of the closed
+    form): REMUS 100's added mass is exact, not the five digits of VEHICLES.md."""
+    from scipy.integrate import quad
+
+    from shoal.envs.physics.vehicle_models import lamb_k_factors
+
+    a, b = 0.8, 0.095  # L = 1.6 m, D = 0.19 m
+
+    def integral(f):
+        return a * b * b * quad(f, 0, np.inf, epsabs=0, epsrel=1e-13)[0]
+
+    alpha0 = integral(lambda u: 1.0 / ((a * a + u) ** 1.5 * (b * b + u)))
+    beta0 = integral(lambda u: 1.0 / ((a * a + u) ** 0.5 * (b * b + u) ** 2))
+    e2 = 1.0 - (b / a) ** 2
+    k1, k2 = alpha0 / (2 - alpha0), beta0 / (2 - beta0)
+    kp = e2**2 * (beta0 - alpha0) / ((2 - e2) * (2 * e2 - (2 - e2) * (beta0 - alpha0)))
+    np.testing.assert_allclose(lamb_k_factors(a, b), (k1, k2, kp), rtol=1e-10)
+    remus = get_vehicle("remus100")
+    ix, iy = np.diag(remus.inertia)[:2]
+    want = np.array([remus.mass * k1, remus.mass * k2, remus.mass * k2, 0.3 * ix, kp * iy, kp * iy])
+    np.testing.assert_allclose(np.diag(remus.added_mass), want, rtol=1e-10)
+    # VEHICLES.md's printed factors agree to their five digits only
+    np.testing.assert_allclose((k1, k2, kp), (0.02704, 0.94870, 0.85065), rtol=2e-4)
+    assert abs(k1 / 0.02704 - 1) > 1e-7
