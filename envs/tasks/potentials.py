@@ -22,17 +22,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .regions import (
-    Ellipsoid,
-    Region,
-    Sphere,
-    _array,
-    _as_tuple,
-    _positive,
-    band_form,
-    band_terms,
-    check_offset,
-)
+from .bands import band_form, band_terms
+from .region_base import Region, _array, _as_tuple, _positive, check_offset
+from .round_regions import Ellipsoid, Sphere
 from .trajectories import _ramp
 
 __all__ = [

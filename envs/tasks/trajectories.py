@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .regions import _array, _as_tuple, _axes_pair, _positive, _real
+from .region_base import _array, _as_tuple, _axes_pair, _positive, _real
 
 __all__ = [
     "Circle",
