@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.envs.physics.validation import reject_unknown
+from shoal.envs.physics.validation import real_number, reject_unknown
 from shoal.envs.uvms_scenarios import UVMSScenario, make_uvms_scenario
 from shoal.envs.uvms_sim import simulate_uvms
 
@@ -198,13 +198,7 @@ def _parse_value(key: str, value: Any) -> Any:
         if text in ("0", "false", "no", "off"):
             return False
         raise ValueError(f"--set {key}: expected true/false, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"--set {key}: expected a number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise ValueError(f"--set {key}: must be finite, got {value!r}")
-    return v
+    return real_number("", f"--set {key}", value)
 
 
 def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[dict, dict, float]:

@@ -75,7 +75,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .physics.state import VehicleState
-from .physics.validation import UnknownKeywordError
+from .physics.validation import UnknownKeywordError, non_negative_numbers, positive_number
 from .tasks.scenarios import Scenario, get_scenario
 from .world import MultiAUVWorld
 
@@ -229,18 +229,12 @@ class UnionBoundaryCore:
             raise UnknownKeywordError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
         if reward not in REWARDS:
             raise ValueError(f"reward: expected one of {REWARDS}, got {reward!r}")
-        for name, value in (
-            ("residual_scale", residual_scale),
-            ("on_boundary_bonus", on_boundary_bonus),
-            ("effort_weight", effort_weight),
-            ("collision_penalty", collision_penalty),
-        ):
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {value}")
+        terms = {"residual_scale": residual_scale, "on_boundary_bonus": on_boundary_bonus,
+                 "effort_weight": effort_weight, "collision_penalty": collision_penalty}  # fmt: skip
+        non_negative_numbers("", terms)
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma: must be in (0, 1], got {gamma}")
-        if not (math.isfinite(p0) and p0 > 0):
-            raise ValueError(f"p0: must be positive and finite, got {p0}")
+        positive_number("", "p0", p0)
         if not max_offset > 0:
             raise ValueError(f"max_offset: must be > 0, got {max_offset}")
         if int(n_neighbours) != n_neighbours or n_neighbours < 0:

@@ -15,18 +15,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .validation import finite_array
+
 Array = NDArray[np.float64]
 SaturationMode = Literal["clip", "scale"]
-
-
-def _as_readonly(a: ArrayLike, name: str, shape: tuple[int | None, ...]) -> Array:
-    arr = np.array(a, dtype=float)
-    if arr.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, arr.shape, strict=False)):
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: contains non-finite values")
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True)
@@ -96,8 +88,8 @@ class ThrusterLayout:
     names: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
-        a = _as_readonly(self.allocation, "ThrusterLayout.allocation", (6, None))
-        m = _as_readonly(self.max_thrust, "ThrusterLayout.max_thrust", (a.shape[1],))
+        a = finite_array("ThrusterLayout", "allocation", self.allocation, (6, None), readonly=True)
+        m = finite_array("ThrusterLayout", "max_thrust", self.max_thrust, (a.shape[1],), readonly=True)
         if np.any(m <= 0):
             raise ValueError("ThrusterLayout.max_thrust: every limit must be positive")
         if np.linalg.matrix_rank(a) < 6:

@@ -1,5 +1,5 @@
 """Input validation shared by every layer: one error for unknown keywords, one set of
-number checks (pure Python and numpy; no gymnasium).
+number and array checks (pure Python and numpy; no gymnasium).
 
 Errors name the owner and the field (``"VehicleParams.mass: must be finite and > 0, got
 -1.0"``) and are raised before any work is done.
@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 
 class UnknownKeywordError(TypeError, ValueError):
@@ -42,16 +45,21 @@ def reject_unknown(
         raise UnknownKeywordError(f"{owner} got an {phrases}; valid {what}: {sorted(valid)}{extra}")
 
 
+def _label(owner: str, name: str) -> str:
+    return f"{owner}.{name}" if owner else name
+
+
 def real_number(owner: str, name: str, value: Any) -> float:
-    """``value`` as a finite float; ``ValueError`` naming ``owner.name`` otherwise."""
-    if isinstance(value, bool):
-        raise ValueError(f"{owner}.{name}: must be a real number, got {value!r}")
+    """``value`` as a finite float; ``ValueError`` naming ``owner.name`` otherwise
+    (``owner=""``: the name alone)."""
+    if isinstance(value, bool | np.bool_):
+        raise ValueError(f"{_label(owner, name)}: must be a real number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{owner}.{name}: must be a real number, got {value!r}") from exc
+        raise ValueError(f"{_label(owner, name)}: must be a real number, got {value!r}") from exc
     if not math.isfinite(v):
-        raise ValueError(f"{owner}.{name}: must be finite, got {value!r}")
+        raise ValueError(f"{_label(owner, name)}: must be finite, got {value!r}")
     return v
 
 
@@ -59,7 +67,7 @@ def positive_number(owner: str, name: str, value: Any) -> float:
     """``value`` as a finite float ``> 0``; ``ValueError`` naming ``owner.name`` otherwise."""
     v = real_number(owner, name, value)
     if v <= 0.0:
-        raise ValueError(f"{owner}.{name}: must be finite and > 0, got {value!r}")
+        raise ValueError(f"{_label(owner, name)}: must be finite and > 0, got {value!r}")
     return v
 
 
@@ -67,7 +75,7 @@ def non_negative_number(owner: str, name: str, value: Any) -> float:
     """``value`` as a finite float ``>= 0``; ``ValueError`` naming ``owner.name`` otherwise."""
     v = real_number(owner, name, value)
     if v < 0.0:
-        raise ValueError(f"{owner}.{name}: must be finite and >= 0, got {value!r}")
+        raise ValueError(f"{_label(owner, name)}: must be finite and >= 0, got {value!r}")
     return v
 
 
@@ -79,3 +87,26 @@ def positive_numbers(owner: str, values: Mapping[str, Any]) -> dict[str, float]:
 def non_negative_numbers(owner: str, values: Mapping[str, Any]) -> dict[str, float]:
     """:func:`non_negative_number` for every ``name -> value``; returns the floats."""
     return {name: non_negative_number(owner, name, v) for name, v in values.items()}
+
+
+def finite_array(
+    owner: str, name: str, value: Any, shape: tuple[int | None, ...], readonly: bool = False
+) -> NDArray[np.float64]:
+    """``value`` as a new finite float array of ``shape`` (``None``: any size >= 1 on that
+    axis), read-only if asked; ``ValueError`` naming ``owner.name`` otherwise."""
+    label = _label(owner, name)
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{label}: must be a numeric array, got {value!r}") from exc
+    fits = a.ndim == len(shape) and all(
+        (s is None and n >= 1) or n == s for n, s in zip(a.shape, shape, strict=False)
+    )
+    if not fits:
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{label}: expected shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{label}: contains non-finite values")
+    if readonly:
+        a.setflags(write=False)
+    return a

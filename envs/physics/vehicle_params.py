@@ -9,7 +9,6 @@ laid out in :mod:`shoal.envs.physics.dynamics` (``THETA_LAYOUT``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -18,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .rotations import skew
 from .thrusters import ThrusterLayout
+from .validation import finite_array, positive_numbers
 
 Array = NDArray[np.float64]
 
@@ -28,13 +28,7 @@ SEAWATER_DENSITY = 1025.0
 
 
 def _field_array(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
-    arr = np.array(value, dtype=float)
-    if arr.shape != shape:
-        raise ValueError(f"VehicleParams.{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"VehicleParams.{name}: contains non-finite values")
-    arr.setflags(write=False)
-    return arr
+    return finite_array("VehicleParams", name, value, shape, readonly=True)
 
 
 def _positive_definite(a: Array) -> bool:
@@ -80,10 +74,8 @@ class VehicleParams:
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
-        for scalar in ("mass", "volume", "rho", "gravity"):
-            v = float(getattr(self, scalar))
-            if not math.isfinite(v) or v <= 0:
-                raise ValueError(f"VehicleParams.{scalar}: must be finite and positive, got {v}")
+        scalars = positive_numbers("VehicleParams", {k: getattr(self, k) for k in ("mass", "volume", "rho", "gravity")})
+        for scalar, v in scalars.items():
             object.__setattr__(self, scalar, v)
         inertia = _field_array(self.inertia, "inertia", (3, 3))
         if not np.allclose(inertia, inertia.T) or not _positive_definite(inertia):

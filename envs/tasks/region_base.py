@@ -10,28 +10,17 @@ from typing import Any
 
 import numpy as np
 
+from ..physics.validation import finite_array, positive_number, real_number
+
 _EYE3 = np.eye(3)
 # _AXIS_OUTER[k] = e_k e_k^T, the Hessian pattern of a function of d_k alone.
 _AXIS_OUTER = np.einsum("ki,kj->kij", _EYE3, _EYE3)
 
 # --------------------------------------------------------------------------- validation
 
-
-def _real(owner: str, name: str, x: Any) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{owner}.{name} must be a real number; got {x!r}") from exc
-    if not np.isfinite(v):
-        raise ValueError(f"{owner}.{name} must be finite; got {x!r}")
-    return v
-
-
-def _positive(owner: str, name: str, x: Any) -> float:
-    v = _real(owner, name, x)
-    if v <= 0.0:
-        raise ValueError(f"{owner}.{name} must be > 0; got {x!r}")
-    return v
+#: The shared checks of :mod:`shoal.envs.physics.validation` under the names the regions use.
+_real = real_number
+_positive = positive_number
 
 
 def _flag(owner: str, name: str, x: Any) -> bool:
@@ -42,17 +31,7 @@ def _flag(owner: str, name: str, x: Any) -> bool:
 
 def _array(owner: str, name: str, x: Any, shape: tuple[int | None, ...]) -> np.ndarray:
     """Finite float array with the given shape (``None`` = any size >= 1)."""
-    try:
-        a = np.array(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{owner}.{name} must be a numeric array; got {x!r}") from exc
-    ok = a.ndim == len(shape) and all((s is None and n >= 1) or n == s for n, s in zip(a.shape, shape, strict=False))
-    if not ok:
-        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-        raise ValueError(f"{owner}.{name} must have shape {want}; got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{owner}.{name} must be finite; got {x!r}")
-    return a
+    return finite_array(owner, name, x, shape)
 
 
 def _as_tuple(a: np.ndarray) -> Any:
