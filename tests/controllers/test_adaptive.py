@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from shoal.controllers import AdaptiveBoundaryController, lyapunov_value, make_controller
 from shoal.envs.physics import VehicleState, get_vehicle
-from shoal.envs.physics.dynamics import regressor
+from shoal.envs.physics.dynamics import PAPER_THETA_NAMES, regressor
 from shoal.envs.tasks.scenarios import get_scenario
 from shoal.envs.world import MultiAUVWorld
 
@@ -63,35 +63,61 @@ def test_lyapunov_non_increasing_from_random_starts(seed):
 @given(
     st.lists(st.floats(-5, 5), min_size=3, max_size=3),
     st.lists(st.floats(-0.8, 0.8), min_size=3, max_size=3),
-    st.lists(st.floats(-2, 2), min_size=6, max_size=6),
+    st.lists(st.floats(-0.5, 0.5), min_size=3, max_size=3),
+    st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3),
 )
-def test_tau_finite_and_bounded(pos, euler, vel):
+def test_tau_within_thruster_reach_in_the_operating_envelope(pos, euler, vel, rate):
+    """Anywhere within 5 m of the target, at any attitude within 0.8 rad and at speeds up
+    to 0.5 m/s and 0.2 rad/s (the tuned law bounds the potential part of the reference
+    velocity at 0.3 m/s), the commanded force stays within what ODIN's eight thrusters
+    can deliver on every axis (``tau_max``: 212 N surge/sway, 300 N heave, 63-89 N m)."""
     sc = get_scenario("ismail2012")
-    ctrl = AdaptiveBoundaryController.from_scenario(sc, get_vehicle("odin"))
+    odin = get_vehicle("odin")
+    ctrl = AdaptiveBoundaryController.from_scenario(sc, odin)
     ctrl.reset((1, 4))
     state = VehicleState.from_fields(
-        np.tile(pos, (1, 4, 1)), euler=np.tile(euler, (1, 4, 1)), velocity=np.tile(vel, (1, 4, 1))
+        np.tile(pos, (1, 4, 1)), euler=np.tile(euler, (1, 4, 1)), velocity=np.tile([*vel, *rate], (1, 4, 1))
     )
-    ref = MultiAUVWorld(sc).reference()
-    tau = ctrl(state, ref, np.zeros(1))
+    tau = ctrl(state, MultiAUVWorld(sc).reference(), np.zeros(1))
     assert np.all(np.isfinite(tau))
-    assert np.max(np.abs(tau)) < 5e3  # normalised potential and bounded reference speed
+    assert np.all(np.abs(tau) <= odin.thrusters.tau_max)
 
 
-def test_adaptation_moves_estimate_against_regressor():
-    sc = get_scenario("ismail2012-mismatch")
+def _heavy_nominal_run(adaptation_gain):
+    """30 s of ``ismail2012`` with a nominal model 2 % too heavy (net weight ``W - B`` off by
+    23 N) and 30 % short of linear damping; returns (world, controller, theta_hat(0), theta_true)."""
+    sc = get_scenario("ismail2012", adaptation_gain=adaptation_gain, duration=30.0)
     world = MultiAUVWorld(sc)
     world.reset([0])
-    ctrl = make_controller("adaptive", sc, world.plant)
-    ctrl.reset(world.batch_shape, nominal=world.nominal)
+    plant = world.plant
+    nominal = plant.with_updates(mass=1.02 * plant.mass, damping_linear=0.7 * plant.damping_linear)
+    ctrl = make_controller("adaptive", sc, nominal)
+    ctrl.reset(world.batch_shape, nominal=[nominal])
     theta0 = ctrl.theta_hat.copy()
-    np.testing.assert_allclose(theta0[0, 0], world.nominal[0].theta("paper"))
-    state, ref = world.measure(), world.reference()
-    ctrl(state, ref, world.time)
-    d = ctrl.diagnostics
-    y = regressor(state, d["nu_r"], np.zeros_like(d["nu_r"]), "paper")  # shape check only
-    assert y.shape[-1] == theta0.shape[-1]
-    assert not np.allclose(ctrl.theta_hat, theta0)
+    np.testing.assert_allclose(theta0[0, 0], nominal.theta(ctrl.structure))
+    for _ in range(sc.max_steps):
+        world.step(ctrl(world.measure(), world.reference(), world.time))
+    return world, ctrl, theta0, plant.theta(ctrl.structure)
+
+
+def test_adaptation_learns_the_identifiable_parameters_in_a_mismatch_run():
+    """The net weight ``W - B`` is identifiable while the vehicles hold their slots (its
+    regressor column is ``-R_33``, about -1, at every step): the adaptation [A 25] must move
+    its estimate toward the truth, and with it the force the model predicts for holding
+    station, ``Y(eta, 0, 0) theta_hat``, toward the plant's; tracking must gain from it."""
+    world, ctrl, theta0, theta_true = _heavy_nominal_run(adaptation_gain=2.0)
+    net = PAPER_THETA_NAMES.index("W-B")
+    err0 = np.abs(theta0[..., net] - theta_true[net])
+    err1 = np.abs(ctrl.theta_hat[..., net] - theta_true[net])
+    assert np.all(err0 > 20.0) and np.all(err1 < 0.75 * err0)  # measured: 22.7 N -> 14.0-14.7 N
+    state = world.state
+    zero = np.zeros_like(state.velocity)
+    hold = regressor(state, zero, zero, ctrl.structure)  # (1, 4, 6, P): the static force
+    miss0 = np.linalg.norm(hold @ (theta0 - theta_true)[..., None], axis=(-2, -1))
+    miss1 = np.linalg.norm(hold @ (ctrl.theta_hat - theta_true)[..., None], axis=(-2, -1))
+    assert np.all(miss1 < 0.75 * miss0)
+    frozen, *_ = _heavy_nominal_run(adaptation_gain=0.0)
+    assert world.evaluate_task().union.max() < 0.5 * frozen.evaluate_task().union.max()
 
 
 def test_disturbances_degrade_but_oracle_and_pd_run():

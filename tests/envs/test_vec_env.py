@@ -117,7 +117,19 @@ def test_ppo_runs_on_vec_env():
     venv = UnionBoundaryVecEnv(2, duration=0.5, info_level="minimal")
     venv.seed(0)
     model = PPO("MlpPolicy", venv, n_steps=8, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
     model.learn(total_timesteps=128)
+    # 2 envs x 4 vehicles = 8 slots; two rollouts of 8 steps each: 128 agent-steps
+    assert model.n_envs == 8 and model.num_timesteps == 128
+    after = model.policy.state_dict()
+    assert any(not (before[k] == after[k]).all() for k in before), "PPO did not update the policy"
+    # the rollout saw the env's real rewards (finite, not all equal) and episode ends (10-step horizon)
+    rewards = model.rollout_buffer.rewards
+    assert rewards.shape == (8, 8) and np.all(np.isfinite(rewards)) and np.ptp(rewards) > 0
+    assert model.rollout_buffer.episode_starts.sum() >= 8
+    obs = venv.reset()
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (8, 6) and np.all(np.isfinite(action))
 
 
 def test_supersuit_vector_path():

@@ -135,6 +135,7 @@ def test_rotation_derivative_is_r_times_skew_omega():
     np.testing.assert_allclose(r_dot, s.rotation @ skew(s.angular_velocity), atol=1e-7)
 
 
+@pytest.mark.slow  # about 13 s; see test_quaternion_norm_stays_one_batched for the default run
 def test_quaternion_norm_stays_one_over_1e5_steps():
     p = get_vehicle("odin")
     s = VehicleState.from_fields(np.zeros((1, 3)), velocity=[[0.1, 0, 0, 0.5, -0.4, 0.9]])
@@ -142,6 +143,19 @@ def test_quaternion_norm_stays_one_over_1e5_steps():
     for _ in range(100):
         s = step(p, s, tau, 10.0, n_substeps=1000)  # 100 x 1000 = 1e5 RK4 steps of 0.01 s
         assert abs(np.linalg.norm(s.quaternion) - 1.0) < 1e-12
+
+
+def test_quaternion_norm_stays_one_batched():
+    """The fast companion of the slow 1e5-step check: 64 vehicles spinning about random axes,
+    1e4 steps each, norm within 1e-12 of one after every step block."""
+    p = get_vehicle("odin")
+    rng = np.random.default_rng(11)
+    vel = np.concatenate((rng.normal(size=(64, 3)) * 0.1, rng.normal(size=(64, 3))), axis=1)
+    s = VehicleState.from_fields(np.zeros((64, 3)), velocity=vel)
+    tau = rng.normal(size=(64, 6)) * 3.0
+    for _ in range(10):
+        s = step(p, s, tau, 10.0, n_substeps=1000)
+        assert np.max(np.abs(np.linalg.norm(s.quaternion, axis=-1) - 1.0)) < 1e-12
 
 
 def test_rk4_matches_solve_ivp():
