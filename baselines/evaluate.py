@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from shoal.envs.fileio import atomic_write_text
+from shoal.envs.tasks.randomization import describe_randomization
 from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
 
 from .metrics import METRICS, episode_metrics, summarise
@@ -367,6 +368,7 @@ _DISTURBANCES: dict[str, Any] = {
     "sensor_noise": 0.0,
     "thruster_fault": "none",
     "initial_position_noise": 0.0,
+    "plant_randomization": None,
 }
 
 
@@ -377,6 +379,8 @@ def _listing() -> str:
         dist = {k: getattr(sc, k) for k in _DISTURBANCES if getattr(sc, k) != _DISTURBANCES[k]}
         extra = f" [disturbances: {', '.join(f'{k}={v}' for k, v in dist.items())}]" if dist else ""
         lines.append(f"  {name}: {sc.description}{extra}")
+        drawn = describe_randomization(sc)
+        lines.append("    randomises: " + ("; ".join(drawn) if drawn else "nothing (deterministic)"))
     lines.append("policies:")
     lines.append("  adaptive: adaptive union-of-boundaries law of Ismail 2012 [A 19]-[A 25]")
     lines.append("  pd: PD toward the slot with nominal restoring-force compensation")

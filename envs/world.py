@@ -8,6 +8,10 @@ the same way (the VecEnv and the evaluation rely on it). Per environment and epi
 * initial positions (the scenario's, plus ``initial_position_noise`` Gaussian jitter);
 * the nominal model given to controllers (``model_mismatch``: each parameter group
   scaled by ``U[1 - m, 1 + m]``, one draw per environment and episode);
+* the true plant (``plant_randomization``: mass, added mass, damping and buoyancy drawn
+  within their bounds, after the nominal model; :attr:`MultiAUVWorld.plants`). With it,
+  each environment is stepped with its own plant (one kernel call per environment),
+  otherwise all ``B x N`` vehicles share one call, exactly as without the option;
 * the Gauss-Markov part of the current; sensor noise on the measurement.
 
 The RL envs and the evaluation both step this class; there is no other simulation loop.
@@ -73,6 +77,19 @@ def plant_for(scenario: Scenario) -> VehicleParams:
     return plant
 
 
+class _EnvCurrent:
+    """Environment ``b``'s slice of a batched current (values ``(B, 1, 3)`` or broadcastable)."""
+
+    def __init__(self, current: Current, b: int, n_envs: int) -> None:
+        self.current, self.b, self.n_envs = current, b, n_envs
+
+    def __call__(self, t):
+        return tuple(self._slice(np.asarray(v)) for v in self.current(t))
+
+    def _slice(self, v: Array) -> Array:
+        return v[self.b : self.b + 1] if v.ndim == 3 and v.shape[0] == self.n_envs else v
+
+
 @dataclass
 class StepResult:
     """What one world step reports: the force delivered to the plant ``(B, N, 6)`` and
@@ -107,6 +124,8 @@ class MultiAUVWorld:
         self.batch_shape = (self.n_envs, self.n_vehicles)
         self.rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n_envs)]
         self.nominal: list[VehicleParams] = [self.plant] * n_envs
+        #: The true plant of each environment (``self.plant`` unless the scenario randomises it).
+        self.plants: list[VehicleParams] = [self.plant] * n_envs
         self.state = VehicleState(np.zeros((*self.batch_shape, 13)))
         self.time = np.zeros(self.n_envs)
         self._reference_cache: tuple[Array, PoseReference] | None = None
@@ -115,6 +134,8 @@ class MultiAUVWorld:
         euler0 = scenario.initial_euler or ((0.0, 0.0, 0.0),) * self.n_vehicles
         self._initial_euler = np.asarray(euler0, dtype=float)
         self._started = False
+        randomization = scenario.plant_randomization
+        self._randomized = randomization is not None and randomization != type(randomization)()
 
     # ------------------------------------------------------------------ episodes
     def reset(self, seeds: list[int | None] | None = None) -> None:
@@ -144,6 +165,8 @@ class MultiAUVWorld:
                 if self.scenario.model_mismatch > 0
                 else self.plant
             )
+            if self._randomized:
+                self.plants[b] = self.scenario.plant_randomization.sample(self.plant, rng)
             self.time[b] = 0.0
             self._reference_cache = None
             self.steps[b] = 0
@@ -210,15 +233,16 @@ class MultiAUVWorld:
         """Advance every environment by one control period with ``tau`` held (N, N m)."""
         tau = check_force(tau, self.batch_shape)
         result = self.realise(tau)
-        self.state = advance(  # tau checked above, dt by the scenario
-            self.plant,
-            self.state,
-            result.tau_applied,
-            self.dt,
-            self.current,
-            self.time[:, None, None],
-            self.scenario.n_substeps,
-        )
+        time, n_sub = self.time[:, None, None], self.scenario.n_substeps
+        if not self._randomized:  # tau checked above, dt by the scenario
+            self.state = advance(self.plant, self.state, result.tau_applied, self.dt, self.current, time, n_sub)
+        else:  # one plant per environment
+            data = np.empty_like(self.state.data)
+            for b, plant in enumerate(self.plants):
+                current = None if self.current is None else _EnvCurrent(self.current, b, self.n_envs)
+                one = VehicleState(self.state.data[b : b + 1])
+                data[b] = advance(plant, one, result.tau_applied[b : b + 1], self.dt, current, time, n_sub).data[0]
+            self.state = VehicleState(data)
         if self.current is not None:
             self.current.advance(self.dt)
         self.time = self.time + self.dt

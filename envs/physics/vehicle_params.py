@@ -9,6 +9,7 @@ laid out in :mod:`shoal.envs.physics.dynamics` (``THETA_LAYOUT``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -173,6 +174,52 @@ class VehicleParams:
 
     def with_updates(self, **changes: object) -> VehicleParams:
         """A validated copy with some fields replaced."""
+        return replace(self, **changes)
+
+    def randomized(
+        self,
+        rng: np.random.Generator,
+        mass: float = 0.0,
+        added_mass: float = 0.0,
+        damping: float = 0.0,
+        buoyancy: float = 0.0,
+    ) -> VehicleParams:
+        """A copy of this (true) model with its physical parameters drawn around their
+        values: each factor ``U[1 - w, 1 + w]`` for the relative half-width ``w`` of its group.
+
+        * ``mass``: one factor on mass, rigid-body inertia and displaced volume (a heavier
+          hull of the same density: the trim ``W - B`` stays in proportion);
+        * ``added_mass``: one factor per DOF, applied as ``sqrt(f_i f_j)`` to entry
+          ``(i, j)`` (stays symmetric positive semi-definite);
+        * ``damping``: one factor per DOF for the linear and one for the quadratic terms;
+        * ``buoyancy``: one more factor on the displaced volume only, so the net buoyancy
+          ``B - W`` changes (``buoyancy = 0.01`` on a neutral 116 kg ODIN: up to 11 N).
+
+        Draws are made only for the groups with ``w > 0``, in the order above, from
+        ``rng``; all zero returns ``self``.
+        """
+        widths = {"mass": mass, "added_mass": added_mass, "damping": damping, "buoyancy": buoyancy}
+        for name, w in widths.items():
+            if not (math.isfinite(w) and 0.0 <= w < 1.0):
+                raise ValueError(f"randomized: {name} must be in [0, 1), got {w}")
+        if not any(widths.values()):
+            return self
+
+        def factor(w: float, shape: tuple[int, ...] = ()) -> Array:
+            return rng.uniform(1.0 - w, 1.0 + w, size=shape)
+
+        changes: dict[str, object] = {}
+        if mass > 0:
+            f = float(factor(mass))
+            changes.update(mass=self.mass * f, inertia=self.inertia * f, volume=self.volume * f)
+        if added_mass > 0:
+            g = np.sqrt(factor(added_mass, (6,)))
+            changes["added_mass"] = g[:, None] * self.added_mass * g[None, :]
+        if damping > 0:
+            changes["damping_linear"] = self.damping_linear * factor(damping, (6,))
+            changes["damping_quadratic"] = self.damping_quadratic * factor(damping, (6,))
+        if buoyancy > 0:
+            changes["volume"] = float(changes.get("volume", self.volume)) * float(factor(buoyancy))
         return replace(self, **changes)
 
     def perturbed(self, rng: np.random.Generator, relative: float) -> VehicleParams:

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..physics.validation import reject_unknown
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
+from .randomization import PlantRandomization
 from .task import UnionBoundaryTask
 from .trajectories import Line
 
@@ -93,7 +94,11 @@ class Scenario:
     ``max_thrust`` (N) replaces the vehicle's per-thruster limit when given),
     ``sensor_noise`` (multiplies the standard deviations ``0.02 m``, ``0.01 rad``,
     ``0.02 m/s``, ``0.01 rad/s`` of the measurement the controller sees) and
-    ``thruster_fault``. ``band_form`` is the form of the slot and attitude band
+    ``thruster_fault``; ``plant_randomization`` (a
+    :class:`~.randomization.PlantRandomization` or a mapping ``{"mass": 0.1, ...}``: the
+    *true* plant drawn per environment and episode within relative bounds on mass, added
+    mass, damping and buoyancy; ``None``, the default, keeps the catalogue vehicle).
+    ``band_form`` is the form of the slot and attitude band
     functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
     ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
     """
@@ -131,11 +136,13 @@ class Scenario:
     sensor_noise: float = 0.0
     thruster_fault: str = "none"
     initial_position_noise: float = 0.0
+    plant_randomization: PlantRandomization | None = None
     settle_tolerance: float = 1e-3
     safety_distance: float = 0.6
     tags: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "plant_randomization", PlantRandomization.coerce(self.plant_randomization))
         n = len(self.initial_positions)
         if n == 0:
             raise ValueError(f"scenario {self.name!r}: initial_positions is empty")
@@ -345,6 +352,13 @@ SCENARIOS: dict[str, Scenario] = {
         name="ismail2012-disturbed", model_mismatch=0.3, adaptation_gain=0.5,
         current="sinusoid+gauss-markov", saturation=True, max_thrust=25.0, sensor_noise=1.0,
         initial_position_noise=0.1, tags=("paper", "disturbed", "training"),
+    ),
+    "ismail2012-randomized": _ISMAIL2012.with_overrides(
+        name="ismail2012-randomized", model_mismatch=0.3, adaptation_gain=0.5,
+        current="sinusoid+gauss-markov", saturation=True, max_thrust=25.0, sensor_noise=1.0,
+        initial_position_noise=0.1,
+        plant_randomization={"mass": 0.1, "added_mass": 0.2, "damping": 0.3, "buoyancy": 0.01},
+        tags=("paper", "disturbed", "domain-randomization"),
     ),
     "pipeline-inspection": _PIPELINE,
 }  # fmt: skip
