@@ -41,6 +41,11 @@ def _comparable(results: dict) -> dict:
     return res
 
 
+def _text(x) -> str:
+    """Canonical JSON (``NaN`` compares equal to ``NaN`` as text)."""
+    return json.dumps(x, sort_keys=True)
+
+
 def test_eval_grid_spreads_over_both_nodes_and_matches_local(tmp_path):
     info = _cluster("eval", tmp_path / "cluster")
     assert len(info["nodes"]) == 2
@@ -48,9 +53,9 @@ def test_eval_grid_spreads_over_both_nodes_and_matches_local(tmp_path):
     remote = json.loads((tmp_path / "cluster" / "cluster.json").read_text())
     rows = [r for r in remote["rows"] if r["policy"] in ("adaptive", "pd")]
     local = run(**GRID, policy=["adaptive", "pd"], out=tmp_path / "local", progress=False)
-    assert _comparable(local)["rows"] == _comparable({**remote, "rows": rows, "episodes": [], "files": []})["rows"]
+    assert _text(_comparable(local)["rows"]) == _text(_comparable({**remote, "rows": rows})["rows"])
     want = [e for e in _comparable(remote)["episodes"] if e["policy"] in ("adaptive", "pd")]
-    assert want == _comparable(local)["episodes"]
+    assert _text(want) == _text(_comparable(local)["episodes"])
 
 
 def test_shoal_eval_passes_address_to_the_ray_backend(monkeypatch, tmp_path):
@@ -77,4 +82,4 @@ def test_rllib_on_two_nodes_and_its_checkpoint_evaluates_like_local(tmp_path):
     on_cluster = json.loads((tmp_path / "cluster" / "eval" / "results.json").read_text())
     policy = [f"rllib:{run_dir}"]
     local = run("ismail2012", policy, episodes=2, overrides={"duration": 1.0}, plots=False, progress=False)
-    assert _comparable(on_cluster)["rows"] == _comparable(local)["rows"]
+    assert _text(_comparable(on_cluster)["rows"]) == _text(_comparable(local)["rows"])
