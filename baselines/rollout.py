@@ -120,7 +120,7 @@ def rollout(
     world.reset([seed])
     ctrl, name = make_policy(policy, scenario, world, seed)
 
-    keys = ["t", "union", "potential", "position", "euler", "tau", "min_separation", "V"]
+    keys = ["t", "union", "potential", "position", "euler", "tau", "min_separation", "V", "P_t"]
     if record:
         keys += ["tau_demanded", "reference_position", "theta_hat"]
     series: dict[str, list] = {k: [] for k in keys}
@@ -136,6 +136,8 @@ def rollout(
         series["t"].append(t)
         series["union"].append(ev.union[0])
         series["potential"].append(ev.potential[0])
+        if ev.potential_t is not None:  # a time-varying (scaled) task
+            series["P_t"].append(float(np.sum(ev.potential_t[0])))
         series["position"].append(world.state.position[0].copy())
         series["euler"].append(world.state.euler[0].copy())
         series["min_separation"].append(float(np.min(world.separations()[0])))
@@ -168,6 +170,13 @@ def rollout(
     }
     for k, v in series.items():
         out[k] = np.asarray(v, dtype=float) if v else None
+    if out["V"] is not None and out["P_t"] is not None:
+        # A time-varying potential adds dP/dt to V_dot: the Lyapunov check is on
+        # V - integral(dP/dt) (trapezoid rule), which [A 29] makes non-increasing.
+        p_t = out["P_t"][: len(out["V"])]
+        work = np.concatenate(([0.0], np.cumsum(0.5 * (p_t[1:] + p_t[:-1]) * scenario.dt)))
+        out["V_raw"] = out["V"]
+        out["V"] = out["V"] - work
     if out["t"] is None:
         raise RuntimeError(f"rollout: scenario {scenario.name!r} has no steps")
     if record:

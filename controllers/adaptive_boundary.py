@@ -141,7 +141,7 @@ class AdaptiveBoundaryController(Controller):
             self.theta_hat[b] = params.theta(self.structure)
 
     def compute(self, state: VehicleState, reference: PoseReference, t: float) -> Array:
-        ev = self.task.evaluate(state.position, state.euler, reference.position, reference.euler)
+        ev = self.task.evaluate(state.position, state.euler, reference.position, reference.euler, t)
         ref = reference_velocity(
             state,
             ev.grad,
@@ -150,6 +150,7 @@ class AdaptiveBoundaryController(Controller):
             reference.pose_acceleration,
             self.alpha,
             self.max_reference_speed,
+            ev.grad_t,
         )
         r = state.velocity - ref.nu_r
         y = regressor(state, ref.nu_r, ref.nu_r_dot, self.structure)

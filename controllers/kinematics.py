@@ -12,7 +12,7 @@ Because ``Delta_xi^T sigma(alpha Delta_xi) >= 0``, the bound keeps the Lyapunov
 decrease of [A 29]. Its time derivative [A 23] is analytic::
 
     nu_r_dot = d/dt(J^-1) u + J^-1 u_dot,   u = eta_d_dot - sigma(alpha Delta_xi),
-    u_dot = eta_d_ddot - Dsigma alpha H (J nu - eta_d_dot)
+    u_dot = eta_d_ddot - Dsigma alpha (H (J nu - eta_d_dot) + d/dt|_eta Delta_xi)
 
 using ``d/dt R^T = -S(omega) R^T`` and the analytic ``d/dt T_zyx^-1``.
 """
@@ -64,11 +64,14 @@ def reference_velocity(
     eta_d_ddot: Array,
     alpha: float,
     v_max: float = np.inf,
+    grad_t: Array | None = None,
 ) -> ReferenceVelocity:
     """``nu_r`` and ``nu_r_dot`` of [A 19], [A 23] for the batched ``state``.
 
     ``grad (..., 6)`` and ``hessian (..., 6, 6)`` are the potential's derivatives with
-    respect to ``eta``; ``eta_d_dot, eta_d_ddot`` broadcast to ``(..., 6)``.
+    respect to ``eta``; ``eta_d_dot, eta_d_ddot`` broadcast to ``(..., 6)``; ``grad_t``
+    ``(..., 6)`` is the explicit time derivative of ``Delta_xi`` of a time-varying (scaled)
+    potential, added to ``H (eta_dot - eta_d_dot)`` in [A 23].
     """
     rot = state.rotation
     euler = state.euler
@@ -78,6 +81,8 @@ def reference_velocity(
     eta_dot = np.concatenate((_matvec(rot, nu[..., :3]), _matvec(t_mat, nu[..., 3:])), axis=-1)
     eta_d_dot = np.broadcast_to(eta_d_dot, eta_dot.shape)
     grad_dot = _matvec(hessian, eta_dot - eta_d_dot)
+    if grad_t is not None:
+        grad_dot = grad_dot + grad_t
     w1, w1_dot = _bound(alpha * grad[..., :3], alpha * grad_dot[..., :3], v_max)
     w2, w2_dot = _bound(alpha * grad[..., 3:], alpha * grad_dot[..., 3:], v_max)
     u1 = eta_d_dot[..., :3] - w1

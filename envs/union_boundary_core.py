@@ -473,8 +473,7 @@ class UnionBoundaryCore:
         finite = self._finite_envs(state)
         st = self._sanitise(state)
         d = st.position - self.world.reference().position
-        union = self.world.task.union
-        p_t, grad, _, per = union.evaluate(d, hessian=False)
+        p_t, grad, _, per = self.world.task.union_terms(d, self.world.time)
         if not finite.all():
             p_t = np.where(finite[:, None], p_t, BIG_POTENTIAL)
             grad = np.where(finite[:, None, None], grad, 0.0)

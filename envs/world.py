@@ -193,7 +193,7 @@ class MultiAUVWorld:
         """Task potential, ``Delta_xi`` and Hessian of the true (or given) state."""
         state = self.state if state is None else state
         ref = self.reference()
-        return self.task.evaluate(state.position, state.euler, ref.position, ref.euler)
+        return self.task.evaluate(state.position, state.euler, ref.position, ref.euler, self.time)
 
     def measure(self) -> VehicleState:
         """The state as the controller sees it (with sensor noise if the scenario has it)."""

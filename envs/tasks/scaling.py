@@ -64,6 +64,42 @@ class SmoothScale:
         return a + (b - a) * r[..., None], (b - a) * r_dot[..., None]
 
 
+@dataclass(frozen=True)
+class ScaleSchedule:
+    """Scaling through a sequence of knots ``((t_0, s_0), (t_1, s_1), ...)`` [A 30]: holds
+    ``s_0`` until ``t_0``, moves from ``s_k`` to ``s_{k+1}`` over ``[t_k, t_{k+1}]`` with the
+    smooth rest-to-rest ramp of :func:`~.trajectories.smooth_ramp` (``s_dot = 0`` at every
+    knot, so the reference velocity stays continuous), and holds the last value.
+
+    ``s(t) = s_0 + sum_k (s_{k+1} - s_k) ramp((t - t_k), t_{k+1} - t_k)``. Times strictly
+    increasing (s); every ``s_k`` (3,) non-zero with one sign per axis over all knots
+    (``S(t)`` nonsingular). ``s < 1`` enlarges the region along that axis, ``s > 1`` shrinks it.
+    ``t`` may be an array of per-environment times (``(B, 1)``): ``s`` is then ``(B, 1, 3)``.
+    """
+
+    knots: tuple[tuple[float, tuple[float, float, float]], ...]
+
+    def __post_init__(self) -> None:
+        try:
+            times = [float(t) for t, _ in self.knots]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"ScaleSchedule.knots: expected ((t, (s_x, s_y, s_z)), ...); got {self.knots!r}") from exc
+        if len(times) < 2 or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise ValueError(f"ScaleSchedule.knots: need >= 2 knots at strictly increasing finite times; got {times}")
+        values = np.stack([_array("ScaleSchedule", f"knots[{k}].s", s, (3,)) for k, (_, s) in enumerate(self.knots)])
+        if np.any(values * values[:1] <= 0):
+            raise ValueError(f"ScaleSchedule.knots: every s must be non-zero with one sign per axis; got {values}")
+        object.__setattr__(self, "knots", tuple((t, _as_tuple(v)) for t, v in zip(times, values, strict=True)))
+
+    def __call__(self, t) -> tuple[np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        times = np.array([k[0] for k in self.knots])
+        values = np.array([k[1] for k in self.knots])
+        r, r_dot, _ = _ramp(t[..., None] - times[:-1], np.diff(times))  # (..., K - 1)
+        steps = np.diff(values, axis=0)  # (K - 1, 3)
+        return values[0] + r @ steps, r_dot @ steps
+
+
 class ScaledEvaluation(NamedTuple):
     """Scaled potential and its partial time derivatives at fixed ``d``."""
 

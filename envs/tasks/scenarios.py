@@ -27,6 +27,7 @@ import numpy as np
 from ..physics.validation import reject_unknown
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .randomization import PlantRandomization
+from .scaling import ScaleSchedule
 from .task import UnionBoundaryTask
 from .trajectories import Line
 
@@ -98,7 +99,10 @@ class Scenario:
     :class:`~.randomization.PlantRandomization` or a mapping ``{"mass": 0.1, ...}``: the
     *true* plant drawn per environment and episode within relative bounds on mass, added
     mass, damping and buoyancy; ``None``, the default, keeps the catalogue vehicle).
-    ``band_form`` is the form of the slot and attitude band
+    ``region_scaling`` (knots ``((t, (s_x, s_y, s_z)), ...)`` of a
+    :class:`~.scaling.ScaleSchedule`: the target region, boundaries and slots together,
+    is scaled by ``S(t)^-1`` about the moving reference [A 30]-[A 31], smooth ramps between
+    knots; ``None``: fixed size). ``band_form`` is the form of the slot and attitude band
     functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
     ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
     """
@@ -137,12 +141,15 @@ class Scenario:
     thruster_fault: str = "none"
     initial_position_noise: float = 0.0
     plant_randomization: PlantRandomization | None = None
+    region_scaling: tuple[tuple[float, Vec3], ...] | None = None
     settle_tolerance: float = 1e-3
     safety_distance: float = 0.6
     tags: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant_randomization", PlantRandomization.coerce(self.plant_randomization))
+        if self.region_scaling is not None:
+            ScaleSchedule(self.region_scaling)  # validates the knots
         n = len(self.initial_positions)
         if n == 0:
             raise ValueError(f"scenario {self.name!r}: initial_positions is empty")
@@ -215,7 +222,8 @@ class Scenario:
             boundary_centers=tuple(tuple(b.center) for b in self.boundaries),
         )
         attitude = AttitudeRegion(g["k_att"], tuple(self.attitude_tolerance), self.band_form)
-        return UnionBoundaryTask(union, attitude, self.resolved_gains()["potential_scale"])
+        scale = None if self.region_scaling is None else ScaleSchedule(self.region_scaling)
+        return UnionBoundaryTask(union, attitude, self.resolved_gains()["potential_scale"], scale)
 
     def build_reference(self) -> Line:
         """The common reference point's straight line ``eta_d1(t)``."""
@@ -359,6 +367,14 @@ SCENARIOS: dict[str, Scenario] = {
         initial_position_noise=0.1,
         plant_randomization={"mass": 0.1, "added_mass": 0.2, "damping": 0.3, "buoyancy": 0.01},
         tags=("paper", "disturbed", "domain-randomization"),
+    ),
+    # [A 30]-[A 31]: the target region (boundaries and slots) grows by 25 % between 10 and
+    # 20 s (s = 0.8), holds, and shrinks back between 35 and 45 s, while the reference moves.
+    "ismail2012-scaling": _ISMAIL2012.with_overrides(
+        name="ismail2012-scaling",
+        region_scaling=((10.0, (1.0, 1.0, 1.0)), (20.0, (0.8, 0.8, 0.8)), (35.0, (0.8, 0.8, 0.8)),
+                        (45.0, (1.0, 1.0, 1.0))),
+        tags=("paper", "scaling"),
     ),
     "pipeline-inspection": _PIPELINE,
 }  # fmt: skip

@@ -19,17 +19,26 @@ distances and its gradient grows like distance cubed (``MATH.md`` section 7).
 attitude tolerance but not how it enters ``P_T``. ``Delta_xi = dP/d eta`` (6) and its
 Hessian (6 x 6, block diagonal) are what the controller of [A 19]-[A 25] and the
 reward shaping use.
+
+With a ``scale`` (``S(t)`` of [A 30]-[A 31], e.g. :class:`~.scaling.ScaleSchedule`) the
+union is evaluated at the scaled offset, ``P_T(S(t) (eta1 - eta_d1))``: the boundaries and
+the slots grow (``s < 1``) or shrink (``s > 1``) about the moving reference. The task is
+then time-varying and the evaluation also returns the explicit time derivatives
+``potential_t = dP/dt`` and ``grad_t = d Delta_xi/dt`` at fixed ``eta``: the law's
+``nu_r_dot`` [A 23] needs ``grad_t``, and the Lyapunov derivative gains ``+ dP/dt``
+(``V_dot = -r^T (D + K_v) r - Delta_xi^T sigma(alpha Delta_xi) + dP/dt``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .potentials import AttitudeRegion, UnionPotential, wrap_angle
+from .scaling import ScaledPotential
 
 Array = NDArray[np.float64]
 
@@ -37,13 +46,16 @@ Array = NDArray[np.float64]
 class TaskEvaluation(NamedTuple):
     """Per vehicle: ``potential (..., N)`` (``P = psi(P_T) + P_att``), ``union (..., N)`` (raw ``P_T``),
     ``attitude (..., N)`` (``P_att``), ``grad (..., N, 6)`` (``Delta_xi``) and
-    ``hessian (..., N, 6, 6)``."""
+    ``hessian (..., N, 6, 6)``; for a scaled (time-varying) task also ``potential_t (..., N)``
+    and ``grad_t (..., N, 6)``, the explicit time derivatives at fixed pose (else ``None``)."""
 
     potential: Array
     union: Array
     attitude: Array
     grad: Array
     hessian: Array
+    potential_t: Array | None = None
+    grad_t: Array | None = None
 
 
 @dataclass(frozen=True)
@@ -53,6 +65,8 @@ class UnionBoundaryTask:
     union: UnionPotential
     attitude: AttitudeRegion | None = None
     potential_scale: float = float("inf")
+    #: ``scale(t) -> (s, s_dot)``: the diagonal of ``S(t)`` [A 30] (``None``: no scaling).
+    scale: Any = None
 
     def __post_init__(self) -> None:
         if not self.potential_scale > 0:
@@ -65,12 +79,18 @@ class UnionBoundaryTask:
         return 0 if self.union.slots is None else self.union.slots.n_vehicles
 
     def evaluate(
-        self, position: Array, euler: Array, ref_position: Array, ref_euler: Array
+        self, position: Array, euler: Array, ref_position: Array, ref_euler: Array, t: Any = None
     ) -> TaskEvaluation:
         """Evaluate at vehicle poses ``position, euler (..., N, 3)`` for the reference pose
-        ``ref_position, ref_euler`` broadcastable to ``(..., 1, 3)`` (m, rad, NED)."""
+        ``ref_position, ref_euler`` broadcastable to ``(..., 1, 3)`` (m, rad, NED); ``t`` (s,
+        broadcastable to ``(..., 1)``) is needed when the task is scaled."""
         d1 = position - ref_position
-        p_t, g1, h1 = self.union.potential(d1)
+        p_t_dot = g_t = None
+        if self.scale is None:
+            p_t, g1, h1 = self.union.potential(d1)
+        else:
+            scaled = ScaledPotential(self.union.potential, self.scale).evaluate(d1, self._time(t))
+            p_t, g1, h1, p_t_dot, g_t = scaled
         shape = p_t.shape
         grad = np.zeros((*shape, 6))
         hess = np.zeros((*shape, 6, 6))
@@ -81,6 +101,9 @@ class UnionBoundaryTask:
             p_pos = p0 * np.log1p(p_t / p0)
             outer = g1[..., :, None] * g1[..., None, :]
             h1 = d_psi[..., None, None] * h1 - (d_psi**2 / p0)[..., None, None] * outer
+            if g_t is not None:
+                g_t = d_psi[..., None] * g_t - (d_psi**2 / p0 * p_t_dot)[..., None] * g1
+                p_t_dot = d_psi * p_t_dot
             g1 = d_psi[..., None] * g1
         else:
             p_pos = p_t
@@ -93,12 +116,30 @@ class UnionBoundaryTask:
             hess[..., 3:, 3:] = h2
         else:
             p_a = np.zeros(shape)
-        return TaskEvaluation(p_pos + p_a, p_t, p_a, grad, hess)
+        grad_t = None
+        if g_t is not None:
+            grad_t = np.zeros((*shape, 6))
+            grad_t[..., :3] = g_t
+        return TaskEvaluation(p_pos + p_a, p_t, p_a, grad, hess, p_t_dot, grad_t)
 
-    def on_boundary(self, position: Array, ref_position: Array) -> Array:
+    def _time(self, t: Any) -> Array:
+        if t is None:
+            raise ValueError("UnionBoundaryTask.evaluate: a scaled task needs the time t")
+        t = np.asarray(t, dtype=float)
+        return t[..., None] if t.ndim >= 1 else t  # per-environment times (B,) -> (B, 1)
+
+    def union_terms(self, d: Array, t: Any = None) -> tuple[Array, Array, None, Array]:
+        """``(P_T, dP_T/d d, None, factors P_l)`` of the union at offsets ``d (..., N, 3)``,
+        scaled by ``S(t)`` when the task is (first order only: rewards, observations)."""
+        if self.scale is None:
+            return self.union.evaluate(d, hessian=False)
+        s = np.asarray(self.scale(self._time(t))[0], dtype=float)
+        p_t, g0, _, per = self.union.evaluate(s * d, hessian=False)
+        return p_t, s * g0, None, per
+
+    def on_boundary(self, position: Array, ref_position: Array, t: Any = None) -> Array:
         """Boolean ``(..., N)``: ``P_T == 0`` exactly (inside one shell and the own slot)."""
-        p_t, _, _ = self.union.potential(position - ref_position)
-        return p_t == 0.0
+        return self.union_terms(position - ref_position, t)[0] == 0.0
 
 
 class PoseReference(NamedTuple):

@@ -19,6 +19,7 @@ import numpy as np
 from .region_base import _array, _as_tuple, _axes_pair, _positive, _real
 
 __all__ = [
+    "RAMP_HOLDS_AFTER_T_F",
     "Circle",
     "Constant",
     "Line",
@@ -31,9 +32,23 @@ __all__ = [
 _TWO_PI = 2.0 * np.pi
 
 
-def _ramp(t: np.ndarray, t_f: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+#: **Choice** (``MATH.md`` section 6): the printed ramp ``s(t) = (2 pi t / t_f -
+#: sin(2 pi t / t_f)) / (2 pi)`` keeps rising after ``t_f`` (``s(60) = 1.05`` for
+#: ``t_f = 50``); shoal holds ``s = 1`` from ``t_f`` on (a rest-to-rest move), which is what
+#: the papers' "move to the end point" describes. ``hold=False`` gives the printed formula.
+RAMP_HOLDS_AFTER_T_F = True
+
+
+def _ramp(
+    t: np.ndarray, t_f: np.ndarray | float, hold: bool = RAMP_HOLDS_AFTER_T_F
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unvalidated :func:`smooth_ramp` (``t_f`` may be an array broadcasting with ``t``)."""
     t = np.asarray(t, dtype=float)
+    if not hold:  # the printed formula for t >= 0 (still 0 before the start)
+        w = _TWO_PI * np.maximum(t, 0.0) / t_f
+        started = t > 0.0
+        return ((w - np.sin(w)) / _TWO_PI, np.where(started, (1.0 - np.cos(w)) / t_f, 0.0),
+                np.where(started, _TWO_PI * np.sin(w) / (np.asarray(t_f) ** 2), 0.0))  # fmt: skip
     tau = np.clip(t / t_f, 0.0, 1.0)
     active = (t > 0.0) & (t < t_f)
     w = _TWO_PI * tau
@@ -43,17 +58,20 @@ def _ramp(t: np.ndarray, t_f: np.ndarray | float) -> tuple[np.ndarray, np.ndarra
     return s, s_dot, s_ddot
 
 
-def smooth_ramp(t: Any, t_f: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def smooth_ramp(t: Any, t_f: Any, hold: bool = RAMP_HOLDS_AFTER_T_F) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Smooth 0 -> 1 ramp of the UVMS scenarios (``MATH.md`` section 6, [B section 7]).
 
     ``s(t) = (2 pi t / t_f - sin(2 pi t / t_f)) / (2 pi)`` for ``0 <= t <= t_f``, with
     ``s(0) = 0``, ``s(t_f) = 1`` and ``s_dot = s_ddot = 0`` at both ends (so a reference
-    built on it has continuous velocity and acceleration). Outside ``[0, t_f]`` the
-    ramp holds: ``s = 0`` for ``t < 0`` and ``s = 1`` for ``t > t_f``, derivatives 0.
+    built on it has continuous velocity and acceleration). Before 0 the ramp holds at 0.
+    After ``t_f`` it holds at 1 (``hold=True``, the default :data:`RAMP_HOLDS_AFTER_T_F`,
+    a documented choice) or follows the printed formula (``hold=False``: ``s(1.2 t_f) =
+    1.0486``, still rising with mean slope ``1 / t_f``).
 
     Args:
         t: time (s), float or array ``(...)``.
         t_f: ramp duration (s), > 0; a float or an array broadcasting with ``t``.
+        hold: hold ``s = 1`` after ``t_f`` (default) or continue the printed formula.
 
     Returns:
         ``(s, s_dot, s_ddot)``: dimensionless, 1/s, 1/s^2, each of the broadcast shape.
@@ -61,7 +79,7 @@ def smooth_ramp(t: Any, t_f: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     t_f_arr = np.asarray(t_f, dtype=float)
     if not np.all(np.isfinite(t_f_arr) & (t_f_arr > 0.0)):
         raise ValueError(f"smooth_ramp: t_f must be finite and > 0; got {t_f!r}")
-    return _ramp(np.asarray(t, dtype=float), t_f_arr)
+    return _ramp(np.asarray(t, dtype=float), t_f_arr, bool(hold))
 
 
 def _time(t: Any) -> np.ndarray:
@@ -147,13 +165,15 @@ class SmoothRamp(Trajectory):
 
     ``start`` (m), displacement ``delta`` (m), duration ``t_f`` (s, > 0). Holds
     ``start`` for ``t < 0`` and ``start + delta`` for ``t > t_f`` (zero velocity and
-    acceleration). E.g. the moving sphere centre of UVMS simulation 2:
+    acceleration; ``hold=False``: the printed formula continues, see :func:`smooth_ramp`).
+    E.g. the moving sphere centre of UVMS simulation 2:
     ``SmoothRamp((2.2, 0, -1.6), (-0.22, 0, 0.01), 50)``.
     """
 
     start: tuple[float, float, float]
     delta: tuple[float, float, float]
     t_f: float
+    hold: bool = RAMP_HOLDS_AFTER_T_F
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -165,7 +185,7 @@ class SmoothRamp(Trajectory):
         object.__setattr__(self, "t_f", _positive("SmoothRamp", "t_f", self.t_f))
 
     def sample(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        s, s_dot, s_ddot = _ramp(_time(t), self.t_f)
+        s, s_dot, s_ddot = _ramp(_time(t), self.t_f, self.hold)
         delta = np.asarray(self.delta)
         return (
             np.asarray(self.start) + delta * s[..., None],
