@@ -2,8 +2,10 @@
 
 Plots the mean evaluation return on the held-out seeds (``RUN/evaluations.npz``, written
 by the evaluation callback; dense reward, so minus the integrated region error plus
-bonuses) against agent-steps, one line per run, with the spread over the evaluation
-episodes shaded. The figure is written atomically.
+bonuses) against agent-steps, one line per run, with a 95 % confidence band of that mean:
+a t-interval over the evaluation *episodes* (each episode's vehicles averaged first,
+since the vehicles of one team episode are not independent draws). The figure is written
+atomically.
 """
 
 from __future__ import annotations
@@ -12,9 +14,41 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import yaml
 from matplotlib.figure import Figure
+from scipy import stats
 
 from shoal.baselines.plots import save_figure
+from shoal.envs.tasks.scenarios import get_scenario
+
+
+def _vehicles_per_episode(run: Path) -> int:
+    """Vehicles of the run's scenario (its ``config.yaml``); 1 when unknown."""
+    try:
+        config = yaml.safe_load((run / "config.yaml").read_text())
+        return get_scenario(config["scenario"]).n_vehicles
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return 1
+
+
+def learning_curve(run: str | Path, level: float = 0.95) -> dict[str, np.ndarray]:
+    """``timesteps``, ``mean``, ``low``, ``high`` and ``n_episodes`` of a run's evaluations:
+    per evaluation the mean return per vehicle and its ``level`` t-interval over episodes."""
+    run = Path(run)
+    path = run / "evaluations.npz"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist (run the evaluation callback first)")
+    data = np.load(path)
+    steps, returns = data["timesteps"], np.asarray(data["results"], dtype=float)
+    n_vehicles = _vehicles_per_episode(run)
+    if returns.shape[1] % n_vehicles:
+        n_vehicles = 1
+    episodes = returns.reshape(len(steps), -1, n_vehicles).mean(axis=2)  # (evals, episodes)
+    n = episodes.shape[1]
+    mean = episodes.mean(axis=1)
+    half = (stats.t.ppf(0.5 + level / 2, n - 1) * episodes.std(axis=1, ddof=1) / np.sqrt(n)) if n > 1 else 0 * mean
+    return {"timesteps": steps, "mean": mean, "low": mean - half, "high": mean + half,
+            "n_episodes": np.full(len(steps), n)}  # fmt: skip
 
 
 def plot_learning_curves(runs: list[str | Path], out: str | Path, labels: list[str] | None = None) -> Path:
@@ -22,17 +56,13 @@ def plot_learning_curves(runs: list[str | Path], out: str | Path, labels: list[s
     fig = Figure(figsize=(7, 4.2))
     ax = fig.add_subplot(1, 1, 1)
     for i, run in enumerate(runs):
-        path = Path(run) / "evaluations.npz"
-        if not path.is_file():
-            raise FileNotFoundError(f"{path} does not exist (run the evaluation callback first)")
-        data = np.load(path)
-        steps, returns = data["timesteps"], data["results"]
-        mean = returns.mean(axis=1)
+        curve = learning_curve(run)
         label = labels[i] if labels else Path(run).name
-        ax.plot(steps, mean, label=label)
-        ax.fill_between(steps, returns.min(axis=1), returns.max(axis=1), alpha=0.2)
+        n = int(curve["n_episodes"][0])
+        ax.plot(curve["timesteps"], curve["mean"], label=f"{label} ({n} episodes per point)")
+        ax.fill_between(curve["timesteps"], curve["low"], curve["high"], alpha=0.25)
     ax.set_xlabel("agent-steps")
-    ax.set_ylabel("evaluation return per vehicle (dense, symlog)")
+    ax.set_ylabel("evaluation return per vehicle (dense, symlog)\nmean and 95 % CI over episodes")
     ax.set_yscale("symlog", linthresh=10.0)
     ax.grid(alpha=0.3)
     ax.legend()
