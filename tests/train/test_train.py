@@ -150,3 +150,19 @@ def test_killed_run_leaves_last_checkpoint_loadable(tmp_path):
     model = checkpoints.load_algo("ppo", run / "checkpoints" / "last.zip")
     assert model.num_timesteps >= 512
     assert model.predict(np.zeros(model.observation_space.shape, dtype=np.float32))[0].shape == (6,)
+
+
+def test_model_selection_evaluates_every_configured_episode_on_the_same_seeds(tmp_path):
+    """``eval.episodes`` teams are evaluated as one batch, re-seeded to the same seeds at
+    every evaluation: with a frozen policy (learning rate 0) every evaluation is identical,
+    so differences between evaluations are the policy's, not the episodes'."""
+    cfg = apply_overrides(
+        short_config("ppo", True, steps=2048),
+        ["eval.freq=512", "eval.episodes=3", "hyperparams.learning_rate=0.0", "env_kwargs.duration=2.0"],
+    )
+    train(cfg, tmp_path / "run", progress_bar=False)
+    with np.load(tmp_path / "run" / "evaluations.npz") as log:
+        results, steps = log["results"], log["timesteps"]
+    assert results.shape == (len(steps), 3 * 4) and len(steps) >= 3
+    np.testing.assert_array_equal(results, np.broadcast_to(results[0], results.shape))
+    assert np.ptp(results[0]) > 0  # three different episodes, not one repeated

@@ -31,6 +31,6 @@ hyperparams:
     log_std_init: -1.5
 eval:
   freq: 200000
-  episodes: 16
+  episodes: 16   # one batched team per episode, the same seeds at every evaluation
   seed: 1000000
 checkpoint_freq: 200000

@@ -29,6 +29,6 @@ hyperparams:
   grad_clip: 0.5
 eval:
   freq: 200000
-  episodes: 2
+  episodes: 8    # sequential on the driver (seeds seed..seed+7 at every evaluation)
   seed: 1000000
 checkpoint_freq: 200000

@@ -27,6 +27,6 @@ hyperparams:
     net_arch: [64, 64]
 eval:
   freq: 50000
-  episodes: 2
+  episodes: 16   # one batched team per episode, the same seeds at every evaluation
   seed: 1000000
 checkpoint_freq: 50000
