@@ -24,19 +24,32 @@ simulated. Files in ``out`` (each written atomically):
   ``nan`` is written as ``null``;
 * ``results.csv`` (the rows) and ``episodes.csv`` (the episodes);
 * with plots, ``<scenario>__<policy>__{trajectories3d,projections,timeseries}.png`` of the
-  first episode of each pair.
+  first episode of each pair (both names made file-name safe by
+  :func:`~.results_io.safe_name`, so nothing lands outside ``out``).
+
+``out`` is checked (a writable folder) and locked before the first episode
+(:func:`~.results_io.output_folder`: a second process on it fails); the three result
+files are published as one set (:func:`~.results_io.publish`, ``results.json`` last with
+the SHA-256 of the CSVs under ``sha256``). If writing fails, the computed episodes are
+saved to a fallback file under the system's temporary folder and the
+:class:`ResultsNotWritten` error names it (its ``results`` attribute holds them too).
+Trained policies whose files would be unpickled need the opt-ins of :mod:`.trust`
+(``--trust-pickle``, ``--trust-checkpoint``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import datetime as _dt
+import hashlib
 import io
 import json
 import math
 import os
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,7 +59,10 @@ from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
 
 from .metrics import METRICS, episode_metrics, summarise
+from .results_io import FolderLocked, output_folder, publish, safe_name, sha256_file
 from .rollout import POLICIES, check_policy, rollout
+from .trust import KINDS as TRUST_KINDS
+from .trust import trusting
 
 #: Version of the ``results.json`` layout.
 SCHEMA_VERSION = 1
@@ -65,9 +81,22 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("control_energy", "energy", ".4g"),
     ("peak_force", "peak_tau", ".3g"),
     ("min_separation", "min_sep[m]", ".3f"),
-    ("collision_steps", "collisions", ".3g"),
+    ("collision_steps", "coll_steps", ".3g"),
+    ("collided", "coll_episodes", ".2f"),
     ("max_lyapunov_increase", "max_dV", ".2g"),
 )
+
+#: Scenario fields that ``--set`` may not change (the name keys results and file names).
+FIXED_FIELDS: tuple[str, ...] = ("name",)
+
+
+class ResultsNotWritten(OSError):
+    """Writing a result set failed; the computed episodes are in ``results`` and, when
+    that worked, in the fallback file ``saved_to``."""
+
+    def __init__(self, message: str, results: dict[str, Any], saved_to: Path | None) -> None:
+        super().__init__(message)
+        self.results, self.saved_to = results, saved_to
 
 
 def _names(value: str | Scenario | Sequence[str | Scenario] | None, default: str) -> list:
@@ -92,6 +121,9 @@ def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None)
 
     Raises ``ValueError`` listing the valid scenario names, policy names or scenario fields.
     """
+    fixed = sorted(set(overrides or {}) & set(FIXED_FIELDS))
+    if fixed:
+        raise ValueError(f"--set {fixed[0]}: the scenario's {fixed[0]} cannot be overridden (it names the results)")
     scen_names = _names(scenario, "ismail2012")
     unknown = [s for s in scen_names if isinstance(s, str) and s not in SCENARIOS]
     if unknown:
@@ -143,8 +175,12 @@ def _fmt_episode(m: dict[str, Any]) -> str:
     return (
         f"success={m['success']} t_slot={'-' if math.isnan(t) else f'{t:.2f}s'} "
         f"P_final={m['final_potential']:.3g} min_sep={m['min_separation']:.3f}m "
-        f"max_dV={m['max_lyapunov_increase']:.2g}"
+        f"max_dV={_or_na(m['max_lyapunov_increase'], '.2g')}"
     )
+
+
+def _or_na(value: Any, fmt: str) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, fmt)
 
 
 def run(
@@ -162,16 +198,32 @@ def run(
     writes nothing)."""
     from .uvms_eval import requested as _uvms_requested
 
+    check_grid_arguments(episodes, seed)
+    if not _uvms_requested(scenario):
+        resolve(scenario, policy, overrides)  # every name and value checked before the folder is touched
+    with contextlib.ExitStack() as stack:
+        if out is not None:
+            stack.enter_context(output_folder(out, "shoal-eval"))
+        return _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress)
+
+
+def check_grid_arguments(episodes: Any, seed: Any) -> None:
+    """``ValueError`` unless ``episodes`` is a positive and ``seed`` a non-negative integer."""
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
+        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0 or seed + episodes > 2**32:
+        raise ValueError(f"seed: must be an integer in [0, 2**32 - episodes], got {seed!r}")
+
+
+def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress) -> dict[str, Any]:
+    from .uvms_eval import requested as _uvms_requested
+
     if _uvms_requested(scenario):  # uvms-* scenarios: same files and schema, UVMS metrics
         from .uvms_eval import run as _uvms_run
 
         return _uvms_run(scenario, policy, episodes, seed, overrides, out, plots, progress)
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
     scenarios, policies = resolve(scenario, policy, overrides)
     out_dir = None if out is None else Path(out)
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
     files: list[str] = []
     per_episode: list[dict[str, Any]] = []
     total = len(scenarios) * len(policies) * episodes
@@ -217,7 +269,7 @@ def plot_files(rec: dict[str, Any], sc: Scenario, pname: str, out_dir: Path) -> 
     """The three PNGs of a pair's first episode (paths as strings)."""
     from .plots import plot_episode
 
-    return [str(p) for p in plot_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")]
+    return [str(p) for p in plot_episode(rec, sc, out_dir, prefix=f"{safe_name(sc.name)}__{safe_name(pname)}__")]
 
 
 def assemble_results(
@@ -304,14 +356,47 @@ def results_document(
 
 
 def write_result_files(results: dict[str, Any], out_dir: Path) -> None:
-    """Write ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``,
-    each atomically, and list them first in ``results["files"]`` (before the plots)."""
+    """Publish ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``
+    as one set (:func:`~.results_io.publish`, ``results.json`` last, with the SHA-256 of
+    the CSVs under ``sha256``), and list them first in ``results["files"]`` (before the
+    plots). On an ``OSError`` the previous set is left intact and
+    :class:`ResultsNotWritten` says where the computed episodes were saved instead."""
     names = ("results.json", "results.csv", "episodes.csv")
     results["files"] = [str(out_dir / n) for n in names] + list(results["files"])
-    _write_atomic(out_dir / "results.csv", _csv_text(_jsonable(results["rows"])))
-    _write_atomic(out_dir / "episodes.csv", _csv_text(_jsonable(results["episodes"])))
-    text = json.dumps(_jsonable(results), indent=2, allow_nan=False)
-    _write_atomic(out_dir / "results.json", text + "\n")
+    csvs = {"results.csv": _csv_text(_jsonable(results["rows"])),
+            "episodes.csv": _csv_text(_jsonable(results["episodes"]))}  # fmt: skip
+    results["sha256"] = {n: hashlib.sha256(t.encode()).hexdigest() for n, t in csvs.items()}
+    text = json.dumps(_jsonable(results), indent=2, allow_nan=False) + "\n"
+    try:
+        publish(out_dir, {**csvs, "results.json": text}, manifest="results.json")
+    except OSError as exc:
+        saved = _save_fallback(text)
+        where = f"saved to {saved}" if saved else "kept only in the returned results (the fallback write failed too)"
+        raise ResultsNotWritten(f"could not write the results into {out_dir} ({exc.strerror or exc}); the previous "
+                                f"results there are unchanged; the {len(results['episodes'])} computed episodes were "
+                                f"{where}", results, saved) from exc  # fmt: skip
+
+
+def _save_fallback(text: str) -> Path | None:
+    """Write ``text`` to ``$TMPDIR/shoal-unsaved-<time>-<pid>.json``; ``None`` if that fails too."""
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
+    path = Path(tempfile.gettempdir()) / f"shoal-unsaved-{stamp}-{os.getpid()}.json"
+    try:
+        _write_atomic(path, text)
+    except OSError:
+        return None
+    return path
+
+
+def verify_result_set(out_dir: str | os.PathLike) -> bool:
+    """Whether ``results.json`` in ``out_dir`` and the CSVs beside it belong together
+    (their SHA-256 equals the one the manifest records)."""
+    out_dir = Path(out_dir)
+    try:
+        sums = json.loads((out_dir / "results.json").read_text())["sha256"]
+        return all(sha256_file(out_dir / n) == h for n, h in sums.items())
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
 
 
 def format_rows(
@@ -327,7 +412,7 @@ def format_rows(
         for key, _, fmt in columns:
             m, ci = row[f"{key}_mean"], row[f"{key}_ci95"]
             if m is None or (isinstance(m, float) and math.isnan(m)):
-                cells.append("nan")
+                cells.append("n/a")  # undefined for this row (e.g. max_dV of a policy without a Lyapunov function)
             elif ci is None or (isinstance(ci, float) and math.isnan(ci)) or (hide_zero_ci and ci == 0):
                 cells.append(format(m, fmt))
             else:
@@ -414,6 +499,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "started for the run)")  # fmt: skip
     parser.add_argument("--num-cpus", type=int, help="CPUs of the local Ray started for --backend ray "
                         "(default: all)")  # fmt: skip
+    parser.add_argument("--trust-pickle", action="store_true", help="allow reading the pickled *vecnormalize.pkl "
+                        "of sb3: folders written by an older shoal (pickles can run code; convert them once with "
+                        "python -m shoal.baselines.sb3_files instead)")  # fmt: skip
+    parser.add_argument("--trust-checkpoint", action="store_true", help="allow loading rllib: checkpoints, which "
+                        "RLlib reads with pickle (they can run code): only for checkpoints you trust")  # fmt: skip
     args = parser.parse_args(None if argv is None else list(argv))
     if args.list:
         print(_listing())
@@ -433,14 +523,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             plots=not args.no_plots,
             progress=not args.quiet,
         )
-        if args.backend == "ray":
-            from .ray_backend import run as run_ray
+        trust = [k for k in TRUST_KINDS if getattr(args, f"trust_{k}")]
+        with trusting(*trust):
+            if args.backend == "ray":
+                from .ray_backend import run as run_ray
 
-            results = run_ray(**kwargs, address=args.address, num_cpus=args.num_cpus)
-        else:
-            results = run(**kwargs)
-    except (ValueError, ImportError) as exc:
+                results = run_ray(**kwargs, address=args.address, num_cpus=args.num_cpus)
+            else:
+                results = run(**kwargs)
+    except (ValueError, ImportError) as exc:  # bad input (OutputFolderError, UntrustedFile included)
         parser.error(str(exc))
+    except (FolderLocked, ResultsNotWritten) as exc:
+        print(f"shoal-eval: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"shoal-eval: interrupted; nothing was written to {args.out} (a Ray run keeps its finished tasks "
+              "under OUT/tasks)", file=sys.stderr)  # fmt: skip
+        return 130
     except RuntimeError as exc:  # GridError of the Ray backend: some tasks failed, the others are kept
         if args.backend != "ray":
             raise

@@ -8,8 +8,11 @@ they finish and writes each one at once (atomically) to ``OUT/tasks/<task>.json`
 plots at that moment. A task that raises, or whose worker dies for good (Ray retries
 killed workers), loses nothing else: the finished tasks are on disk, the run ends with a
 :class:`GridError` naming the failed ones, and running the same command again only runs
-the tasks that have no file yet (a task file whose scenario, policy, episode or seed do
-not match the current grid is recomputed). At the end the grid is merged by
+the tasks that have no file yet. A task file is reused only when its key matches the
+current task exactly: the whole resolved scenario, the policy name, the SHA-256 of the
+trained policy's files (``sb3:``, ``rllib:``, shipped; so a retrained folder is
+recomputed), episode, seed and plots. ``OUT`` is checked and locked for the run
+(:func:`~.results_io.output_folder`). At the end the grid is merged by
 :func:`~shoal.baselines.evaluate.assemble_results` into the same ``results.json``,
 ``results.csv``, ``episodes.csv`` and plots as a local run::
 
@@ -18,7 +21,9 @@ not match the current grid is recomputed). At the end the grid is merged by
 
 Ray is started for the run (``num_cpus`` CPUs, no dashboard) and shut down after it,
 unless ``address`` names a running cluster (``"auto"``, ``"ray://head:10001"``), or Ray is
-already initialised in this process (then it is used as it is). Workers of a remote
+already initialised in this process (then it is used as it is). A Ray started here is
+shut down also when the driver gets SIGTERM, SIGHUP or SIGINT (the signal becomes a
+``KeyboardInterrupt`` while the session is open), so no Ray process outlives it. Workers of a remote
 cluster need ``shoal`` installed, and ``out`` is written by the driver only.
 Importing this module does not import Ray.
 """
@@ -26,23 +31,34 @@ Importing this module does not import Ray.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
-import re
+import signal
 import sys
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
-from .evaluate import _fmt_episode, _jsonable, _policy_name, assemble_results, evaluate_episode, plot_files, resolve
+from .evaluate import (
+    _fmt_episode,
+    _jsonable,
+    _policy_name,
+    assemble_results,
+    check_grid_arguments,
+    evaluate_episode,
+    plot_files,
+    resolve,
+)
+from .results_io import output_folder, safe_name
+from .rollout import policy_fingerprint
+from .trust import granted, trusting
 
 #: Version of the per-task files under ``OUT/tasks``.
-TASK_SCHEMA_VERSION = 1
+TASK_SCHEMA_VERSION = 2
 
 
 class GridError(RuntimeError):
@@ -76,19 +92,34 @@ def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iter
     kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
     if address is None:
         kwargs["num_cpus"] = num_cpus
-    ray.init(address=address, **kwargs)
+    with _signals_interrupt():
+        ray.init(address=address, **kwargs)
+        try:
+            yield ray
+        finally:
+            ray.shutdown()
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+
+
+@contextlib.contextmanager
+def _signals_interrupt() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise ``KeyboardInterrupt`` (like SIGINT) inside the block, so
+    its ``finally`` clauses (``ray.shutdown``) run; the old handlers come back after it.
+    Only in the main thread (elsewhere signals cannot be handled)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, _interrupt) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
-        yield ray
+        yield
     finally:
-        ray.shutdown()
-
-
-def _safe(name: str) -> str:
-    """A file-name-safe form of ``name`` (with a short hash when characters were replaced)."""
-    safe = re.sub(r"[^A-Za-z0-9._+-]", "_", name)
-    if safe != name:
-        safe += "-" + hashlib.sha1(name.encode()).hexdigest()[:8]
-    return safe
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 @dataclass(frozen=True)
@@ -100,6 +131,10 @@ class Task:
     episode: int
     seed: int
     record: bool
+    #: SHA-256 of the trained policy's files (``None`` for analytic policies).
+    policy_sha256: str | None = None
+    #: Opt-ins of :mod:`.trust` granted by the driver, granted again in the worker.
+    trust: tuple[str, ...] = field(default_factory=granted)
 
     @property
     def policy_name(self) -> str:
@@ -107,18 +142,19 @@ class Task:
 
     @property
     def filename(self) -> str:
-        return f"{_safe(self.scenario.name)}__{_safe(self.policy_name)}__{self.seed}.json"
+        return f"{safe_name(self.scenario.name)}__{safe_name(self.policy_name)}__{self.seed}.json"
 
     def key(self) -> dict[str, Any]:
         """What identifies the task's result (compared with the key stored in its file)."""
         key = {"scenario": self.scenario.to_dict(), "policy": self.policy_name, "episode": self.episode,
-               "seed": self.seed, "plots": self.record}  # fmt: skip
+               "seed": self.seed, "plots": self.record, "policy_sha256": self.policy_sha256}  # fmt: skip
         return json.loads(json.dumps(_jsonable(key)))
 
 
 def _episode_task(task: Task) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The body of a Ray task: the episode entry and, for a plotted episode, its record."""
-    entry, rec = evaluate_episode(task.scenario, task.policy, task.episode, task.seed, record=task.record)
+    with trusting(*task.trust):
+        entry, rec = evaluate_episode(task.scenario, task.policy, task.episode, task.seed, record=task.record)
     return entry, rec if task.record else None
 
 
@@ -171,14 +207,23 @@ def run_grid(
     ``executed`` / ``skipped`` (task file names) and ``tasks`` (their number).
 
     Raises :class:`GridError` after every task has finished or failed if any failed."""
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    check_grid_arguments(episodes, seed)
+    resolve(scenario, policy, overrides)  # every name and value checked before the folder is touched
+    with contextlib.ExitStack() as stack:
+        if out is not None:
+            stack.enter_context(output_folder(out, "shoal-eval --backend ray"))
+        return _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus,
+                                task_cpus)  # fmt: skip
+
+
+def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus, task_cpus):
     scenarios, policies = resolve(scenario, policy, overrides)
     out_dir = None if out is None else Path(out)
     task_dir = None if out_dir is None else out_dir / "tasks"
     if task_dir is not None:
         task_dir.mkdir(parents=True, exist_ok=True)
-    tasks = [Task(sc, pol, e, seed + e, plots and out_dir is not None and e == 0)
+    sha = {_policy_name(p): policy_fingerprint(p) for p in policies}
+    tasks = [Task(sc, pol, e, seed + e, plots and out_dir is not None and e == 0, sha[_policy_name(pol)])
              for sc in scenarios for pol in policies for e in range(episodes)]  # fmt: skip
     done: dict[int, tuple[dict[str, Any], list[str]]] = {}
     if task_dir is not None:

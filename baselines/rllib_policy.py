@@ -11,7 +11,12 @@ Like :class:`~.sb3_policy.SB3Policy`, an :class:`RLlibPolicy` is an
 :class:`~.env_policy.EnvBackedPolicy`: its own env core, checked bit-identical to the
 rollout's world at every step, provides each agent's observation, the one the PettingZoo
 env gave it during training. The action is the mean of the policy's
-Gaussian (deterministic), clipped to ``[-1, 1]``. With ``policies: shared`` every AUV
+Gaussian (deterministic), clipped to ``[-1, 1]``.
+
+RLlib reads its checkpoints with pickle (``class_and_ctor_args.pkl``, module states), so
+a checkpoint can run code: it is loaded only under ``--trust-checkpoint``
+(:func:`~.trust.trusting` ``("checkpoint")`` in Python); without it the policy is refused
+before anything is read. With ``policies: shared`` every AUV
 uses the module ``shared``; with ``per-agent`` AUV ``auv_i`` uses the module ``auv_i``.
 """
 
@@ -24,6 +29,8 @@ from typing import Any
 import numpy as np
 
 from .env_policy import EnvBackedPolicy
+from .results_io import fingerprint
+from .trust import require
 
 #: Module id of the policy every agent shares (``policies: shared``).
 SHARED_MODULE = "shared"
@@ -67,6 +74,7 @@ def resolve_checkpoint(policy: str) -> Path:
     path = Path(policy[len("rllib:") :])
     if not path.is_dir():
         raise ValueError(f"policy {policy!r}: checkpoint folder {path} does not exist")
+    require("checkpoint", f"policy {policy!r}: the RLlib checkpoint in {path}")
     if _is_checkpoint(path):
         return path
     for sub in ("best", "final"):
@@ -81,10 +89,16 @@ def resolve_checkpoint(policy: str) -> Path:
     )
 
 
+def checkpoint_fingerprint(policy: str) -> str:
+    """Content hash of the checkpoint folder ``rllib:PATH`` resolves to."""
+    return fingerprint([resolve_checkpoint(policy)])
+
+
 def load_modules(checkpoint: Path, module_ids: list[str]) -> dict[str, Any]:
     """The RL modules ``module_ids`` of an algorithm checkpoint (for inference)."""
     from ray.rllib.core.rl_module.rl_module import RLModule
 
+    require("checkpoint", f"the RLlib checkpoint {checkpoint}")
     modules = {}
     for mid in module_ids:
         path = Path(checkpoint) / "learner_group" / "learner" / "rl_module" / mid

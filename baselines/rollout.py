@@ -59,6 +59,22 @@ def check_policy(policy: Any) -> None:
             raise ValueError(f"unknown policy {policy!r}; known policies: {known}")
 
 
+def policy_fingerprint(policy: Any) -> str | None:
+    """SHA-256 of the files a trained policy (``sb3:``, ``rllib:``, shipped) is loaded from,
+    ``None`` for analytic policies and policy objects: the content key of cached results."""
+    if isinstance(policy, str) and policy.startswith("rllib:"):
+        from .rllib_policy import checkpoint_fingerprint
+
+        return checkpoint_fingerprint(policy)
+    if isinstance(policy, str) and policy not in POLICIES:
+        from .sb3_policy import policy_fingerprint as sb3_fingerprint
+        from .sb3_policy import resolve_policy_dir
+
+        folder = resolve_policy_dir(policy)
+        return None if folder is None else sb3_fingerprint(folder)
+    return None
+
+
 def make_policy(policy: Any, scenario: Scenario, world: MultiAUVWorld, seed: int | None = None) -> tuple[Any, str]:
     """The policy object and its name, reset for ``world``'s episode."""
     check_policy(policy)

@@ -6,24 +6,27 @@ the rollout's world.
 
 A policy folder holds ``config.yaml`` (the training config) and a model
 (``best_model.zip``, else ``final_model.zip``, else ``model.zip``) with its VecNormalize
-statistics (``best_vecnormalize.pkl`` / ``final_vecnormalize.pkl`` / ``vecnormalize.pkl``).
-The shipped ``residual-ppo`` policy is such a folder inside the package.
+statistics (``best_vecnormalize.npz`` / ``final_vecnormalize.npz`` / ``vecnormalize.npz``).
+Nothing in it is unpickled (:mod:`.sb3_files`); a folder of an older shoal with pickled
+``*.pkl`` statistics needs ``--trust-pickle`` (or a one-time migration). The shipped
+``residual-ppo`` policy is such a folder inside the package.
 """
 
 from __future__ import annotations
 
-import pickle
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from .env_policy import EnvBackedPolicy
+from .results_io import fingerprint
+from .sb3_files import find_normalization, load_model, load_vecnormalize
+from .trust import require
 
 #: Policies shipped with the package: name -> folder under ``shoal/baselines/models``.
 SHIPPED = {"residual-ppo": "residual_ppo"}
-_MODEL_FILES = (("best_model.zip", "best_vecnormalize.pkl"), ("final_model.zip", "final_vecnormalize.pkl"),
-                ("model.zip", "vecnormalize.pkl"))  # fmt: skip
+_MODEL_FILES = ("best_model.zip", "final_model.zip", "model.zip")
 
 
 def shipped_dir(name: str) -> Path:
@@ -33,7 +36,8 @@ def shipped_dir(name: str) -> Path:
 def resolve_policy_dir(policy: str) -> Path | None:
     """The folder of an ``sb3:PATH`` or shipped policy name, ``None`` for other names.
 
-    Raises ``ValueError`` when the folder or its files are missing."""
+    Raises ``ValueError`` when the folder or its files are missing, or when its
+    statistics are pickled and ``--trust-pickle`` was not given."""
     if policy in SHIPPED:
         path = shipped_dir(policy)
     elif policy.startswith("sb3:"):
@@ -42,9 +46,26 @@ def resolve_policy_dir(policy: str) -> Path | None:
         return None
     if not (path / "config.yaml").is_file():
         raise ValueError(f"policy {policy!r}: {path} has no config.yaml (not a shoal-train run folder)")
-    if not any((path / m).is_file() for m, _ in _MODEL_FILES):
-        raise ValueError(f"policy {policy!r}: no model file in {path} (looked for {[m for m, _ in _MODEL_FILES]})")
+    model = model_file(path)
+    if model is None:
+        raise ValueError(f"policy {policy!r}: no model file in {path} (looked for {list(_MODEL_FILES)})")
+    norm = find_normalization(model)
+    if norm is not None and norm.suffix == ".pkl":
+        require("pickle", f"policy {policy!r}: {norm} (pickled statistics of an older shoal; convert them once "
+                          f"with python -m shoal.baselines.sb3_files --trust-pickle {path})")  # fmt: skip
     return path
+
+
+def model_file(policy_dir: Path) -> Path | None:
+    """The model a policy folder is evaluated with (the first of ``_MODEL_FILES``)."""
+    return next((policy_dir / m for m in _MODEL_FILES if (policy_dir / m).is_file()), None)
+
+
+def policy_fingerprint(policy_dir: Path) -> str:
+    """Content hash of what :class:`SB3Policy` reads from ``policy_dir``."""
+    model = model_file(policy_dir)
+    files = [policy_dir / "config.yaml", model, find_normalization(model)]
+    return fingerprint([f for f in files if f is not None])
 
 
 class SB3Policy(EnvBackedPolicy):
@@ -53,26 +74,31 @@ class SB3Policy(EnvBackedPolicy):
     def __init__(self, policy_dir: str | Path, name: str = "sb3", deterministic: bool = True) -> None:
         try:
             import yaml
-            from stable_baselines3 import PPO, SAC, TD3
+
+            from shoal.envs.vec_env import UnionBoundaryVecEnv
         except ImportError as exc:
             raise ImportError(
                 f"policy {name!r} needs the training extra: pip install 'shoal[train]' ({exc})"
             ) from exc
 
         self.policy_dir = Path(policy_dir)
-        with open(self.policy_dir / "config.yaml") as fh:
-            super().__init__(name, yaml.safe_load(fh))
-        self.deterministic = deterministic
-        model_file, norm_file = next((m, n) for m, n in _MODEL_FILES if (self.policy_dir / m).is_file())
-        cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[self.config["algo"]]
         try:
-            self.model = cls.load(self.policy_dir / model_file, device="cpu")
-        except Exception as exc:
-            raise ValueError(f"policy {self.policy_dir / model_file}: cannot load model: {exc}") from exc
-        self.obs_normalizer = None
-        if (self.policy_dir / norm_file).is_file():
-            with open(self.policy_dir / norm_file, "rb") as fh:
-                self.obs_normalizer = pickle.load(fh)
+            config = yaml.safe_load((self.policy_dir / "config.yaml").read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"policy {name!r}: cannot read {self.policy_dir / 'config.yaml'}: {exc}") from None
+        if not isinstance(config, dict) or "algo" not in config or "scenario" not in config:
+            raise ValueError(f"policy {name!r}: {self.policy_dir / 'config.yaml'} is not a shoal-train config")
+        super().__init__(name, config)
+        self.deterministic = deterministic
+        model = model_file(self.policy_dir)
+        if model is None:
+            raise ValueError(f"policy {name!r}: no model file in {self.policy_dir}")
+        # The spaces (and the wrapper of the statistics) come from the config's env, never from the files.
+        venv = UnionBoundaryVecEnv(n_envs=1, scenario=config["scenario"], residual=bool(config.get("residual")),
+                                   **config.get("env_kwargs", {}))  # fmt: skip
+        self.model = load_model(config["algo"], model, env=venv, config=config)
+        norm = find_normalization(model)
+        self.obs_normalizer = None if norm is None else load_vecnormalize(norm, venv)
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
         if self.obs_normalizer is not None:

@@ -11,6 +11,7 @@ import pytest
 from shoal.baselines import evaluate
 from shoal.baselines.evaluate import SCHEMA_VERSION, main, run
 from shoal.baselines.metrics import METRICS, episode_metrics
+from shoal.baselines.results_io import LOCK_FILE
 from shoal.baselines.rollout import POLICIES, rollout
 from shoal.envs.tasks.scenarios import get_scenario, list_scenarios
 
@@ -46,7 +47,7 @@ def test_results_layout(short_results):
         for kind in ("trajectories3d", "projections", "timeseries"):
             png = out / f"ismail2012__{pol}__{kind}.png"
             assert png.exists() and png.read_bytes()[:4] == b"\x89PNG"
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
+    assert not [p for p in out.iterdir() if p.name.startswith(".") and p.name != LOCK_FILE]  # no temporary files left
     zero = data["rows"][1]
     assert zero["control_energy_mean"] == 0.0 and zero["success_mean"] == 0.0
 

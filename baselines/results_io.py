@@ -1,0 +1,138 @@
+"""Output folders that cannot be lost, mixed or shared by accident.
+
+Every command that writes into a folder (``shoal-eval --out``, ``shoal-train --out``,
+a sweep's ``--out``) goes through :func:`output_folder`:
+
+* the folder is checked before any work: not a file, creatable, writable (a probe file
+  is written and removed);
+* it is locked for the whole run (``fcntl.flock`` on ``OUT/.shoal.lock``, released by
+  the kernel even when the process is killed): a second process on the same folder
+  fails at once with :class:`FolderLocked` naming the holder's pid;
+* temporary files left by a process killed mid-write (``.<name>.<random>.tmp``, the
+  pattern of :func:`shoal.envs.fileio.atomic_write`, and staging folders of
+  :func:`publish`) are removed while the lock is held.
+
+:func:`publish` writes a set of files (``results.json`` with its CSVs) as a whole: all
+of them go into a hidden staging folder first, so a full disk or a file-size limit
+leaves the previous set untouched; only then are they renamed into place, the manifest
+(``results.json``, with the SHA-256 of every other file of the set) last.
+:func:`safe_name` turns any name into one that stays inside its folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import hashlib
+import os
+import re
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from shoal.envs.fileio import atomic_write_text, clean_stale_temporaries, current_umask
+
+#: The lock file of an output folder.
+LOCK_FILE = ".shoal.lock"
+#: Staging folders of :func:`publish` (``.publish-<random>``) and of RLlib checkpoints.
+STAGING = re.compile(r"^\.(publish-[a-z0-9_]{8}|(ckpt-\d{10}|best|final)-([a-z0-9_]{8}|old-\d+))$")
+
+
+class FolderLocked(RuntimeError):
+    """Another process holds the lock of an output folder."""
+
+
+class OutputFolderError(ValueError):
+    """An output folder that cannot be used (a file, not writable, ...)."""
+
+
+def safe_name(name: str) -> str:
+    """A file-name-safe form of ``name``: only ``A-Za-z0-9._+-``, never ``.``/``..`` or a
+    leading dot, with a short hash of the original when anything was replaced (so two
+    different names never map to one file)."""
+    safe = re.sub(r"[^A-Za-z0-9._+-]", "_", str(name)).lstrip(".") or "_"
+    if safe != name:
+        safe += "-" + hashlib.sha1(str(name).encode()).hexdigest()[:8]
+    return safe
+
+
+def check_writable(out: str | os.PathLike) -> Path:
+    """Create ``out`` if needed and prove it writable; :class:`OutputFolderError` otherwise."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise OutputFolderError(f"--out {path}: is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-probe.", suffix=".tmp", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputFolderError(f"--out {path}: cannot write there ({exc.strerror or exc})") from None
+    return path
+
+
+@contextlib.contextmanager
+def output_folder(out: str | os.PathLike, what: str = "shoal") -> Iterator[Path]:
+    """Check, lock and clean ``out`` for a ``with`` block (see the module docstring)."""
+    path = check_writable(out)
+    lock_path = path / LOCK_FILE
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~current_umask())
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise
+            holder = lock_path.read_text().strip() or "?"
+            raise FolderLocked(f"{path} is in use by another process ({holder}); wait for it to finish or "
+                               "choose another --out") from None  # fmt: skip
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()}, {what}".encode())
+        clean_stale_temporaries(path, STAGING)
+        yield path
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def fingerprint(paths: Iterable[str | os.PathLike], root: str | os.PathLike | None = None) -> str:
+    """SHA-256 over the (relative) names and contents of ``paths`` (folders recursively,
+    hidden entries skipped): the content key of a policy's files."""
+    h = hashlib.sha256()
+    files: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files += sorted(f for f in p.rglob("*") if f.is_file() and not any(x.startswith(".") for x in
+                                                                               f.relative_to(p).parts))  # fmt: skip
+        elif p.is_file():
+            files.append(p)
+    for f in files:
+        name = str(f.relative_to(root)) if root is not None else f.name
+        h.update(name.encode() + b"\0" + sha256_file(f).encode() + b"\0")
+    return h.hexdigest()
+
+
+def publish(out_dir: str | os.PathLike, files: dict[str, str], manifest: str) -> list[Path]:
+    """Write ``files`` (name -> text) into ``out_dir`` as one set: all into a staging
+    folder, then renamed into place with ``manifest`` (one of the names) last. An
+    ``OSError`` while staging leaves the previous set as it was."""
+    out = Path(out_dir)
+    stage = Path(tempfile.mkdtemp(prefix=".publish-", dir=out))
+    try:
+        for name, text in files.items():
+            atomic_write_text(stage / name, text)
+        order = [n for n in files if n != manifest] + [manifest]
+        for name in order:
+            os.replace(stage / name, out / name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [out / n for n in files]
