@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from shoal.envs.tasks.scenarios import parse_bool
 from shoal.envs.uvms_scenarios import UVMSScenario, make_uvms_scenario
 from shoal.envs.uvms_sim import simulate_uvms
 
@@ -189,14 +190,7 @@ def resolve_policy(name: Any) -> str:
 
 def _parse_value(key: str, value: Any) -> Any:
     if key in _BOOL_KEYS:
-        if isinstance(value, bool):
-            return value
-        text = str(value).strip().lower()
-        if text in ("1", "true", "yes", "on"):
-            return True
-        if text in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"--set {key}: expected true/false, got {value!r}")
+        return parse_bool(value, f"--set {key}")
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:

@@ -1,14 +1,15 @@
-"""Atomic saving and loading of SB3 models, VecNormalize statistics and run state.
+"""Atomic saving of SB3 models and run state, and the content key of a config.
 
 Every file is written to a temporary file in the destination folder and renamed over
 the target (``os.replace``), so an interrupted run never leaves a half-written
-checkpoint: the previous one stays loadable.
+checkpoint: the previous one stays loadable. Normalisation statistics and pickle-free
+loading are in :mod:`shoal.baselines.sb3_files`.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -25,47 +26,11 @@ def save_model(model, path: Path) -> None:
     atomic_write_bytes(Path(path), lambda fh: model.save(fh))
 
 
-def save_vecnormalize(vec_normalize, path: Path) -> None:
-    """Pickle VecNormalize statistics atomically (its ``venv`` is not saved)."""
-    if vec_normalize is None:
-        return
-    venv = vec_normalize.venv
-    vec_normalize.venv = None
-    try:
-        blob = pickle.dumps(vec_normalize)
-    finally:
-        vec_normalize.venv = venv
-    atomic_write_bytes(Path(path), lambda fh: fh.write(blob))
-
-
 def save_json(data: dict[str, Any], path: Path) -> None:
     text = json.dumps(data, indent=2, sort_keys=True).encode()
     atomic_write_bytes(Path(path), lambda fh: fh.write(text))
 
 
-def load_algo(algo: str, path: Path, env=None, device: str = "cpu"):
-    """Load an SB3 model of ``algo`` with a clear error for a missing or corrupt file."""
-    import stable_baselines3
-
-    cls = {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC, "td3": stable_baselines3.TD3}[algo]
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"model file {path} does not exist")
-    try:
-        return cls.load(path, env=env, device=device)
-    except Exception as exc:  # zipfile.BadZipFile, KeyError, pickle errors ...
-        raise ValueError(f"model file {path} is corrupt or not a {algo.upper()} model: {exc}") from exc
-
-
-def load_vecnormalize(path: Path, venv):
-    """Load pickled VecNormalize statistics onto ``venv``."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            vec_normalize = pickle.load(fh)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"normalisation file {path} does not exist") from None
-    except Exception as exc:
-        raise ValueError(f"normalisation file {path} is corrupt: {exc}") from exc
-    vec_normalize.set_venv(venv)
-    return vec_normalize
+def config_sha256(config: dict[str, Any]) -> str:
+    """SHA-256 of the whole resolved config (canonical JSON): the key of a cached trial."""
+    return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()

@@ -17,12 +17,20 @@ A configuration has these top-level keys (all validated, unknown keys rejected):
     eval            {freq, episodes, seed}: periodic evaluation on held-out seeds
                     (seed, seed + 1, ...; disjoint from the training seeds)
     checkpoint_freq agent-steps between atomic checkpoints
+
+Every value is checked before any work, with the field named: types (``n_envs=true`` is
+not an integer, ``residual=maybe`` not a boolean), ranges (``gamma`` in [0, 1],
+``eval.freq``, ``eval.episodes`` >= 1, seeds >= 0), hyper-parameters against the SB3
+algorithm's signature (names, and types of its defaults; ``device``, ``seed``,
+``tensorboard_log``, ``verbose``, ``env`` and ``policy`` are set by shoal and refused), and
+the env (scenario fields such as ``env_kwargs.duration``) by building it once.
 """
 
 from __future__ import annotations
 
 import copy
 import inspect
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -48,6 +56,13 @@ TOP_LEVEL_KEYS = (
 )
 EVAL_KEYS = ("freq", "episodes", "seed")
 NORMALIZE_KEYS = ("obs", "reward")
+#: Keyword arguments of the SB3 algorithm that shoal sets itself (refused in ``hyperparams``).
+RESERVED_HYPERPARAMS = ("device", "seed", "tensorboard_log", "verbose", "env", "policy", "_init_setup_model")
+#: Hyper-parameters that are probabilities / discount factors, in [0, 1] (SB3 and RLlib names).
+UNIT_INTERVAL = ("gamma", "gae_lambda", "lambda_", "tau")
+#: Hyper-parameters that must be positive numbers.
+POSITIVE = ("learning_rate", "lr", "n_steps", "batch_size", "n_epochs", "buffer_size", "clip_range", "max_grad_norm",
+            "train_batch_size", "minibatch_size", "num_epochs", "policy_delay", "target_noise_clip")  # fmt: skip
 
 
 def config_dir() -> Path:
@@ -73,8 +88,14 @@ def read_config_file(path_or_name: str | Path) -> dict[str, Any]:
         if not candidate.exists():
             raise ValueError(f"config {str(path_or_name)!r} not found; shipped configs: {list_configs()}")
         path = candidate
-    with open(path) as fh:
-        data = yaml.safe_load(fh)
+    if not path.is_file():
+        raise ValueError(f"config {path}: is a folder, not a YAML file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:  # malformed YAML, or a tag such as !!python/object (safe_load refuses it)
+        raise ValueError(f"config {path}: not valid YAML: {' '.join(str(exc).split())}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"config {path}: cannot read it: {exc}") from None
     if not isinstance(data, dict):
         raise ValueError(f"config {path}: expected a mapping at the top level")
     return data
@@ -95,8 +116,13 @@ def apply_overrides(config: dict[str, Any], overrides: list[str], validate=None)
         if "=" not in item:
             raise ValueError(f"override {item!r}: expected key=value")
         key, raw = item.split("=", 1)
-        value = yaml.safe_load(raw)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ValueError(f"override {item!r}: the value is not valid YAML") from None
         parts = key.split(".")
+        if not all(parts):
+            raise ValueError(f"override {item!r}: empty key")
         node = out
         for part in parts[:-1]:
             node = node.setdefault(part, {})
@@ -124,17 +150,115 @@ def validate_config(config: dict[str, Any]) -> None:
     if config.get("env") not in ENVS:
         raise ValueError(f"config.env: expected one of {ENVS}, got {config.get('env')!r}")
     for key in ("n_envs", "n_timesteps", "checkpoint_freq"):
-        value = config.get(key)
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"config.{key}: expected a positive integer, got {value!r}")
-    bad_eval = sorted(set(config.get("eval", {})) - set(EVAL_KEYS))
-    if bad_eval:
-        raise ValueError(f"unknown config key(s) eval.{bad_eval}; valid: {list(EVAL_KEYS)}")
-    bad_norm = sorted(set(config.get("normalize", {})) - set(NORMALIZE_KEYS))
-    if bad_norm:
-        raise ValueError(f"unknown config key(s) normalize.{bad_norm}; valid: {list(NORMALIZE_KEYS)}")
-    signature = inspect.signature(_algo_class(algo).__init__)
-    valid = set(signature.parameters) - {"self", "policy", "env"}
-    bad_hp = sorted(set(config.get("hyperparams", {})) - valid)
+        check_integer(f"config.{key}", config.get(key), 1)
+    check_common(config)
+    norm = check_section(config, "normalize", NORMALIZE_KEYS)
+    for key, value in norm.items():
+        if not isinstance(value, bool):
+            raise ValueError(f"config.normalize.{key}: expected true or false, got {value!r}")
+    cls = _algo_class(algo)
+    policy = config.get("policy", "MlpPolicy")
+    if policy not in cls.policy_aliases:
+        raise ValueError(f"config.policy: expected one of {sorted(cls.policy_aliases)}, got {policy!r}")
+    signature = inspect.signature(cls.__init__)
+    valid = set(signature.parameters) - {"self", *RESERVED_HYPERPARAMS}
+    hyper = check_section(config, "hyperparams", ())
+    reserved = sorted(set(hyper) & set(RESERVED_HYPERPARAMS))
+    if reserved:
+        raise ValueError(f"config.hyperparams.{reserved[0]}: set by shoal-train itself (use --seed, the run folder, "
+                         "...), not a hyper-parameter")  # fmt: skip
+    bad_hp = sorted(set(hyper) - valid)
     if bad_hp:
         raise ValueError(f"unknown config key(s) hyperparams.{bad_hp} for {algo}; valid: {sorted(valid)}")
+    for key, value in hyper.items():
+        check_hyperparam(key, value, signature.parameters[key].default)
+    check_env(config)
+
+
+def check_integer(field: str, value: Any, low: int) -> int:
+    """``value`` if it is an integer (not a boolean) ``>= low``, else ``ValueError`` naming ``field``."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise ValueError(f"{field}: expected an integer >= {low}, got {value!r}")
+    return value
+
+
+def check_section(config: dict[str, Any], section: str, keys: tuple[str, ...]) -> dict[str, Any]:
+    """The mapping ``config[section]`` (``{}`` when absent); unknown keys refused when ``keys``."""
+    value = config.get(section, {})
+    if value is None:
+        value = {}
+    if not isinstance(value, dict):
+        raise ValueError(f"config.{section}: expected a mapping, got {value!r}")
+    bad = sorted(set(value) - set(keys)) if keys else []
+    if bad:
+        raise ValueError(f"unknown config key(s) {section}.{bad}; valid: {list(keys)}")
+    return value
+
+
+def check_common(config: dict[str, Any]) -> None:
+    """The keys the SB3 and RLlib configs share: scenario, residual, seed and eval."""
+    from shoal.envs.tasks.scenarios import get_scenario
+
+    if not isinstance(config.get("scenario"), str):
+        raise ValueError(f"config.scenario: expected a scenario name, got {config.get('scenario')!r}")
+    get_scenario(config["scenario"])
+    if not isinstance(config.get("residual", False), bool):
+        raise ValueError(f"config.residual: expected true or false, got {config.get('residual')!r}")
+    check_integer("config.seed", config.get("seed", 0), 0)
+    ev = check_section(config, "eval", EVAL_KEYS)
+    check_integer("config.eval.freq", ev.get("freq", 1), 1)
+    check_integer("config.eval.episodes", ev.get("episodes", 1), 1)
+    check_integer("config.eval.seed", ev.get("seed", 0), 0)
+    if not isinstance(config.get("env_kwargs", {}), dict):
+        raise ValueError(f"config.env_kwargs: expected a mapping, got {config.get('env_kwargs')!r}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def check_hyperparam(key: str, value: Any, default: Any, section: str = "hyperparams") -> None:
+    """Type and range of one hyper-parameter: a number where the default is one (finite;
+    in [0, 1] for :data:`UNIT_INTERVAL`, positive for :data:`POSITIVE`), a boolean where
+    it is a boolean, a mapping for ``*_kwargs``."""
+    field = f"config.{section}.{key}"
+    if key == "train_freq" and isinstance(value, list):
+        if len(value) != 2 or not isinstance(value[0], int) or value[1] not in ("step", "episode"):
+            raise ValueError(f"{field}: expected an integer or [integer, step|episode], got {value!r}")
+        return
+    if key.endswith("_kwargs"):
+        if value is not None and not isinstance(value, dict):
+            raise ValueError(f"{field}: expected a mapping, got {value!r}")
+        return
+    if isinstance(default, bool) and not isinstance(value, bool):
+        raise ValueError(f"{field}: expected true or false, got {value!r}")
+    numeric = _is_number(default) or key in UNIT_INTERVAL or key in POSITIVE
+    if numeric and not (_is_number(value) or (isinstance(default, str) and isinstance(value, str))):
+        raise ValueError(f"{field}: expected a number, got {value!r}")
+    if _is_number(value):
+        if not math.isfinite(value):
+            raise ValueError(f"{field}: must be finite, got {value!r}")
+        if key in UNIT_INTERVAL and not 0 <= value <= 1:
+            raise ValueError(f"{field}: must be in [0, 1], got {value!r}")
+        if key in POSITIVE and value <= 0:
+            raise ValueError(f"{field}: must be positive, got {value!r}")
+
+
+def check_env(config: dict[str, Any]) -> None:
+    """Build the config's env once: scenario fields and env options in ``env_kwargs``."""
+    from shoal.envs.vec_env import UnionBoundaryVecEnv
+
+    try:
+        UnionBoundaryVecEnv(n_envs=1, scenario=config["scenario"], residual=bool(config.get("residual")),
+                            **config.get("env_kwargs", {})).close()  # fmt: skip
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"config.env_kwargs: {exc}") from None
+
+
+def validate_run_options(torch_threads: Any = 1, max_seconds: Any = None) -> None:
+    """The options of a training process: ``torch_threads`` >= 1, ``max_seconds`` positive
+    and finite (or ``None``)."""
+    check_integer("--torch-threads", torch_threads, 1)
+    if max_seconds is not None and not (_is_number(max_seconds) and math.isfinite(max_seconds) and max_seconds > 0):
+        raise ValueError(f"--max-minutes: expected a positive finite number, got {max_seconds / 60!r}"
+                         if _is_number(max_seconds) else f"--max-minutes: expected a number, got {max_seconds!r}")

@@ -49,9 +49,14 @@ from typing import Any
 import numpy as np
 import yaml
 
+from shoal.baselines.results_io import output_folder
 from shoal.baselines.rllib_policy import CONFIG_FILE, POLICY_LAYOUTS, agent_ids, latest_checkpoint, module_for
+from shoal.baselines.trust import require
+from shoal.envs.fileio import current_umask
 
-from . import checkpoints
+from . import checkpoints, run_state
+from .config import apply_overrides as apply_config_overrides
+from .config import check_common, check_hyperparam, check_integer, check_section, read_config_file, validate_run_options
 
 #: Name the env is registered under in Ray's registry.
 ENV_NAME = "shoal_union_boundary_v0"
@@ -114,28 +119,21 @@ def validate_config(config: dict[str, Any]) -> None:
     if config.get("policies", "shared") not in POLICY_LAYOUTS:
         raise ValueError(f"config.policies: expected one of {POLICY_LAYOUTS}, got {config.get('policies')!r}")
     for key, low in (("n_envs", 1), ("n_timesteps", 1), ("checkpoint_freq", 1), ("n_env_runners", 0)):
-        value = config.get(key, low)
-        if not isinstance(value, int) or isinstance(value, bool) or value < low:
-            raise ValueError(f"config.{key}: expected an integer >= {low}, got {value!r}")
-    for section, valid in (("eval", set(EVAL_KEYS)), ("model", model_keys()), ("hyperparams", training_keys())):
-        value = config.get(section, {})
-        if not isinstance(value, dict):
-            raise ValueError(f"config.{section}: expected a mapping, got {value!r}")
-        bad = sorted(set(value) - valid)
-        if bad:
-            raise ValueError(f"unknown config key(s) {section}.{bad}; valid: {sorted(valid)}")
+        check_integer(f"config.{key}", config.get(key, low), low)
+    check_common(config)
+    check_section(config, "model", tuple(sorted(model_keys())))
+    for key, value in check_section(config, "hyperparams", tuple(sorted(training_keys()))).items():
+        check_hyperparam(key, value, None)
     from shoal.envs import union_boundary_v0
 
     try:
         union_boundary_v0.parallel_env(**env_config(config))
-    except TypeError as exc:
-        raise ValueError(f"config.env_kwargs: {exc}") from exc
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"config.env_kwargs: {exc}") from None
 
 
 def load_config(path_or_name: str | Path) -> dict[str, Any]:
     """Load and validate an RLlib config by file path or shipped name."""
-    from .config import read_config_file
-
     data = read_config_file(path_or_name)
     validate_config(data)
     return data
@@ -194,6 +192,7 @@ def _save_checkpoint(algo, config: dict[str, Any], target: Path) -> None:
     """``algo.save_to_path`` into a temporary folder next to ``target``, then swap it in."""
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}-", dir=target.parent))
+    os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp's 0o700 would ignore the umask
     algo.save_to_path(str(tmp))
     (tmp / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False))
     old = None
@@ -257,42 +256,57 @@ def train(
     torch_threads: int = 1,
     max_iterations: int | None = None,
     verbose: int = 0,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Train (or resume) an RLlib run; returns ``run_dir``, ``num_timesteps``,
     ``iterations``, ``wall_clock_s`` and ``best_mean_reward`` (also in ``summary.json``).
 
-    ``max_iterations`` stops after that many ``algo.train()`` calls (tests)."""
+    ``max_iterations`` stops after that many ``algo.train()`` calls (tests). A new run into
+    a folder holding a run needs ``overwrite``; ``resume`` restores the last checkpoint,
+    which RLlib unpickles, so it needs the ``checkpoint`` trust (``--trust-checkpoint``)."""
     validate_config(config)
+    validate_run_options(torch_threads=torch_threads, max_seconds=max_seconds)
+    run_dir = run_state.precheck(out, resume, overwrite)
+    if resume:
+        require("checkpoint", f"--resume {run_dir}: the RLlib checkpoint in {run_dir / 'checkpoints'}")
+    with output_folder(run_dir, "shoal-train --backend rllib"):
+        run_state.prepare(run_dir, resume, overwrite)
+        return _train_locked(config, run_dir, resume, max_seconds, address, num_cpus, torch_threads, max_iterations,
+                             verbose)  # fmt: skip
+
+
+def _train_locked(config, run_dir: Path, resume, max_seconds, address, num_cpus, torch_threads, max_iterations,
+                  verbose) -> dict[str, Any]:  # fmt: skip
     import torch
 
     from shoal.baselines.ray_backend import ray_session
 
-    torch.set_num_threads(int(torch_threads))
-    run_dir = Path(out)
     restore_from = None
     restored_steps = 0
     if resume:
         restore_from = latest_checkpoint(run_dir)
         if restore_from is None:
             raise FileNotFoundError(f"--resume: no checkpoint in {run_dir / 'checkpoints'}")
-        restored_steps = int(json.loads((run_dir / "checkpoints" / "state.json").read_text())["num_timesteps"])
-    run_dir.mkdir(parents=True, exist_ok=True)
+        restored_steps = int(run_state.read_state(run_dir).get("num_timesteps", 0))
+        stored = yaml.safe_load((run_dir / "config.yaml").read_text())
+        run_state.check_resume(stored, config, restored_steps)
+    torch.set_num_threads(int(torch_threads))
     ev = config.get("eval", {})
     eval_freq, eval_episodes = int(ev.get("freq", 50_000)), int(ev.get("episodes", 2))
     eval_seed = int(ev.get("seed", 1_000_000))
     evals_file = run_dir / "evaluations.json"
     evaluations = json.loads(evals_file.read_text())["evaluations"] if resume and evals_file.exists() else []
     best = max((e["mean_reward"] for e in evaluations), default=-np.inf)
+    best_step = max(evaluations, key=lambda e: e["mean_reward"])["num_timesteps"] if evaluations else None
     start = time.perf_counter()
     with ray_session(address, num_cpus):
         algo = build_algo_config(config).build_algo()
         try:
             if restore_from is not None:
                 algo.restore_from_path(str(restore_from))
-            else:
-                checkpoints.atomic_write_bytes(
-                    run_dir / "config.yaml", lambda fh: fh.write(yaml.safe_dump(config, sort_keys=False).encode())
-                )
+            checkpoints.atomic_write_bytes(
+                run_dir / "config.yaml", lambda fh: fh.write(yaml.safe_dump(config, sort_keys=False).encode())
+            )
             steps, iteration = restored_steps, 0
             last_ckpt = last_eval = restored_steps
             mids = module_ids(config)
@@ -311,10 +325,11 @@ def train(
                     returns = evaluate_modules(modules, config, eval_episodes, eval_seed)
                     mean = float(np.mean(returns))
                     evaluations.append({"num_timesteps": steps, "mean_reward": mean, "returns": returns})
-                    checkpoints.save_json({"evaluations": evaluations}, evals_file)
                     if mean > best:
-                        best = mean
                         _save_checkpoint(algo, config, run_dir / "best")
+                        best, best_step = mean, steps
+                    checkpoints.save_json({"evaluations": evaluations}, evals_file)
+                    print(run_state.evaluation_line(steps, returns, best, best_step), flush=True)
                 if steps - last_ckpt >= int(config["checkpoint_freq"]) or last:
                     last_ckpt = steps
                     save_periodic(algo, config, run_dir, steps, iteration)
@@ -325,13 +340,12 @@ def train(
             algo.stop()
     summary = {"run_dir": str(run_dir), "num_timesteps": steps, "iterations": iteration,
                "wall_clock_s": time.perf_counter() - start,
-               "best_mean_reward": None if not np.isfinite(best) else float(best)}  # fmt: skip
+               "best_mean_reward": None if not np.isfinite(best) else float(best),
+               "config_sha256": checkpoints.config_sha256(config)}  # fmt: skip
     checkpoints.save_json(summary, run_dir / "summary.json")
     return summary
 
 
 def apply_overrides(config: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
     """Dotted ``key=value`` overrides (YAML values), validated like a config file."""
-    from .config import apply_overrides as apply
-
-    return apply(copy.deepcopy(config), overrides, validate=validate_config)
+    return apply_config_overrides(copy.deepcopy(config), overrides, validate=validate_config)

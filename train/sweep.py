@@ -17,8 +17,11 @@ grid of dotted keys; the trials are the cartesian product of the grid::
 Every trial's config is built and validated before Ray starts. Trial ``k`` trains into
 ``OUT/trials/<k>-<key=value,...>`` (a normal run folder: ``shoal-eval --policy
 sb3:...`` or ``rllib:...`` evaluates it) and reports its ``summary.json``; a trial
-whose folder already has a ``summary.json`` is not trained again, so rerunning a sweep
-after a failure only runs the missing trials. ``OUT/sweep.json`` and ``OUT/sweep.csv``
+whose folder already has a ``summary.json`` of the same resolved config (its
+``config_sha256``, the SHA-256 of the whole config) is not trained again, so rerunning a
+sweep after a failure only runs the missing trials, and a trial whose config changed
+(say ``n_timesteps``) is trained again from scratch in its folder. ``OUT`` is locked for
+the sweep (a second sweep on it fails), each trial folder for its trial. ``OUT/sweep.json`` and ``OUT/sweep.csv``
 list every trial (its overrides and summary); Tune's own files are under ``OUT/tune``.
 """
 
@@ -34,7 +37,12 @@ from typing import Any
 
 import yaml
 
+from shoal.baselines.results_io import output_folder
 from shoal.envs.fileio import atomic_write_text
+
+from . import rllib_backend, sb3_trainer
+from .backends import apply_any_overrides, backend_of, load_any_config
+from .checkpoints import config_sha256
 
 SWEEP_KEYS = ("config", "set", "grid", "cpus_per_trial", "max_concurrent_trials")
 
@@ -47,8 +55,6 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
     """Read and validate a sweep file: returns ``base`` (the loaded base config),
     ``backend``, ``trials`` (list of ``{"name", "overrides", "config"}``),
     ``cpus_per_trial`` and ``max_concurrent_trials``. Raises ``ValueError``."""
-    from .cli import backend_of, load_any_config
-
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"sweep file {path} does not exist")
@@ -93,32 +99,21 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
             "max_concurrent_trials": concurrent}  # fmt: skip
 
 
-def apply_any_overrides(config: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    from .cli import backend_of
-
-    if backend_of(config) == "rllib":
-        from .rllib_backend import apply_overrides
-    else:
-        from .config import apply_overrides
-    return apply_overrides(config, overrides)
-
-
 def run_trial(trial: dict[str, Any], run_dir: str) -> dict[str, Any]:
-    """Train one trial into ``run_dir`` (or read its ``summary.json`` when it is done)."""
-    from .cli import backend_of
-
-    summary_file = Path(run_dir) / "summary.json"
-    if summary_file.is_file():
-        return dict(json.loads(summary_file.read_text()), skipped=True)
+    """Train one trial into ``run_dir``, or read its ``summary.json`` when it is done with
+    the same config (else the folder's old run is replaced)."""
     config = trial["config"]
+    summary_file = Path(run_dir) / "summary.json"
+    try:
+        done = json.loads(summary_file.read_text())
+    except (OSError, ValueError):
+        done = None
+    if isinstance(done, dict) and done.get("config_sha256") == config_sha256(config):
+        return dict(done, skipped=True)
     if backend_of(config) == "rllib":
-        from .rllib_backend import train
-
-        summary = train(config, run_dir)
+        summary = rllib_backend.train(config, run_dir, overwrite=True)
     else:
-        from .cli import train
-
-        summary = train(config, run_dir, progress_bar=False)
+        summary = sb3_trainer.train(config, run_dir, progress_bar=False, overwrite=True)
     return dict(summary, skipped=False)
 
 
@@ -153,8 +148,7 @@ def run_sweep(
     from shoal.baselines.ray_backend import ray_session
 
     out = Path(out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    with ray_session(address, num_cpus):
+    with output_folder(out, "shoal-train --sweep"), ray_session(address, num_cpus):
         from ray import tune
 
         trainable = tune.with_resources(_trainable, {"cpu": sweep["cpus_per_trial"]})

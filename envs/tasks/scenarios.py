@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from .field_types import check_field_types, parse_bool
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .task import UnionBoundaryTask
 from .trajectories import Line
@@ -135,6 +136,7 @@ class Scenario:
     tags: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        check_field_types(self, infinite_ok=("potential_scale", "max_reference_speed", "max_thrust"))
         n = len(self.initial_positions)
         if n == 0:
             raise ValueError(f"scenario {self.name!r}: initial_positions is empty")
@@ -152,6 +154,8 @@ class Scenario:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"scenario.{name}: must be positive and finite, got {v}")
+        if self.duration < self.dt:
+            raise ValueError(f"scenario.duration: must be at least one step dt = {self.dt} s, got {self.duration}")
         if self.n_substeps < 1:
             raise ValueError(f"scenario.n_substeps: must be >= 1, got {self.n_substeps}")
         if not 0 <= self.model_mismatch < 1:
@@ -259,12 +263,7 @@ def _parse_value(key: str, value: Any, current: Any) -> Any:
     if not isinstance(value, str) or isinstance(current, str):
         return value
     if isinstance(current, bool):
-        low = value.lower()
-        if low in ("1", "true", "yes", "on"):
-            return True
-        if low in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"scenario.{key}: expected a boolean, got {value!r}")
+        return parse_bool(value, f"scenario.{key}")
     try:
         return json.loads(value)
     except json.JSONDecodeError:

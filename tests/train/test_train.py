@@ -8,6 +8,7 @@ import yaml
 
 from shoal.baselines.metrics import episode_metrics
 from shoal.baselines.rollout import rollout
+from shoal.baselines.sb3_files import load_model, save_vecnormalize
 from shoal.train import checkpoints
 from shoal.train.cli import main, make_vec_env, train
 from shoal.train.config import apply_overrides, load_config, validate_config
@@ -38,10 +39,10 @@ def test_short_run_writes_loadable_model(tmp_path, algo, residual):
     summary = train(cfg, tmp_path / "run", progress_bar=False)
     assert summary["num_timesteps"] >= cfg["n_timesteps"]
     venv = make_vec_env(cfg, 1, seed=5, training=False)
-    model = checkpoints.load_algo(algo, tmp_path / "run" / "final_model.zip", env=venv)
+    model = load_model(algo, tmp_path / "run" / "final_model.zip", env=venv, config=cfg)
     obs = venv.reset()
     a1, _ = model.predict(obs, deterministic=True)
-    again = checkpoints.load_algo(algo, tmp_path / "run" / "final_model.zip")
+    again = load_model(algo, tmp_path / "run" / "final_model.zip", env=make_vec_env(cfg, 1, seed=6), config=cfg)
     a2, _ = again.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a1, a2)  # save -> load -> predict is exact
     assert np.all(np.abs(a1) <= 1.0)
@@ -70,7 +71,7 @@ def test_zero_initialised_residual_policy_equals_controller(tmp_path):
     model = PPO("MlpPolicy", venv, **cfg["hyperparams"])
     zero_init_policy_output(model)
     checkpoints.save_model(model, run / "final_model.zip")
-    checkpoints.save_vecnormalize(venv, run / "final_vecnormalize.pkl")
+    save_vecnormalize(venv, run / "final_vecnormalize.npz")
     (run / "config.yaml").write_text(yaml.safe_dump(cfg))
     kw = {"overrides": {"duration": 5.0}}
     base = rollout("ismail2012-disturbed", "adaptive", seed=3, **kw)
@@ -89,12 +90,13 @@ def test_bad_config_and_model_files(tmp_path):
         apply_overrides(cfg, ["hyperparams.not_a_parameter=3"])
     with pytest.raises(ValueError, match="not found"):
         load_config("no_such_config")
+    venv = make_vec_env(cfg, 1, seed=0)
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        checkpoints.load_algo("ppo", tmp_path / "missing.zip")
+        load_model("ppo", tmp_path / "missing.zip", env=venv, config=cfg)
     bad = tmp_path / "corrupt.zip"
     bad.write_bytes(b"this is not a zip file")
     with pytest.raises(ValueError, match="corrupt"):
-        checkpoints.load_algo("ppo", bad)
+        load_model("ppo", bad, env=venv, config=cfg)
     assert main(["--config", "ppo_union-boundary", "--set", "hyperparams.bogus=1"]) == 2
 
 
@@ -147,6 +149,7 @@ def test_killed_run_leaves_last_checkpoint_loadable(tmp_path):
         proc.wait()
     steps = json.loads(state.read_text())["num_timesteps"]
     assert steps >= 512
-    model = checkpoints.load_algo("ppo", run / "checkpoints" / "last.zip")
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    model = load_model("ppo", run / "checkpoints" / "last.zip", env=make_vec_env(cfg, 1, seed=0), config=cfg)
     assert model.num_timesteps >= 512
     assert model.predict(np.zeros(model.observation_space.shape, dtype=np.float32))[0].shape == (6,)

@@ -1,0 +1,85 @@
+"""Type checks of dataclass fields, and the one true/false parser of ``--set`` values.
+
+:func:`check_field_types` checks every field of a scenario dataclass against its type
+annotation before the scenario's own range checks run: numbers real (not booleans) and
+finite, vectors of the right length, booleans booleans. So ``duration=true``,
+``k_v=NaN``, ``sensor_noise=inf`` or ``initial_position_noise=NaN`` fail when the scenario
+is built, naming the field, and not when a controller first runs.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import types
+import typing
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+
+def parse_bool(value: Any, field: str) -> bool:
+    """``True``/``False`` from a boolean or the strings ``1/true/yes/on`` and
+    ``0/false/no/off`` (any case); ``ValueError`` naming ``field`` otherwise. The one
+    true/false parser of ``--set`` values."""
+    if isinstance(value, bool):
+        return value
+    low = str(value).strip().lower()
+    if low in ("1", "true", "yes", "on"):
+        return True
+    if low in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(f"{field}: expected true or false, got {value!r}")
+
+
+def _conforms(value: Any, hint: Any, finite: bool) -> bool:
+    """Whether ``value`` has the type ``hint`` of a scenario field (numbers real, not
+    booleans, and finite unless ``finite`` is false)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is Any:
+        return True
+    if origin in (typing.Union, types.UnionType):
+        return any(_conforms(value, a, finite) for a in args)
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool | np.bool_)
+    if hint is int:
+        return isinstance(value, int | np.integer) and not isinstance(value, bool)
+    if hint is float:
+        ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool | np.bool_)
+        return ok and (not finite or math.isfinite(value))
+    if hint is str:
+        return isinstance(value, str)
+    if origin is tuple:
+        if not isinstance(value, tuple):
+            return False
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_conforms(v, args[0], finite) for v in value)
+        return len(value) == len(args) and all(_conforms(v, a, finite) for v, a in zip(value, args, strict=True))
+    if isinstance(hint, type):
+        return isinstance(value, hint)
+    return True
+
+
+def check_field_types(scenario: Any, infinite_ok: tuple[str, ...] = ()) -> None:
+    """``ValueError`` naming the first field of a scenario dataclass whose value does not
+    have the field's type (``duration=true``, ``k_v=NaN``, ``sensor_noise=inf``,
+    ``initial_position_noise=NaN``): numbers must be real and finite (``inf`` only for
+    the fields named in ``infinite_ok``), booleans booleans, vectors of the right length."""
+    hints = _type_hints(type(scenario))
+    for f in fields(scenario):
+        value = getattr(scenario, f.name)
+        if not _conforms(value, hints[f.name], finite=f.name not in infinite_ok):
+            raise ValueError(f"scenario.{f.name}: expected {_describe(hints[f.name])}"
+                             f"{'' if f.name in infinite_ok else ' (finite)'}, got {value!r}")  # fmt: skip
+
+
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _describe(hint: Any) -> str:
+    return str(hint).replace("typing.", "").replace("<class '", "").replace("'>", "")

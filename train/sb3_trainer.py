@@ -1,0 +1,209 @@
+"""The SB3 trainer of ``shoal-train`` (``--backend sb3``): one run folder, atomic checkpoints.
+
+A run folder holds ``config.yaml`` (the resolved config), ``checkpoints/last.zip`` and
+``checkpoints/vecnormalize.npz`` with ``checkpoints/state.json`` (step count and best
+evaluation, :mod:`.run_state`), the best model on the held-out evaluation seeds
+(``best_model.zip`` and ``best_vecnormalize.npz``), ``final_model.zip`` and
+``final_vecnormalize.npz``, TensorBoard logs under ``tb/`` (always under the folder's
+current path, also for a run moved and resumed) and ``evaluations.npz`` (every
+evaluation of the run, resumed or not). Every file is written atomically; the folder is
+locked while the run trains (:func:`~shoal.baselines.results_io.output_folder`); nothing
+is unpickled when a run is resumed (:mod:`shoal.baselines.sb3_files`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from shoal.baselines.results_io import output_folder
+from shoal.baselines.sb3_files import (
+    algo_class,
+    find_normalization,
+    load_model,
+    load_vecnormalize,
+    normalization_path,
+    save_vecnormalize,
+)
+
+from . import checkpoints, run_state
+from .config import validate_config, validate_run_options
+
+
+def make_vec_env(config: dict[str, Any], n_envs: int, seed: int, training: bool = True):
+    """The batched VecEnv (parameter sharing), wrapped in VecNormalize if configured."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from shoal.envs.vec_env import UnionBoundaryVecEnv
+
+    venv = UnionBoundaryVecEnv(
+        n_envs=n_envs,
+        scenario=config["scenario"],
+        residual=bool(config.get("residual")),
+        **config.get("env_kwargs", {}),
+    )
+    venv.seed(seed)
+    venv = VecMonitor(venv)
+    norm = config.get("normalize", {})
+    if norm.get("obs") or norm.get("reward"):
+        venv = VecNormalize(
+            venv,
+            norm_obs=bool(norm.get("obs")),
+            norm_reward=bool(norm.get("reward")) and training,
+            gamma=config.get("hyperparams", {}).get("gamma", 0.99),
+            training=training,
+        )
+    return venv
+
+
+def _vecnormalize_of(venv):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    return venv if isinstance(venv, VecNormalize) else None
+
+
+def save_model_with_stats(model, model_path: Path) -> None:
+    """``model_path`` (``.zip``) and its normalisation statistics (``.npz``), atomically each."""
+    checkpoints.save_model(model, model_path)
+    save_vecnormalize(_vecnormalize_of(model.get_env()), normalization_path(model_path))
+
+
+def save_checkpoint(model, run_dir: Path, state: dict[str, Any]) -> None:
+    """Write ``checkpoints/last.zip``, ``vecnormalize.npz`` and ``state.json`` (the step
+    count of the model and ``state``'s best evaluation) atomically, the state last."""
+    ckpt = run_dir / "checkpoints"
+    save_model_with_stats(model, ckpt / "last.zip")
+    state["num_timesteps"] = int(model.num_timesteps)
+    checkpoints.save_json(state, ckpt / "state.json")
+
+
+def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max_seconds: float | None):
+    """Checkpoints every ``checkpoint_freq`` steps, the evaluation (best model, log,
+    one printed line per evaluation) and the wall-clock limit."""
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+
+    from shoal.envs.tasks.scenarios import get_scenario
+
+    freq = int(config["checkpoint_freq"])
+
+    class AtomicCheckpoint(BaseCallback):
+        def _on_training_start(self) -> None:
+            self._last = self.num_timesteps
+            self._start = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps - self._last >= freq:
+                self._last = self.num_timesteps
+                save_checkpoint(self.model, run_dir, state)
+            return max_seconds is None or time.perf_counter() - self._start < max_seconds
+
+    class SaveBest(BaseCallback):
+        def _on_step(self) -> bool:
+            save_model_with_stats(self.model, run_dir / "best_model.zip")
+            state["best_mean_reward"] = float(self.parent.best_mean_reward)
+            state["best_num_timesteps"] = int(self.num_timesteps)
+            checkpoints.save_json(dict(state, num_timesteps=state.get("num_timesteps", 0)),
+                                  run_dir / "checkpoints" / "state.json")  # fmt: skip
+            return True
+
+    class LogEvaluation(BaseCallback):
+        def _on_step(self) -> bool:
+            ev = self.parent
+            returns, lengths = ev.evaluations_results[-1], ev.evaluations_length[-1]
+            run_state.append_evaluation(run_dir, self.num_timesteps, returns, lengths)
+            print(run_state.evaluation_line(self.num_timesteps, returns, run_state.best_of(state),
+                                            state.get("best_num_timesteps")), flush=True)  # fmt: skip
+            return True
+
+    ev = config.get("eval", {})
+    # Model selection on the dense reward: its undiscounted episode sum is minus the
+    # integrated region error (plus bonus and penalties). The undiscounted sum of a
+    # potential-based shaping reward is not a selection criterion: its (gamma - 1) sum(Phi)
+    # term grows the longer a policy stays far from the target.
+    eval_config = dict(config, env_kwargs=dict(config.get("env_kwargs", {}), reward="dense"))
+    eval_env = make_vec_env(eval_config, n_envs=1, seed=int(ev.get("seed", 1_000_000)), training=False)
+    n_vehicles = get_scenario(config["scenario"]).n_vehicles
+    n_envs = int(config["n_envs"]) * n_vehicles
+    evaluation = EvalCallback(
+        eval_env,
+        callback_on_new_best=SaveBest(),
+        callback_after_eval=LogEvaluation(),
+        n_eval_episodes=int(ev.get("episodes", 2)) * n_vehicles,
+        eval_freq=max(1, int(ev.get("freq", 50_000)) // n_envs),
+        # SB3 keeps its per-run lists here (a scratch file); the log of the run is evaluations.npz.
+        log_path=str(run_dir / "checkpoints" / "sb3-eval"),
+        deterministic=True,
+        verbose=0,
+    )
+    evaluation.best_mean_reward = run_state.best_of(state)  # a resumed run keeps its best model unless beaten
+    return CallbackList([AtomicCheckpoint(), evaluation])
+
+
+def train(
+    config: dict[str, Any],
+    out: str | Path,
+    resume: bool = False,
+    progress_bar: bool = True,
+    torch_threads: int = 1,
+    verbose: int = 0,
+    max_seconds: float | None = None,
+    overwrite: bool = False,
+) -> dict[str, Any]:
+    """Train (or resume) a run; returns a summary dict (``run_dir``, ``num_timesteps``,
+    ``wall_clock_s``). A new run into a folder holding a run needs ``overwrite``; a
+    resumed run's ``config`` may differ from its ``config.yaml`` only in
+    :data:`~.run_state.RESUMABLE` keys. Everything is validated before any work."""
+    validate_config(config)
+    validate_run_options(torch_threads=torch_threads, max_seconds=max_seconds)
+    import torch
+
+    from .residual import zero_init_policy_output
+
+    run_dir = Path(out)
+    run_state.precheck(run_dir, resume, overwrite)
+    with output_folder(run_dir, "shoal-train"):
+        run_state.prepare(run_dir, resume, overwrite)
+        state = run_state.read_state(run_dir) if resume else {}
+        if resume:
+            stored = yaml.safe_load((run_dir / "config.yaml").read_text())
+            run_state.check_resume(stored, config, int(state.get("num_timesteps", 0)))
+        torch.set_num_threads(int(torch_threads))
+        seed = int(config.get("seed", 0))
+        venv = make_vec_env(config, int(config["n_envs"]), seed)
+        start = time.perf_counter()
+        tb = str(run_dir.resolve() / "tb")
+        if resume:
+            last = run_dir / "checkpoints" / "last.zip"
+            norm = find_normalization(last)
+            if _vecnormalize_of(venv) is not None and norm is not None:
+                venv = load_vecnormalize(norm, venv.venv)
+            model = load_model(config["algo"], last, env=venv, config=config, tensorboard_log=tb)
+        else:
+            model = algo_class(config["algo"])(config.get("policy", "MlpPolicy"), venv, seed=seed,
+                                               tensorboard_log=tb, verbose=verbose, device="cpu",
+                                               **dict(config.get("hyperparams", {})))  # fmt: skip
+            if config.get("residual"):
+                zero_init_policy_output(model)
+            save_checkpoint(model, run_dir, state)
+        # config.yaml last: a resumed run records its new step target once it can continue.
+        checkpoints.atomic_write_bytes(
+            run_dir / "config.yaml", lambda fh: fh.write(yaml.safe_dump(config, sort_keys=False).encode())
+        )
+        remaining = int(config["n_timesteps"]) - int(model.num_timesteps)
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=_callbacks(config, run_dir, state, max_seconds),
+                        reset_num_timesteps=False, progress_bar=progress_bar, tb_log_name=config["algo"])  # fmt: skip
+        save_checkpoint(model, run_dir, state)
+        save_model_with_stats(model, run_dir / "final_model.zip")
+        wall = time.perf_counter() - start
+        best = run_state.best_of(state)
+        summary = {"run_dir": str(run_dir), "num_timesteps": int(model.num_timesteps), "wall_clock_s": wall,
+                   "best_mean_reward": best if math.isfinite(best) else None,
+                   "config_sha256": checkpoints.config_sha256(config)}  # fmt: skip
+        checkpoints.save_json(summary, run_dir / "summary.json")
+        venv.close()
+    return summary
