@@ -74,15 +74,11 @@ def resolve_checkpoint(policy: str) -> Path:
     path = Path(policy[len("rllib:") :])
     if not path.is_dir():
         raise ValueError(f"policy {policy!r}: checkpoint folder {path} does not exist")
-    require("checkpoint", f"policy {policy!r}: the RLlib checkpoint in {path}")
-    if _is_checkpoint(path):
-        return path
-    for sub in ("best", "final"):
-        if _is_checkpoint(path / sub):
-            return path / sub
-    last = latest_checkpoint(path)
-    if last is not None:
-        return last
+    found = path if _is_checkpoint(path) else next((path / s for s in ("best", "final") if _is_checkpoint(path / s)),
+                                                   None) or latest_checkpoint(path)  # fmt: skip
+    if found is not None:
+        require("checkpoint", f"policy {policy!r}: the RLlib checkpoint {found}")
+        return found
     raise ValueError(
         f"policy {policy!r}: {path} is neither an RLlib checkpoint of shoal-train (rllib_checkpoint.json and "
         f"{CONFIG_FILE}) nor a run folder with best/, final/ or checkpoints/state.json"

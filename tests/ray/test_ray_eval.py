@@ -50,6 +50,7 @@ def _without_volatile(results):
     res = json.loads(json.dumps(results, default=str))
     for ep in res["episodes"]:
         ep.pop("wall_s")
+    res.pop("sha256", None)  # episodes.csv holds the wall-clock times
     res["config"].pop("created")
     res["config"].pop("out")
     res["files"] = [f.rsplit("/", 1)[-1] for f in res["files"]]
