@@ -1,0 +1,167 @@
+"""Result folders of shoal-eval: checked, locked, published whole, names kept inside (issue 14)."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+
+import pytest
+
+from shoal.baselines import evaluate, results_io
+from shoal.baselines.evaluate import ResultsNotWritten, format_table, main, run, verify_result_set
+from shoal.baselines.results_io import FolderLocked, output_folder, safe_name
+from shoal.envs.fileio import atomic_write_text, clean_stale_temporaries
+
+SHORT = {"duration": 1.0}
+
+
+def _exit(argv):
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+def test_second_process_on_one_folder_fails(tmp_path):
+    out = tmp_path / "out"
+    with output_folder(out, "test"):
+        with pytest.raises(FolderLocked, match="in use by another process"):
+            run("ismail2012", "zero", overrides=SHORT, out=out, plots=False, progress=False)
+        proc = subprocess.run([sys.executable, "-m", "shoal.baselines.evaluate", "--policy", "zero", "--set",
+                               "duration=1", "--no-plots", "--quiet", "--out", str(out)],
+                              capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert proc.returncode == 1 and "in use by another process" in proc.stderr and "Traceback" not in proc.stderr
+        assert not (out / "results.json").exists()
+    run("ismail2012", "zero", overrides=SHORT, out=out, plots=False, progress=False)  # free again
+    assert verify_result_set(out)
+
+
+def test_failing_write_keeps_previous_set_and_the_episodes(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out"
+    run("ismail2012", "zero", overrides=SHORT, out=out, plots=False, progress=False)
+    old = (out / "results.json").read_text()
+    real = results_io.atomic_write_text
+    calls = []
+
+    def disk_full_on_second_file(path, text):
+        calls.append(path)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        return real(path, text)
+
+    monkeypatch.setattr(results_io, "atomic_write_text", disk_full_on_second_file)
+    with pytest.raises(ResultsNotWritten) as info:
+        run("ismail2012", ["zero", "pd"], overrides=SHORT, out=out, plots=False, progress=False)
+    assert (out / "results.json").read_text() == old and verify_result_set(out)  # the old set, whole
+    assert len(info.value.results["episodes"]) == 2
+    saved = json.loads(info.value.saved_to.read_text())
+    assert [e["policy"] for e in saved["episodes"]] == ["zero", "pd"]
+    assert not [p for p in out.iterdir() if p.name.startswith(".publish-")]
+    calls.clear()
+    rc = _exit(["--policy", "zero,pd", "--set", "duration=1", "--no-plots", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1 and "No space left" in err and "computed episodes were saved to" in err and "Traceback" not in err
+    info.value.saved_to.unlink()
+
+
+def test_manifest_detects_a_mixed_set(tmp_path):
+    out = tmp_path / "out"
+    run("ismail2012", "zero", overrides=SHORT, out=out, plots=False, progress=False)
+    assert verify_result_set(out)
+    (out / "episodes.csv").write_text("scenario,policy\nx,y\n")
+    assert not verify_result_set(out)
+
+
+def test_out_that_is_a_file_fails_before_simulating(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert _exit(["--policy", "zero", "--out", str(target), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "is a file" in err and "[1/1]" not in err
+
+
+def test_policy_names_never_leave_out(tmp_path):
+    """A policy named with ../ components writes its plots inside out (safe file names)."""
+    from shoal.baselines.rollout import ZeroController
+
+    class Sneaky(ZeroController):
+        name = "../../../../escaped/run0"
+
+    out = tmp_path / "a" / "out"
+    res = run("ismail2012", [Sneaky()], overrides=SHORT, out=out, progress=False)
+    files = [os.path.realpath(f) for f in res["files"]]
+    assert len(files) == 6 and all(f.startswith(os.path.realpath(out) + os.sep) for f in files)
+    assert not (tmp_path / "escaped").exists()
+    for name in ("../x", "..", ".hidden", "a/b", "ok-name"):
+        safe = safe_name(name)
+        assert "/" not in safe and not safe.startswith(".") and safe not in (".", "..")
+    assert safe_name("ok-name") == "ok-name" and safe_name("a/b") != safe_name("a_b")
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o077, 0o002])
+def test_file_modes_follow_the_umask(tmp_path, mask):
+    old = os.umask(mask)
+    try:
+        path = atomic_write_text(tmp_path / "f.txt", "x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask
+
+
+def test_stale_temporaries_are_cleaned_under_the_lock(tmp_path):
+    out = tmp_path / "out"
+    (out / "tasks").mkdir(parents=True)
+    ours = [out / ".results.json.k2j4_9xa.tmp", out / "tasks" / ".a.json.abcdefgh.tmp"]
+    theirs = [out / ".notes.tmp", out / "data.tmp", out / ".results.json.tmp"]
+    for p in ours + theirs:
+        p.write_text("x")
+    (out / ".publish-abcd1234").mkdir()
+    with output_folder(out):
+        pass
+    assert not any(p.exists() for p in ours) and not (out / ".publish-abcd1234").exists()
+    assert all(p.exists() for p in theirs)
+    assert clean_stale_temporaries(tmp_path / "missing") == []
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["--set", "k_v=NaN"], "scenario.k_v"),
+        (["--set", "sensor_noise=Infinity"], "scenario.sensor_noise"),
+        (["--set", "initial_position_noise=NaN"], "scenario.initial_position_noise"),
+        (["--set", "duration=true"], "scenario.duration"),
+        (["--set", "duration=0.01"], "scenario.duration"),
+        (["--set", "saturation=maybe"], "scenario.saturation"),
+        (["--set", "name=../../x"], "--set name"),
+        (["--seed", "-1"], "seed"),
+        (["--episodes", "0"], "episodes"),
+    ],
+)
+def test_bad_values_fail_before_any_work(tmp_path, capsys, argv, field):
+    out = tmp_path / "out"
+    assert _exit(["--policy", "zero,adaptive", "--quiet", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert field in err and "Traceback" not in err
+    assert not out.exists()  # not even the folder was created
+
+
+def test_ctrl_c_is_one_line(tmp_path, monkeypatch, capsys):
+    def interrupted(**kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(evaluate, "run", interrupted)
+    assert _exit(["--policy", "zero", "--out", str(tmp_path)]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("shoal-eval: interrupted") and len(err.splitlines()) == 1
+
+
+def test_table_names_collision_steps_and_episodes_and_says_na():
+    res = run("ismail2012", ["zero", "adaptive"], overrides=SHORT, progress=False)
+    table = format_table(res)
+    header = table.splitlines()[0]
+    assert "coll_steps" in header and "coll_episodes" in header and "collisions " not in header
+    zero_line = next(line for line in table.splitlines() if " zero " in line)
+    assert "n/a" in zero_line and "nan" not in zero_line  # max_dV is undefined without a Lyapunov function
