@@ -116,3 +116,79 @@ def test_ray_session_validates_arguments():
         pass
     with pytest.raises(ValueError, match="positive integer"), ray_backend.ray_session(None, 0):
         pass
+
+
+def test_task_cache_follows_the_policy_files(tmp_path):
+    """A retrained sb3: folder invalidates its cached task files (the key holds their SHA-256)."""
+    import yaml
+    from stable_baselines3 import PPO
+
+    from shoal.baselines.sb3_files import save_vecnormalize
+    from shoal.train.config import apply_overrides, load_config
+    from shoal.train.residual import zero_init_policy_output
+    from shoal.train.sb3_trainer import make_vec_env
+
+    folder = tmp_path / "policy"
+    folder.mkdir()
+    cfg = apply_overrides(load_config("ppo_union-boundary-residual"), ["scenario=ismail2012", "n_envs=1"])
+    venv = make_vec_env(cfg, 1, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64)
+    zero_init_policy_output(model)
+    model.save(folder / "final_model.zip")
+    save_vecnormalize(venv, folder / "final_vecnormalize.npz")
+    (folder / "config.yaml").write_text(yaml.safe_dump(cfg))
+    grid = dict(scenario="ismail2012", policy=[f"sb3:{folder}", "zero"], episodes=1, overrides=SHORT, plots=False)
+    _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False)
+    assert len(stats["executed"]) == 2
+    _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False)
+    assert not stats["executed"] and len(stats["skipped"]) == 2
+    venv.obs_rms.mean += 1.0  # "retrained": other statistics, same names
+    save_vecnormalize(venv, folder / "final_vecnormalize.npz")
+    _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False)
+    assert len(stats["executed"]) == 1 and stats["executed"][0].startswith("ismail2012__sb3_")
+
+
+def test_sigterm_shuts_the_drivers_ray_down(tmp_path):
+    """Killing a driver (SIGTERM) inside ray_session leaves no Ray process behind."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    script = (
+        "import os, time, ray\n"
+        "from shoal.baselines.ray_backend import ray_session\n"
+        "def worker_pid():\n"
+        "    return os.getpid()\n"
+        "with ray_session(num_cpus=1):\n"
+        "    node = ray._private.worker._global_node\n"
+        "    pids = [p.process.pid for infos in node.all_processes.values() for p in infos]\n"
+        "    pids.append(ray.get(ray.remote(worker_pid).remote()))\n"
+        "    print(' '.join(map(str, pids)), flush=True)\n"
+        "    time.sleep(300)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)  # fmt: skip
+    try:
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        assert pids, "the driver reported no Ray processes"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) != 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+    def alive(pid):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        try:  # a zombie waiting for init to reap it is not running
+            return open(f"/proc/{pid}/stat").read().split()[2] != "Z"
+        except OSError:
+            return False
+
+    deadline = time.time() + 60
+    while time.time() < deadline and any(alive(p) for p in pids):
+        time.sleep(0.5)
+    assert not [p for p in pids if alive(p)]
