@@ -93,7 +93,8 @@ def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iter
     if address is None:
         kwargs["num_cpus"] = num_cpus
     with _signals_interrupt():
-        ray.init(address=address, **kwargs)
+        # "local": always a new Ray of this process, never a cluster someone else started on this machine.
+        ray.init(address="local" if address is None else address, **kwargs)
         try:
             yield ray
         finally:

@@ -10,7 +10,7 @@ def ray_local():
     ray = pytest.importorskip("ray.tune").__name__ and __import__("ray")
     started = not ray.is_initialized()
     if started:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     if started:
         ray.shutdown()
