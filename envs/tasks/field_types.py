@@ -30,7 +30,7 @@ def parse_bool(value: Any, field: str) -> bool:
         return True
     if low in ("0", "false", "no", "off"):
         return False
-    raise ValueError(f"{field}: expected true or false, got {value!r}")
+    raise ValueError(f"{field}: expected true/false (or yes/no, on/off, 1/0), got {value!r}")
 
 
 def _conforms(value: Any, hint: Any, finite: bool) -> bool:
