@@ -33,6 +33,7 @@ files are published as one set (:func:`~.results_io.publish`, ``results.json`` l
 the SHA-256 of the CSVs under ``sha256``). If writing fails, the computed episodes are
 saved to a fallback file under the system's temporary folder and the
 :class:`ResultsNotWritten` error names it (its ``results`` attribute holds them too).
+(:func:`~.results_io.verify_result_set` checks that the files of a folder belong together.)
 Trained policies whose files would be unpickled need the opt-ins of :mod:`.trust`
 (``--trust-pickle``, ``--trust-checkpoint``).
 """
@@ -43,13 +44,11 @@ import argparse
 import contextlib
 import csv
 import datetime as _dt
-import hashlib
 import io
 import json
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -59,7 +58,13 @@ from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
 
 from .metrics import METRICS, episode_metrics, summarise
-from .results_io import FolderLocked, output_folder, publish, safe_name, sha256_file
+from .results_io import (
+    FolderLocked,
+    ResultsNotWritten,
+    output_folder,
+    publish_result_set,
+    safe_name,
+)
 from .rollout import POLICIES, check_policy, rollout
 from .trust import KINDS as TRUST_KINDS
 from .trust import trusting
@@ -88,15 +93,6 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
 
 #: Scenario fields that ``--set`` may not change (the name keys results and file names).
 FIXED_FIELDS: tuple[str, ...] = ("name",)
-
-
-class ResultsNotWritten(OSError):
-    """Writing a result set failed; the computed episodes are in ``results`` and, when
-    that worked, in the fallback file ``saved_to``."""
-
-    def __init__(self, message: str, results: dict[str, Any], saved_to: Path | None) -> None:
-        super().__init__(message)
-        self.results, self.saved_to = results, saved_to
 
 
 def _names(value: str | Scenario | Sequence[str | Scenario] | None, default: str) -> list:
@@ -240,7 +236,11 @@ def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progres
                     print(f"[{done}/{total}] {sc.name} {pname} seed={seed + e}: {_fmt_episode(entry)} "
                           f"({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
                 if want_plot:
-                    files += plot_files(rec, sc, pname, out_dir)
+                    try:
+                        files += plot_files(rec, sc, pname, out_dir)
+                    except OSError as exc:  # a full disk costs the figure, not the episodes
+                        print(f"shoal-eval: warning: the plots of {sc.name} x {pname} were not written: {exc}",
+                              file=sys.stderr, flush=True)  # fmt: skip
     return assemble_results(scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files)
 
 
@@ -357,46 +357,15 @@ def results_document(
 
 def write_result_files(results: dict[str, Any], out_dir: Path) -> None:
     """Publish ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``
-    as one set (:func:`~.results_io.publish`, ``results.json`` last, with the SHA-256 of
-    the CSVs under ``sha256``), and list them first in ``results["files"]`` (before the
-    plots). On an ``OSError`` the previous set is left intact and
-    :class:`ResultsNotWritten` says where the computed episodes were saved instead."""
+    as one set (:func:`~.results_io.publish_result_set`: ``results.json`` last, with the
+    SHA-256 of the CSVs under ``sha256``), and list them first in ``results["files"]``
+    (before the plots). On an ``OSError`` the previous set is left intact and
+    :class:`~.results_io.ResultsNotWritten` says where the computed episodes were saved."""
     names = ("results.json", "results.csv", "episodes.csv")
     results["files"] = [str(out_dir / n) for n in names] + list(results["files"])
     csvs = {"results.csv": _csv_text(_jsonable(results["rows"])),
             "episodes.csv": _csv_text(_jsonable(results["episodes"]))}  # fmt: skip
-    results["sha256"] = {n: hashlib.sha256(t.encode()).hexdigest() for n, t in csvs.items()}
-    text = json.dumps(_jsonable(results), indent=2, allow_nan=False) + "\n"
-    try:
-        publish(out_dir, {**csvs, "results.json": text}, manifest="results.json")
-    except OSError as exc:
-        saved = _save_fallback(text)
-        where = f"saved to {saved}" if saved else "kept only in the returned results (the fallback write failed too)"
-        raise ResultsNotWritten(f"could not write the results into {out_dir} ({exc.strerror or exc}); the previous "
-                                f"results there are unchanged; the {len(results['episodes'])} computed episodes were "
-                                f"{where}", results, saved) from exc  # fmt: skip
-
-
-def _save_fallback(text: str) -> Path | None:
-    """Write ``text`` to ``$TMPDIR/shoal-unsaved-<time>-<pid>.json``; ``None`` if that fails too."""
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
-    path = Path(tempfile.gettempdir()) / f"shoal-unsaved-{stamp}-{os.getpid()}.json"
-    try:
-        _write_atomic(path, text)
-    except OSError:
-        return None
-    return path
-
-
-def verify_result_set(out_dir: str | os.PathLike) -> bool:
-    """Whether ``results.json`` in ``out_dir`` and the CSVs beside it belong together
-    (their SHA-256 equals the one the manifest records)."""
-    out_dir = Path(out_dir)
-    try:
-        sums = json.loads((out_dir / "results.json").read_text())["sha256"]
-        return all(sha256_file(out_dir / n) == h for n, h in sums.items())
-    except (OSError, ValueError, KeyError, TypeError):
-        return False
+    publish_result_set(out_dir, results, csvs, lambda r: json.dumps(_jsonable(r), indent=2, allow_nan=False) + "\n")
 
 
 def format_rows(

@@ -22,15 +22,18 @@ leaves the previous set untouched; only then are they renamed into place, the ma
 from __future__ import annotations
 
 import contextlib
+import datetime as _dt
 import errno
 import fcntl
 import hashlib
+import json
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 from shoal.envs.fileio import atomic_write_text, clean_stale_temporaries, current_umask
 
@@ -46,6 +49,15 @@ class FolderLocked(RuntimeError):
 
 class OutputFolderError(ValueError):
     """An output folder that cannot be used (a file, not writable, ...)."""
+
+
+class ResultsNotWritten(OSError):
+    """Writing a result set failed; the computed episodes are in ``results`` and, when
+    that worked, in the fallback file ``saved_to``."""
+
+    def __init__(self, message: str, results: dict[str, Any], saved_to: Path | None) -> None:
+        super().__init__(message)
+        self.results, self.saved_to = results, saved_to
 
 
 def safe_name(name: str) -> str:
@@ -136,3 +148,42 @@ def publish(out_dir: str | os.PathLike, files: dict[str, str], manifest: str) ->
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return [out / n for n in files]
+
+
+def publish_result_set(out_dir: Path, results: dict[str, Any], csvs: dict[str, str],
+                       to_json: Callable[[dict[str, Any]], str]) -> None:  # fmt: skip
+    """Publish ``csvs`` (name -> text) and ``results.json`` (``to_json(results)``, with the
+    SHA-256 of every CSV stored as ``results["sha256"]``) as one set; on an ``OSError``
+    save the results to a fallback file and raise :class:`ResultsNotWritten` naming it."""
+    results["sha256"] = {n: hashlib.sha256(t.encode()).hexdigest() for n, t in csvs.items()}
+    text = to_json(results)
+    try:
+        publish(out_dir, {**csvs, "results.json": text}, manifest="results.json")
+    except OSError as exc:
+        saved = _save_fallback(text)
+        where = f"saved to {saved}" if saved else "kept only in the returned results (the fallback write failed too)"
+        raise ResultsNotWritten(f"could not write the results into {out_dir} ({exc.strerror or exc}); the previous "
+                                f"results there are unchanged; the {len(results['episodes'])} computed episodes were "
+                                f"{where}", results, saved) from exc  # fmt: skip
+
+
+def _save_fallback(text: str) -> Path | None:
+    """Write ``text`` to ``$TMPDIR/shoal-unsaved-<time>-<pid>.json``; ``None`` if that fails too."""
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
+    path = Path(tempfile.gettempdir()) / f"shoal-unsaved-{stamp}-{os.getpid()}.json"
+    try:
+        atomic_write_text(path, text)
+    except OSError:
+        return None
+    return path
+
+
+def verify_result_set(out_dir: str | os.PathLike) -> bool:
+    """Whether ``results.json`` in ``out_dir`` and the files beside it belong together
+    (their SHA-256 equals the one the manifest records)."""
+    out_dir = Path(out_dir)
+    try:
+        sums = json.loads((out_dir / "results.json").read_text())["sha256"]
+        return all(sha256_file(out_dir / n) == h for n, h in sums.items())
+    except (OSError, ValueError, KeyError, TypeError):
+        return False

@@ -145,10 +145,24 @@ def run_sweep(
     ``OUT/sweep.json``) ``{"sweep_file", "backend", "trials": [{name, overrides,
     run_dir, error, <summary>}]}``. Raises ``RuntimeError`` after all trials if any failed."""
     sweep = load_sweep(sweep_file)
+    out = Path(out).resolve()
+    with output_folder(out, "shoal-train --sweep"):
+        rows = _run_tune(sweep, out, address, num_cpus)
+        result = {"sweep_file": str(sweep_file), "backend": sweep["backend"], "trials": rows}
+        atomic_write_text(out / "sweep.json", json.dumps(result, indent=2) + "\n")
+        atomic_write_text(out / "sweep.csv", _csv_text(rows))
+    failed = [r["name"] for r in rows if r["error"]]
+    if failed:
+        raise RuntimeError(f"{len(failed)} of {len(rows)} trials failed ({failed}); finished trials are kept in "
+                           f"{out / 'trials'}, rerun the sweep to run only the rest")  # fmt: skip
+    return result
+
+
+def _run_tune(sweep: dict[str, Any], out: Path, address: str | None, num_cpus: int | None) -> list[dict[str, Any]]:
+    """The trials of ``sweep`` as a Ray Tune grid; one row per trial (its summary or error)."""
     from shoal.baselines.ray_backend import ray_session
 
-    out = Path(out).resolve()
-    with output_folder(out, "shoal-train --sweep"), ray_session(address, num_cpus):
+    with ray_session(address, num_cpus):
         from ray import tune
 
         trainable = tune.with_resources(_trainable, {"cpu": sweep["cpus_per_trial"]})
@@ -171,11 +185,4 @@ def run_sweep(
         rows.append({"name": trial["name"], "overrides": " ".join(trial["overrides"]),
                      "run_dir": str(out / "trials" / trial["name"]), "error": got.get("error"),
                      **{k: got[k] for k in keep if k in got}})  # fmt: skip
-    result = {"sweep_file": str(sweep_file), "backend": sweep["backend"], "trials": rows}
-    atomic_write_text(out / "sweep.json", json.dumps(result, indent=2) + "\n")
-    atomic_write_text(out / "sweep.csv", _csv_text(rows))
-    failed = [r["name"] for r in rows if r["error"]]
-    if failed:
-        raise RuntimeError(f"{len(failed)} of {len(rows)} trials failed ({failed}); finished trials are kept in "
-                           f"{out / 'trials'}, rerun the sweep to run only the rest")  # fmt: skip
-    return result
+    return rows

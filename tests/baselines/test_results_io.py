@@ -11,8 +11,8 @@ import sys
 import pytest
 
 from shoal.baselines import evaluate, results_io
-from shoal.baselines.evaluate import ResultsNotWritten, format_table, main, run, verify_result_set
-from shoal.baselines.results_io import FolderLocked, output_folder, safe_name
+from shoal.baselines.evaluate import format_table, main, run
+from shoal.baselines.results_io import FolderLocked, ResultsNotWritten, output_folder, safe_name, verify_result_set
 from shoal.envs.fileio import atomic_write_text, clean_stale_temporaries
 
 SHORT = {"duration": 1.0}
@@ -165,3 +165,15 @@ def test_table_names_collision_steps_and_episodes_and_says_na():
     assert "coll_steps" in header and "coll_episodes" in header and "collisions " not in header
     zero_line = next(line for line in table.splitlines() if " zero " in line)
     assert "n/a" in zero_line and "nan" not in zero_line  # max_dV is undefined without a Lyapunov function
+
+
+def test_unwritable_out_fails_before_simulating(tmp_path, monkeypatch, capsys):
+    """A folder that cannot be written (read-only, full) fails at the start, not after the episodes."""
+
+    def read_only(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(results_io.tempfile, "mkstemp", read_only)
+    assert _exit(["--policy", "zero", "--out", str(tmp_path / "ro"), "--quiet", "--set", "duration=1"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write there (Permission denied)" in err and "Traceback" not in err
