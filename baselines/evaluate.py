@@ -502,7 +502,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 results = run(**kwargs)
     except (ValueError, ImportError) as exc:  # bad input (OutputFolderError, UntrustedFile included)
         parser.error(str(exc))
-    except (FolderLocked, ResultsNotWritten) as exc:
+    except ResultsNotWritten as exc:  # the numbers were computed: show them, then say what was not saved
+        print(format_table(exc.results))
+        print(f"shoal-eval: error: {exc}", file=sys.stderr)
+        return 1
+    except FolderLocked as exc:
         print(f"shoal-eval: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -177,3 +177,24 @@ def test_unwritable_out_fails_before_simulating(tmp_path, monkeypatch, capsys):
     assert _exit(["--policy", "zero", "--out", str(tmp_path / "ro"), "--quiet", "--set", "duration=1"]) == 2
     err = capsys.readouterr().err
     assert "cannot write there (Permission denied)" in err and "Traceback" not in err
+
+
+def test_file_size_limit_keeps_the_previous_set(tmp_path):
+    """Under ``ulimit -f`` the new set is refused whole and the computed numbers are still printed."""
+    import resource
+
+    out = tmp_path / "out"
+    run("ismail2012", "zero", overrides=SHORT, out=out, plots=False, progress=False)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".shoal.lock"}
+    limit = 4096  # bytes: the CSVs fit, results.json does not
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    proc = subprocess.run([sys.executable, "-m", "shoal.baselines.evaluate", "--policy", "zero,pd", "--set",
+                           "duration=1", "--no-plots", "--quiet", "--out", str(out)], preexec_fn=small_files,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 1 and "File too large" in proc.stderr and "Traceback" not in proc.stderr
+    assert " pd " in proc.stdout  # the table of the computed episodes
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".shoal.lock"} == before
+    assert verify_result_set(out)
