@@ -136,11 +136,16 @@ def load_vecnormalize(path: str | Path, venv):
 
 
 def find_normalization(model_path: str | Path) -> Path | None:
-    """The normalisation file of a model: the ``.npz``, else a legacy ``.pkl``, else ``None``."""
+    """The normalisation file of a model: the ``.npz``, else a legacy ``.pkl``, else ``None``
+    (``ValueError`` when both exist: one of them is stale)."""
     npz = normalization_path(model_path)
+    pkl = npz.with_suffix(".pkl")
+    if npz.is_file() and pkl.is_file():
+        raise ValueError(f"{npz.parent}: both {npz.name} and {pkl.name}; which belongs to {Path(model_path).name} is "
+                         f"unclear: convert the .pkl (python -m shoal.baselines.sb3_files --trust-pickle "
+                         f"{npz.parent}, it replaces the .npz) or remove the stale one")  # fmt: skip
     if npz.is_file():
         return npz
-    pkl = npz.with_suffix(".pkl")
     return pkl if pkl.is_file() else None
 
 

@@ -155,6 +155,25 @@ def test_trusted_legacy_pickle_and_migration_agree(policy_dir, tmp_path, capsys)
     np.testing.assert_array_equal(before["position"], after["position"])
 
 
+def test_npz_beside_a_pkl_is_ambiguous_until_migrated(policy_dir, tmp_path):
+    """A folder holding both (a model retrained by an old shoal over a migrated one) is refused."""
+    both = tmp_path / "both"
+    shutil.copytree(policy_dir, both)
+    cfg = yaml.safe_load((both / "config.yaml").read_text())
+    vn = sb3_files.load_vecnormalize(both / "final_vecnormalize.npz", make_vec_env(dict(cfg, normalize={}), 1, 0))
+    vn.obs_rms.mean = vn.obs_rms.mean - 0.5
+    vn.venv = None
+    (both / "final_vecnormalize.pkl").write_bytes(pickle.dumps(vn))
+    with pytest.raises(ValueError, match=r"both final_vecnormalize\.npz and final_vecnormalize\.pkl"):
+        check_policy(f"sb3:{both}")
+    with trusting("pickle"):
+        sb3_files.migrate(both)
+    check_policy(f"sb3:{both}")
+    plain = make_vec_env(dict(cfg, normalize={}), 1, 0)
+    converted = sb3_files.load_vecnormalize(both / "final_vecnormalize.npz", plain)
+    np.testing.assert_array_equal(converted.obs_rms.mean, vn.obs_rms.mean)  # the .pkl's statistics won
+
+
 def test_truncated_pickle_is_one_line_error(policy_dir, tmp_path, capsys):
     legacy = tmp_path / "legacy"
     shutil.copytree(policy_dir, legacy)

@@ -67,6 +67,8 @@ def test_resume_keeps_history_and_a_better_best_model(base_run, tmp_path):
     state["best_mean_reward"] = 1e9
     (run / "checkpoints" / "state.json").write_text(json.dumps(state))
     best_zip = (run / "best_model.zip").read_bytes()
+    stale = run / "checkpoints" / ".last.zip.k2j4_9xa.tmp"  # what a SIGKILL mid-write leaves
+    stale.write_bytes(b"half")
     assert main(["--resume", str(run), "--timesteps", str(state["num_timesteps"] + 256), "--no-progress"]) == 0
     after = run_state.read_evaluations(run)
     n = len(log["timesteps"])
@@ -75,6 +77,7 @@ def test_resume_keeps_history_and_a_better_best_model(base_run, tmp_path):
     np.testing.assert_array_equal(after["results"][:n], log["results"])
     assert np.all(np.diff(after["timesteps"]) > 0)
     assert (run / "best_model.zip").read_bytes() == best_zip
+    assert not stale.exists()
     new_state = run_state.read_state(run)
     assert new_state["best_mean_reward"] == 1e9 and new_state["num_timesteps"] >= state["num_timesteps"] + 256
     assert yaml.safe_load((run / "config.yaml").read_text())["n_timesteps"] == state["num_timesteps"] + 256
