@@ -114,6 +114,18 @@ def best_of(state: dict[str, Any]) -> float:
     return -math.inf if best is None else float(best)
 
 
+def recover_best(run_dir: Path, state: dict[str, Any]) -> None:
+    """For a run written before the state held its best score: take the best mean of its
+    evaluation log, so a resume does not replace ``best_model`` with a worse model."""
+    if "best_mean_reward" in state:
+        return
+    log = read_evaluations(run_dir)
+    if log["results"].size:
+        means = log["results"].mean(axis=1)
+        k = int(np.argmax(means))
+        state["best_mean_reward"], state["best_num_timesteps"] = float(means[k]), int(log["timesteps"][k])
+
+
 def read_evaluations(run_dir: Path) -> dict[str, np.ndarray]:
     """The evaluation log ``evaluations.npz`` (empty arrays when missing)."""
     path = Path(run_dir) / "evaluations.npz"

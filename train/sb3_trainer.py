@@ -171,6 +171,7 @@ def train(
         if resume:
             stored = yaml.safe_load((run_dir / "config.yaml").read_text())
             run_state.check_resume(stored, config, int(state.get("num_timesteps", 0)))
+            run_state.recover_best(run_dir, state)
         torch.set_num_threads(int(torch_threads))
         seed = int(config.get("seed", 0))
         venv = make_vec_env(config, int(config["n_envs"]), seed)

@@ -104,6 +104,17 @@ def test_resume_refuses_what_may_not_change(base_run, tmp_path, capsys, extra, m
     assert (run / "checkpoints" / "state.json").read_text() == before
 
 
+def test_resume_of_an_older_run_recovers_its_best_score(base_run, tmp_path):
+    """A state.json without the best score (older shoal): the evaluation log supplies it."""
+    run = _copy(base_run, tmp_path)
+    state = run_state.read_state(run)
+    log = run_state.read_evaluations(run)
+    for key in ("best_mean_reward", "best_num_timesteps"):
+        state.pop(key)
+    run_state.recover_best(run, state)
+    assert state["best_mean_reward"] == pytest.approx(log["results"].mean(axis=1).max())
+
+
 def test_api_resume_with_changed_config_is_refused(base_run, tmp_path):
     run = _copy(base_run, tmp_path)
     cfg = yaml.safe_load((run / "config.yaml").read_text())
