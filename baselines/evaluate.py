@@ -510,8 +510,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"shoal-eval: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"shoal-eval: interrupted; nothing was written to {args.out} (a Ray run keeps its finished tasks "
-              "under OUT/tasks)", file=sys.stderr)  # fmt: skip
+        print(f"shoal-eval: interrupted; no result files were written to {args.out} (figures of finished pairs "
+              "may be there; a Ray run keeps its finished tasks under OUT/tasks)", file=sys.stderr)  # fmt: skip
         return 130
     except RuntimeError as exc:  # GridError of the Ray backend: some tasks failed, the others are kept
         if args.backend != "ray":

@@ -106,8 +106,8 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
             save_model_with_stats(self.model, run_dir / "best_model.zip")
             state["best_mean_reward"] = float(self.parent.best_mean_reward)
             state["best_num_timesteps"] = int(self.num_timesteps)
-            checkpoints.save_json(dict(state, num_timesteps=state.get("num_timesteps", 0)),
-                                  run_dir / "checkpoints" / "state.json")  # fmt: skip
+            # The step count stays the last checkpoint's (state.json describes last.zip).
+            checkpoints.save_json(state, run_dir / "checkpoints" / "state.json")
             return True
 
     class LogEvaluation(BaseCallback):
