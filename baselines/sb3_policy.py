@@ -49,11 +49,29 @@ def resolve_policy_dir(policy: str) -> Path | None:
     model = model_file(path)
     if model is None:
         raise ValueError(f"policy {policy!r}: no model file in {path} (looked for {list(_MODEL_FILES)})")
+    read_policy_config(path, policy)
     norm = find_normalization(model)
     if norm is not None and norm.suffix == ".pkl":
         require("pickle", f"policy {policy!r}: {norm} (pickled statistics of an older shoal; convert them once "
                           f"with python -m shoal.baselines.sb3_files --trust-pickle {path})")  # fmt: skip
     return path
+
+
+def read_policy_config(policy_dir: Path, name: str) -> dict:
+    """The training config of a policy folder (``yaml.safe_load``), checked for the keys
+    evaluation needs; ``ValueError`` naming the file otherwise."""
+    import yaml
+
+    path = policy_dir / "config.yaml"
+    try:
+        config = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise ValueError(f"policy {name!r}: cannot read {path}: {' '.join(str(exc).split())}") from None
+    if not isinstance(config, dict) or config.get("algo") not in ("ppo", "sac", "td3") or not isinstance(
+        config.get("scenario"), str
+    ):
+        raise ValueError(f"policy {name!r}: {path} is not a shoal-train SB3 config (needs algo and scenario)")
+    return config
 
 
 def model_file(policy_dir: Path) -> Path | None:
@@ -73,7 +91,7 @@ class SB3Policy(EnvBackedPolicy):
 
     def __init__(self, policy_dir: str | Path, name: str = "sb3", deterministic: bool = True) -> None:
         try:
-            import yaml
+            import stable_baselines3  # noqa: F401
 
             from shoal.envs.vec_env import UnionBoundaryVecEnv
         except ImportError as exc:
@@ -82,12 +100,7 @@ class SB3Policy(EnvBackedPolicy):
             ) from exc
 
         self.policy_dir = Path(policy_dir)
-        try:
-            config = yaml.safe_load((self.policy_dir / "config.yaml").read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ValueError(f"policy {name!r}: cannot read {self.policy_dir / 'config.yaml'}: {exc}") from None
-        if not isinstance(config, dict) or "algo" not in config or "scenario" not in config:
-            raise ValueError(f"policy {name!r}: {self.policy_dir / 'config.yaml'} is not a shoal-train config")
+        config = read_policy_config(self.policy_dir, name)
         super().__init__(name, config)
         self.deterministic = deterministic
         model = model_file(self.policy_dir)

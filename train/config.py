@@ -56,6 +56,8 @@ TOP_LEVEL_KEYS = (
 )
 EVAL_KEYS = ("freq", "episodes", "seed")
 NORMALIZE_KEYS = ("obs", "reward")
+#: Largest seed (numpy's seed sequences take 32-bit seeds; env ``b`` adds ``b``, eval episode ``k`` adds ``k``).
+_MAX_SEED = 2**31 - 1
 #: Keyword arguments of the SB3 algorithm that shoal sets itself (refused in ``hyperparams``).
 RESERVED_HYPERPARAMS = ("device", "seed", "tensorboard_log", "verbose", "env", "policy", "_init_setup_model")
 #: Hyper-parameters that are probabilities / discount factors, in [0, 1] (SB3 and RLlib names).
@@ -175,10 +177,11 @@ def validate_config(config: dict[str, Any]) -> None:
     check_env(config)
 
 
-def check_integer(field: str, value: Any, low: int) -> int:
-    """``value`` if it is an integer (not a boolean) ``>= low``, else ``ValueError`` naming ``field``."""
-    if not isinstance(value, int) or isinstance(value, bool) or value < low:
-        raise ValueError(f"{field}: expected an integer >= {low}, got {value!r}")
+def check_integer(field: str, value: Any, low: int, high: int | None = None) -> int:
+    """``value`` if it is an integer (not a boolean) in ``[low, high]``, else ``ValueError`` naming ``field``."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < low or (high is not None and value > high):
+        span = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{field}: expected an integer {span}, got {value!r}")
     return value
 
 
@@ -204,11 +207,11 @@ def check_common(config: dict[str, Any]) -> None:
     get_scenario(config["scenario"])
     if not isinstance(config.get("residual", False), bool):
         raise ValueError(f"config.residual: expected true or false, got {config.get('residual')!r}")
-    check_integer("config.seed", config.get("seed", 0), 0)
+    check_integer("config.seed", config.get("seed", 0), 0, _MAX_SEED)
     ev = check_section(config, "eval", EVAL_KEYS)
     check_integer("config.eval.freq", ev.get("freq", 1), 1)
     check_integer("config.eval.episodes", ev.get("episodes", 1), 1)
-    check_integer("config.eval.seed", ev.get("seed", 0), 0)
+    check_integer("config.eval.seed", ev.get("seed", 0), 0, _MAX_SEED)
     if not isinstance(config.get("env_kwargs", {}), dict):
         raise ValueError(f"config.env_kwargs: expected a mapping, got {config.get('env_kwargs')!r}")
 
