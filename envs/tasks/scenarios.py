@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..physics.validation import reject_unknown
+from .field_types import check_field_types, parse_bool
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .randomization import PlantRandomization
 from .scaling import ScaleSchedule
@@ -95,14 +96,11 @@ class Scenario:
     ``max_thrust`` (N) replaces the vehicle's per-thruster limit when given),
     ``sensor_noise`` (multiplies the standard deviations ``0.02 m``, ``0.01 rad``,
     ``0.02 m/s``, ``0.01 rad/s`` of the measurement the controller sees) and
-    ``thruster_fault``; ``plant_randomization`` (a
-    :class:`~.randomization.PlantRandomization` or a mapping ``{"mass": 0.1, ...}``: the
-    *true* plant drawn per environment and episode within relative bounds on mass, added
-    mass, damping and buoyancy; ``None``, the default, keeps the catalogue vehicle).
-    ``region_scaling`` (knots ``((t, (s_x, s_y, s_z)), ...)`` of a
-    :class:`~.scaling.ScaleSchedule`: the target region, boundaries and slots together,
-    is scaled by ``S(t)^-1`` about the moving reference [A 30]-[A 31], smooth ramps between
-    knots; ``None``: fixed size). ``band_form`` is the form of the slot and attitude band
+    ``thruster_fault``; ``plant_randomization`` (:class:`~.randomization.PlantRandomization`
+    or ``{"mass": 0.1, ...}``: the *true* plant drawn per environment and episode; ``None``:
+    the catalogue vehicle); ``region_scaling`` (knots ``((t, (s_x, s_y, s_z)), ...)`` of a
+    :class:`~.scaling.ScaleSchedule`: region and slots scaled by ``S(t)^-1``, [A 30]).
+    ``band_form`` is the form of the slot and attitude band
     functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
     ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
     """
@@ -148,6 +146,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant_randomization", PlantRandomization.coerce(self.plant_randomization))
+        check_field_types(self, infinite_ok=("potential_scale", "max_reference_speed", "max_thrust"))
         if self.region_scaling is not None:
             ScaleSchedule(self.region_scaling)  # validates the knots
         n = len(self.initial_positions)
@@ -167,6 +166,8 @@ class Scenario:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"scenario.{name}: must be positive and finite, got {v}")
+        if self.duration < self.dt:
+            raise ValueError(f"scenario.duration: must be at least one step dt = {self.dt} s, got {self.duration}")
         if self.n_substeps < 1:
             raise ValueError(f"scenario.n_substeps: must be >= 1, got {self.n_substeps}")
         if not 0 <= self.model_mismatch < 1:
@@ -271,12 +272,7 @@ def _parse_value(key: str, value: Any, current: Any) -> Any:
     if not isinstance(value, str) or isinstance(current, str):
         return value
     if isinstance(current, bool):
-        low = value.lower()
-        if low in ("1", "true", "yes", "on"):
-            return True
-        if low in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"scenario.{key}: expected a boolean, got {value!r}")
+        return parse_bool(value, f"scenario.{key}")
     try:
         return json.loads(value)
     except json.JSONDecodeError:
