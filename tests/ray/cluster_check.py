@@ -78,7 +78,7 @@ def rllib_run(out: Path) -> dict:
         # two EnvRunners of one CPU each on two one-CPU nodes: one runner per node, by resources
         assert train_main([*TRAIN, "--address", address, "--out", str(out / "train")]) == 0
         assert eval_main(["--backend", "ray", "--address", address, "--policy", f"rllib:{out / 'train'}",
-                          "--episodes", "2", "--set", "duration=1.0", "--no-plots", "--quiet",
+                          "--episodes", "2", "--set", "duration=1.0", "--no-plots", "--quiet", "--trust-checkpoint",
                           "--out", str(out / "eval")]) == 0  # fmt: skip
         return {}
 

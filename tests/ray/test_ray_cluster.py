@@ -14,6 +14,7 @@ import pytest
 
 from shoal.baselines import evaluate, ray_backend
 from shoal.baselines.evaluate import run
+from shoal.baselines.trust import trusting
 
 pytestmark = pytest.mark.ray
 pytest.importorskip("ray")
@@ -81,5 +82,6 @@ def test_rllib_on_two_nodes_and_its_checkpoint_evaluates_like_local(tmp_path):
     assert summary["iterations"] == 1 and summary["num_timesteps"] >= 80
     on_cluster = json.loads((tmp_path / "cluster" / "eval" / "results.json").read_text())
     policy = [f"rllib:{run_dir}"]
-    local = run("ismail2012", policy, episodes=2, overrides={"duration": 1.0}, plots=False, progress=False)
+    with trusting("checkpoint"):  # our own checkpoint, trained just now
+        local = run("ismail2012", policy, episodes=2, overrides={"duration": 1.0}, plots=False, progress=False)
     assert _text(_comparable(on_cluster)["rows"]) == _text(_comparable(local)["rows"])

@@ -31,6 +31,6 @@ hyperparams:
     log_std_init: -1.5
 eval:
   freq: 200000
-  episodes: 2
+  episodes: 16
   seed: 1000000
 checkpoint_freq: 200000
