@@ -42,7 +42,7 @@ def reject_unknown(
     if unknown:
         phrases = ", ".join(f"unexpected keyword argument {k!r}" for k in unknown)
         extra = f"; {hint}" if hint else ""
-        raise UnknownKeywordError(f"{owner} got an {phrases}; valid {what}: {sorted(valid)}{extra}")
+        raise UnknownKeywordError(f"{owner} got an {phrases} (unknown {what}); valid {what}: {sorted(valid)}{extra}")
 
 
 def _label(owner: str, name: str) -> str:

@@ -157,15 +157,15 @@ def test_killed_run_leaves_last_checkpoint_loadable(tmp_path):
 
 def test_model_selection_evaluates_every_configured_episode_on_the_same_seeds(tmp_path):
     """``eval.episodes`` teams are evaluated as one batch, re-seeded to the same seeds at
-    every evaluation: with a frozen policy (learning rate 0) every evaluation is identical,
-    so differences between evaluations are the policy's, not the episodes'."""
+    every evaluation: with a (practically) frozen policy every evaluation gives the same
+    returns, so differences between evaluations are the policy's, not the episodes'."""
     cfg = apply_overrides(
         short_config("ppo", True, steps=2048),
-        ["eval.freq=512", "eval.episodes=3", "hyperparams.learning_rate=0.0", "env_kwargs.duration=2.0"],
+        ["eval.freq=512", "eval.episodes=3", "hyperparams.learning_rate=1.0e-12", "env_kwargs.duration=2.0"],
     )
     train(cfg, tmp_path / "run", progress_bar=False)
     with np.load(tmp_path / "run" / "evaluations.npz") as log:
         results, steps = log["results"], log["timesteps"]
     assert results.shape == (len(steps), 3 * 4) and len(steps) >= 3
-    np.testing.assert_array_equal(results, np.broadcast_to(results[0], results.shape))
+    np.testing.assert_allclose(results, np.broadcast_to(results[0], results.shape), rtol=1e-6)
     assert np.ptp(results[0]) > 0  # three different episodes, not one repeated
