@@ -43,8 +43,8 @@ def _comparable(results: dict) -> dict:
 
 
 def _text(x) -> str:
-    """Canonical JSON (``NaN`` compares equal to ``NaN`` as text)."""
-    return json.dumps(x, sort_keys=True)
+    """Canonical JSON: ``NaN`` equals ``NaN``, and the results files write it as ``null``."""
+    return json.dumps(x, sort_keys=True).replace("NaN", "null")
 
 
 def test_eval_grid_spreads_over_both_nodes_and_matches_local(tmp_path):
