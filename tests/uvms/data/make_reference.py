@@ -1,0 +1,62 @@
+"""Regenerate ``uvms_reference.npz``: UVMS runs recorded before the issue-11 restructuring.
+
+Run from the repository root: ``.venv/bin/python tests/uvms/data/make_reference.py``.
+Contents (recorded every ``env_dt`` = 0.05 s by ``simulate_uvms``):
+
+* ``sim1_10s__<key>``: a 10 s ``uvms-sim1`` run (manipulability sub-task, adaptive law);
+* ``<scenario>__<policy>__<key>``: a 0.25 s run of every UVMS evaluation scenario and policy;
+* ``env__obs`` / ``env__reward``: 4 steps of ``UVMSSubRegionEnv`` with fixed residual actions.
+
+Keys: ``vehicle_position``, ``quaternion``, ``q``, ``tau``, ``manipulability``, ``e0``.
+The test ``tests/uvms/test_uvms_reference.py`` asserts the current code agrees to 1e-9.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from shoal.baselines import uvms_eval
+from shoal.envs.uvms_sim import simulate_uvms
+
+KEYS = ("vehicle_position", "quaternion", "q", "tau", "manipulability", "e0")
+OUT = Path(__file__).with_name("uvms_reference.npz")
+ENV_ACTIONS = np.array([[0.3, -0.2, 0.1, 0.0, 0.5, -0.4, 0.2, -0.1, 0.3]] * 2 + [[-0.5] * 9] * 2)
+
+
+def record(scenario, duration, overrides):
+    rec = simulate_uvms(scenario, duration=duration, controller_overrides=overrides)
+    return {k: rec[k] for k in KEYS}
+
+
+def main() -> None:
+    data: dict[str, np.ndarray] = {}
+    sc, _, _ = uvms_eval.build_scenario("uvms-sim1")
+    for k, v in record(sc, 10.0, {}).items():
+        data[f"sim1_10s__{k}"] = v
+    for name in uvms_eval.UVMS_EVAL_SCENARIOS:
+        sc, _, _ = uvms_eval.build_scenario(name)
+        for pol, (over, _) in uvms_eval.UVMS_POLICIES.items():
+            over = dict(over)
+            if over.get("current") == "measured":
+                over["current"] = sc.current
+            for k, v in record(sc, 0.25, over).items():
+                data[f"{name}__{pol}__{k}"] = v
+    from shoal.envs.uvms_env import UVMSSubRegionEnv
+
+    env = UVMSSubRegionEnv("uvms-sim1")
+    obs, _ = env.reset(seed=0)
+    obs_list, rewards = [obs], []
+    for a in ENV_ACTIONS:
+        obs, r, *_ = env.step(a.astype(np.float32))
+        obs_list.append(obs)
+        rewards.append(r)
+    data["env__obs"] = np.asarray(obs_list)
+    data["env__reward"] = np.asarray(rewards)
+    np.savez_compressed(OUT, **data)
+    print(f"wrote {OUT} ({OUT.stat().st_size} bytes, {len(data)} arrays)")
+
+
+if __name__ == "__main__":
+    main()

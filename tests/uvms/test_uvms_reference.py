@@ -1,0 +1,64 @@
+"""The restructured UVMS code reproduces the runs recorded before issue 11 (``data/uvms_reference.npz``) to 1e-9.
+
+The reference was written by ``data/make_reference.py`` on the code before the split of
+``physics/uvms.py``; every later change of structure or speed must keep these numbers.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shoal.baselines import uvms_eval
+from shoal.envs.uvms_env import UVMSSubRegionEnv
+from shoal.envs.uvms_sim import simulate_uvms
+
+DATA = np.load(Path(__file__).with_name("data") / "uvms_reference.npz")
+KEYS = ("vehicle_position", "quaternion", "q", "tau", "manipulability", "e0")
+ENV_ACTIONS = np.array([[0.3, -0.2, 0.1, 0.0, 0.5, -0.4, 0.2, -0.1, 0.3]] * 2 + [[-0.5] * 9] * 2)
+#: Default run: one policy of each law per scenario; the rest under ``-m slow``.
+FAST = {("uvms-sim1", "uvms-adaptive"), ("uvms-sim2-nosubtask", "uvms-adaptive-coupled"),
+        ("uvms-robust", "uvms-robust"), ("uvms-robust", "uvms-robust-current-ff")}  # fmt: skip
+
+
+def _close(prefix: str, rec: dict) -> None:
+    for k in KEYS:
+        ref = DATA[f"{prefix}__{k}"]
+        assert rec[k].shape == ref.shape, k
+        np.testing.assert_allclose(rec[k], ref, rtol=0, atol=1e-9 * max(1.0, float(np.max(np.abs(ref)))), err_msg=k)
+
+
+def _cases():
+    for name in uvms_eval.UVMS_EVAL_SCENARIOS:
+        for pol in uvms_eval.UVMS_POLICIES:
+            marks = () if (name, pol) in FAST else (pytest.mark.slow,)
+            yield pytest.param(name, pol, marks=marks, id=f"{name}-{pol}")
+
+
+@pytest.mark.parametrize(("name", "policy"), list(_cases()))
+def test_short_runs_match_reference(name: str, policy: str) -> None:
+    sc, _, _ = uvms_eval.build_scenario(name)
+    over = dict(uvms_eval.UVMS_POLICIES[policy][0])
+    if over.get("current") == "measured":
+        over["current"] = sc.current
+    _close(f"{name}__{policy}", simulate_uvms(sc, duration=0.25, controller_overrides=over))
+
+
+@pytest.mark.slow
+def test_sim1_10s_matches_reference() -> None:
+    sc, _, _ = uvms_eval.build_scenario("uvms-sim1")
+    _close("sim1_10s", simulate_uvms(sc, duration=10.0))
+
+
+def test_env_steps_match_reference() -> None:
+    env = UVMSSubRegionEnv("uvms-sim1")
+    obs, _ = env.reset(seed=0)
+    obs_list, rewards = [obs], []
+    for a in ENV_ACTIONS:
+        obs, r, *_ = env.step(a.astype(np.float32))
+        obs_list.append(obs)
+        rewards.append(r)
+    np.testing.assert_allclose(np.asarray(obs_list), DATA["env__obs"], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(rewards, DATA["env__reward"], rtol=1e-9, atol=1e-9)
