@@ -80,14 +80,18 @@ regressor); with ``phi_lower="nominal"`` and the coupled regressor this is the
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.rotations import cross, quat_conjugate, quat_multiply, quat_to_rot
+from shoal.envs.physics.uvms_state import UVMSState
 from shoal.envs.tasks.potentials import IntersectionPotential
+from shoal.envs.tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
+
+from .base import Controller
 
 Array = NDArray[np.float64]
 
@@ -98,164 +102,23 @@ __all__ = [
     "UVMSGains",
     "UVMSReference",
     "UVMSSubRegionController",
+    "adaptive_update",
     "attitude_error",
+    "attitude_reference_velocity",
+    "control_torque",
+    "joint_reference_velocity",
+    "null_space_term",
+    "robust_epsilon",
+    "robust_parameter_estimate",
+    "vehicle_reference_velocity",
 ]
 
 _XZ = [0, 2]
 
 
-class UVMSReference(NamedTuple):
-    """Desired signals at time ``t`` (batch ``(...)``).
-
-    ``p_v, p_v_dot, p_v_ddot (..., 3)``: vehicle sub-region reference point (NED, m);
-    ``e_v (..., 4)``: desired vehicle attitude quaternion; ``w_v, w_v_dot (..., 3)``: desired
-    angular velocity and acceleration (desired body frame, rad/s); ``p_m, p_m_dot, p_m_ddot
-    (..., 3)``: end-effector sub-region reference point in the vehicle frame (m; only x, z used).
-    """
-
-    p_v: Array
-    p_v_dot: Array
-    p_v_ddot: Array
-    e_v: Array
-    w_v: Array
-    w_v_dot: Array
-    p_m: Array
-    p_m_dot: Array
-    p_m_ddot: Array
-
-
-def _vec(owner: str, name: str, x: Any, size: int | None = None, positive: bool = False) -> Array:
-    a = np.atleast_1d(np.asarray(x, dtype=float)).copy()
-    if size is not None and a.shape != (size,):
-        raise ValueError(f"{owner}.{name}: expected {size} values, got {x!r}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{owner}.{name}: must be finite, got {x!r}")
-    if positive and np.any(a <= 0):
-        raise ValueError(f"{owner}.{name}: must be positive, got {x!r}")
-    if not positive and np.any(a < 0):
-        raise ValueError(f"{owner}.{name}: must be non-negative, got {x!r}")
-    a.setflags(write=False)
-    return a
-
-
-@dataclass(frozen=True)
-class UVMSGains:
-    """Gains of [B 30] (``Kp``, ``Kr``, the paper's), plus the unprinted ones [choice].
-
-    Attributes:
-        kp: ``Kp`` diagonal, 9 entries ``[k_v1 (3), k_v2 (3), k_m1 (3)]`` (see module docstring).
-        kr: ``K_r`` diagonal, ``6 + n`` entries.
-        lambda_v1: ``lambda_v1`` of [B 21] (1/s) [choice 1.0].
-        lambda_v2: ``lambda_v2`` of [B 25] (1/s) [choice 1.0].
-        lambda_m1: ``lambda_m1`` of [B 22] (1/s) [choice 1.0].
-        k_sub: ``k`` of ``z = k grad H`` [B 13] [choice 1.0].
-        gamma_inv: ``Gamma^-1`` of [B 31], scalar or per-parameter [choice 0.0: no adaptation].
-    """
-
-    kp: tuple[float, ...] = (208.0, 208.0, 208.0, 33.0, 99.0, 99.0, 42.5, 42.5, 42.5)
-    kr: tuple[float, ...] = (100.0, 100.0, 100.0, 30.0, 90.0, 90.0, 85.0, 85.0, 85.0)
-    lambda_v1: float = 1.0
-    lambda_v2: float = 1.0
-    lambda_m1: float = 1.0
-    k_sub: float = 1.0
-    gamma_inv: Any = 0.0
-
-    def __post_init__(self) -> None:
-        o = "UVMSGains"
-        object.__setattr__(self, "kp", tuple(_vec(o, "kp", self.kp, 9, positive=True)))
-        object.__setattr__(self, "kr", tuple(_vec(o, "kr", self.kr, None, positive=True)))
-        for name in ("lambda_v1", "lambda_v2", "lambda_m1"):
-            object.__setattr__(self, name, float(_vec(o, name, getattr(self, name), 1, positive=True)[0]))
-        object.__setattr__(self, "k_sub", float(_vec(o, "k_sub", self.k_sub, 1)[0]))
-        object.__setattr__(self, "gamma_inv", _vec(o, "gamma_inv", self.gamma_inv))
-
-
-#: Gains of simulations 1 and 2 [B section 7].
-PAPER_GAINS_SIM = UVMSGains()
-#: Gains of the robust simulation [B section 7].
-PAPER_GAINS_ROBUST = UVMSGains(
-    kp=(200.0, 200.0, 200.0, 40.0, 90.0, 90.0, 55.0, 55.0, 55.0),
-    kr=(2.0, 2.0, 2.0, 1.33, 1.0, 1.0, 0.64, 0.64, 0.64),
-)
-
-
-@dataclass(frozen=True)
-class SubTask:
-    """Null-space criterion ``H = a_man H_man - a_jl H_jl`` climbed by ``z = k grad H`` [B 13], [B 85].
-
-    ``H_man`` is ``det(J J^T)`` [B 91] (``sqrt_manipulability=False``) or
-    ``sqrt(det(J J^T))`` [B 86]; ``H_jl`` the joint-limit criterion [B 87], entered with a
-    minus sign because it is to be minimised (``MATH.md`` section 6: the paper's
-    ``0.5 det + 0.5 H_jl`` [B 99] read as "climb the first, descend the second").
-    ``SubTask()`` (both weights 0) is the "no sub-task" case (``z = 0``).
-    """
-
-    manipulability_weight: float = 0.0
-    joint_limit_weight: float = 0.0
-    sqrt_manipulability: bool = False
-    q_min: float | tuple[float, ...] = -2.10
-    q_max: float | tuple[float, ...] = 2.10
-    c: float | tuple[float, ...] = 1.0
-
-    def __post_init__(self) -> None:
-        for name in ("manipulability_weight", "joint_limit_weight"):
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v < 0:
-                raise ValueError(f"SubTask.{name}: must be finite and >= 0, got {v}")
-            object.__setattr__(self, name, v)
-        if np.any(np.asarray(self.q_max, dtype=float) <= np.asarray(self.q_min, dtype=float)):
-            raise ValueError("SubTask.q_max: must exceed q_min")
-        if np.any(np.asarray(self.c, dtype=float) <= 0):
-            raise ValueError("SubTask.c: weights must be positive")
-
-    @property
-    def active(self) -> bool:
-        return self.manipulability_weight > 0 or self.joint_limit_weight > 0
-
-    def value(self, params: U.UVMSParams, q: Array) -> Array:
-        """``H(q)`` ``(...)`` (the signed combination that is climbed)."""
-        h = np.zeros(q.shape[:-1])
-        if self.manipulability_weight > 0:
-            h = h + self.manipulability_weight * U.manipulability(params, q, self.sqrt_manipulability)
-        if self.joint_limit_weight > 0:
-            h = h - self.joint_limit_weight * U.joint_limit_criterion(q, self.q_min, self.q_max, self.c)
-        return h
-
-    def gradient(self, params: U.UVMSParams, q: Array) -> Array:
-        """``grad H`` ``(..., n)``."""
-        g = np.zeros(q.shape)
-        if self.manipulability_weight > 0:
-            g = g + self.manipulability_weight * U.manipulability_gradient(params, q, self.sqrt_manipulability)
-        if self.joint_limit_weight > 0:
-            g = g - self.joint_limit_weight * U.joint_limit_gradient(q, self.q_min, self.q_max, self.c)
-        return g
-
-    def gradient_and_hessian_times(self, params: U.UVMSParams, q: Array, q_dot: Array) -> tuple[Array, Array]:
-        """``(grad H, (d^2 H / dq^2) q_dot)`` as :meth:`gradient` and :meth:`hessian_times`, with the
-        manipulability gradient at ``q`` and ``q +- h q_dot`` in one batched call."""
-        g = np.zeros(q.shape)
-        out = np.zeros(q.shape)
-        if self.manipulability_weight > 0:
-            h = 1e-6
-            qs = np.stack((q, q + h * q_dot, q - h * q_dot))
-            g3 = U.manipulability_gradient(params, qs, self.sqrt_manipulability)
-            g = g + self.manipulability_weight * g3[0]
-            out = out + self.manipulability_weight * (g3[1] - g3[2]) / (2.0 * h)
-        if self.joint_limit_weight > 0:
-            g = g - self.joint_limit_weight * U.joint_limit_gradient(q, self.q_min, self.q_max, self.c)
-            out = out - self.joint_limit_weight * U.joint_limit_hessian(q, self.q_min, self.q_max, self.c) * q_dot
-        return g, out
-
-    def hessian_times(self, params: U.UVMSParams, q: Array, q_dot: Array) -> Array:
-        """``(d^2 H / dq^2) q_dot`` ``(..., n)`` (central difference for the manipulability part)."""
-        out = np.zeros(q.shape)
-        if self.manipulability_weight > 0:
-            h = 1e-6
-            g2 = U.manipulability_gradient(params, np.stack((q + h * q_dot, q - h * q_dot)), self.sqrt_manipulability)
-            out = out + self.manipulability_weight * (g2[0] - g2[1]) / (2.0 * h)
-        if self.joint_limit_weight > 0:
-            out = out - self.joint_limit_weight * U.joint_limit_hessian(q, self.q_min, self.q_max, self.c) * q_dot
-        return out
+def _mv(m: Array, x: Array) -> Array:
+    """Batched matrix-vector product ``m @ x``."""
+    return (m @ x[..., None])[..., 0]
 
 
 def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:
@@ -278,12 +141,56 @@ def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:
     return np.where(et[..., :1] < 0.0, -et, et)
 
 
+
+
+def vehicle_reference_velocity(rt: Array, p_d_dot: Array, e_pv: Array, lambda_v1: float) -> Array:
+    """Linear part of ``zeta_r``: ``R^T (p_vd_dot + lambda_v1 e_pv)`` [B 21] (body frame, m/s)."""
+    return _mv(rt, p_d_dot + lambda_v1 * e_pv)
+
+
+def attitude_reference_velocity(w_db: Array, e1: Array, lambda_v2: float) -> Array:
+    """Angular part of ``zeta_r``: ``R~ omega_d + lambda_v2 e~1`` [B 25] (body frame, rad/s)."""
+    return w_db + lambda_v2 * e1
+
+
+def null_space_term(null: Array, z: Array) -> Array:
+    """Sub-task joint velocity projected into the null space of ``J_M``: ``(I - J^+ J) z`` [B 11], [B 13], [B 26]."""
+    return _mv(null, z)
+
+
+def joint_reference_velocity(
+    pinv: Array, null: Array, p_md_dot: Array, e_pm: Array, lambda_m1: float, z: Array
+) -> Array:
+    """Joint part of ``zeta_r``: ``J^+ (p_md_dot + lambda_m1 e_pm) + (I - J^+ J) z`` [B 22], [B 26] (rad/s)."""
+    return _mv(pinv, p_md_dot + lambda_m1 * e_pm) + null_space_term(null, z)
+
+
+def adaptive_update(phi_hat: Array, y: Array, r: Array, gamma_inv: Array, dt: float) -> Array:
+    """``Phi_hat + dt Gamma^-1 Y^T r``: [B 31] by explicit Euler over one control period ``dt`` (s)."""
+    return phi_hat + dt * gamma_inv * _mv(np.swapaxes(y, -1, -2), r)
+
+
+def robust_parameter_estimate(ytr: Array, t: float, sigma_r: float, phi_lower: Array, sign: float = -1.0) -> Array:
+    """``Phi_hat = sign (2 / sigma_r) e^{-sigma_r t} Y^T r + Phi_lower`` [B 54] (printed: ``sign = -1``)."""
+    return sign * (2.0 / sigma_r) * np.exp(-sigma_r * t) * ytr + np.broadcast_to(phi_lower, ytr.shape)
+
+
+def robust_epsilon(ytr: Array, t: float, sigma_r: float, rho: float, delta: float) -> Array:
+    """``eps(t) = rho e^{-(sigma_r / 2) t} Y^T r / (|Y^T r| + delta)`` [B 56] (direction: module docstring (ii))."""
+    return (rho * np.exp(-0.5 * sigma_r * t)) * ytr / (np.linalg.norm(ytr, axis=-1, keepdims=True) + delta)
+
+
+def control_torque(tau_p: Array, kr: Array, r: Array, tau_ff: Array, v_r: Array) -> Array:
+    """``tau = K0 Kp e + K_r r + Y Phi_hat + v_R`` [B 30], [B 51] (N, N m; ``v_R = 0`` for the adaptive law)."""
+    return tau_p + kr * r + tau_ff + v_r
+
+
 _LAWS = ("adaptive", "robust")
 _REGRESSORS = ("blockdiag", "coupled")
 
 
 @dataclass
-class UVMSSubRegionController:
+class UVMSSubRegionController(Controller):
     """Adaptive (or adaptive-robust) sub-region tracking controller of a UVMS.
 
     Args:
@@ -334,6 +241,7 @@ class UVMSSubRegionController:
     name = "uvms-subregion"
 
     def __post_init__(self) -> None:
+        Controller.__init__(self)
         o = type(self).__name__
         if not isinstance(self.params, U.UVMSParams):
             raise ValueError(f"{o}.params: expected UVMSParams")
@@ -358,10 +266,33 @@ class UVMSSubRegionController:
             raise ValueError(f"{o}.rho: must be non-negative")
         if len(self.gains.kr) != self.params.n_dof:
             raise ValueError(f"{o}.gains.kr: expected {self.params.n_dof} entries, got {len(self.gains.kr)}")
-        self.diagnostics: dict[str, Array] = {}
-        self._batch_shape: tuple[int, ...] | None = None
         self._k_body = 20
         self._n_theta = U.theta_size(self.params, "paper")
+        self._kp = np.asarray(self.gains.kp)
+        self._kr = np.asarray(self.gains.kr)
+        self._gamma = np.asarray(self.gains.gamma_inv)
+
+    @classmethod
+    def from_scenario(cls, scenario: Any, **overrides: Any) -> UVMSSubRegionController:
+        """The controller of a UVMS scenario (:class:`shoal.envs.uvms_scenarios.UVMSScenario`): its nominal
+        model, sub-regions, gains, sub-task, law, regressor and ``controller_options``; ``overrides``
+        replace any constructor argument (``current="measured"`` gives it the scenario's current)."""
+        kwargs: dict[str, Any] = {
+            "params": scenario.params,
+            "vehicle_region": scenario.vehicle_region,
+            "ee_region": scenario.ee_region,
+            "gains": scenario.gains,
+            "subtask": scenario.subtask,
+            "law": scenario.law,
+            "regressor": scenario.regressor,
+            **scenario.controller_options,
+            **overrides,
+        }
+        if isinstance(kwargs.get("current"), str):
+            if kwargs["current"] != "measured":
+                raise ValueError(f"{cls.__name__}.current: expected None, a callable or 'measured'")
+            kwargs["current"] = scenario.current
+        return cls(**kwargs)
 
     # ------------------------------------------------------------------ interface
     def reset(
@@ -369,7 +300,7 @@ class UVMSSubRegionController:
     ) -> None:
         """Start an episode for states ``batch_shape + (13 + 2 n,)``; ``nominal`` optionally
         gives one nominal :class:`UVMSParams` per environment (first batch axis)."""
-        self._batch_shape = tuple(batch_shape)
+        super().reset(batch_shape, rng, nominal)
         if nominal is None:
             phi = np.broadcast_to(U.theta_from_params(self.params, "paper"), (*self._batch_shape, self._n_theta))
         else:
@@ -379,86 +310,77 @@ class UVMSSubRegionController:
             )
         self.phi_hat = self.phi0_scale * np.array(phi, dtype=float)
         self._t_last: float | None = None
-        self.diagnostics = {}
 
     def get_state(self) -> dict[str, Any]:
-        return {"phi_hat": self.phi_hat.copy()}
+        return {"phi_hat": self.phi_hat.copy(), "t_last": self._t_last}
 
-    def __call__(self, state: Array, reference: UVMSReference, t: float) -> Array:
-        if self._batch_shape is None:
-            raise RuntimeError(f"{type(self).__name__}: call reset(batch_shape) first")
-        state = np.asarray(state, dtype=float)
-        if state.shape[:-1] != self._batch_shape:
-            raise ValueError(f"state batch shape {state.shape[:-1]} differs from reset shape {self._batch_shape}")
-        if not np.all(np.isfinite(state)):
-            raise ValueError(f"{type(self).__name__}: state contains non-finite values")
-        return self.compute(state, reference, float(t))
+    def set_state(self, saved: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned (e.g. to evaluate the law without advancing it)."""
+        self.phi_hat = np.array(saved["phi_hat"], dtype=float)
+        self._t_last = saved["t_last"]
+
+    def __call__(self, state: Any, reference: UVMSReference, t: float) -> Array:
+        """``tau (..., 6 + n)`` for a :class:`UVMSState` (or its array) measured at time ``t`` (s)."""
+        view = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
+        return super().__call__(view, reference, float(t))
 
     # ------------------------------------------------------------------ the law
-    def reference_velocity(self, state: Array, ref: UVMSReference) -> dict[str, Array]:
+    def reference_velocity(self, state: Any, ref: UVMSReference) -> dict[str, Array]:
         """Errors, ``zeta_r``, ``zeta_r_dot`` and ``r`` (all batch-last); no side effects."""
-        prm, g, n = self.params, self.gains, self.params.n_links
-        p, e = state[..., 0:3], state[..., 3:7]
-        nu, q, qd = state[..., 7:13], state[..., 13 : 13 + n], state[..., 13 + n :]
-        v, w = nu[..., :3], nu[..., 3:]
+        prm, g = self.params, self.gains
+        s = state if isinstance(state, UVMSState) else UVMSState.of(prm, state)
+        n = prm.n_links
+        p, e, q, qd = s.position, s.quaternion, s.q, s.q_dot
+        v, w = s.linear_velocity, s.angular_velocity
         rot = quat_to_rot(e)
         rt = np.swapaxes(rot, -1, -2)
-
-        def mv(m: Array, x: Array) -> Array:
-            return (m @ x[..., None])[..., 0]
-
-        # vehicle sub-region [B 16], [B 45]
-        dp = np.asarray(ref.p_v) - p
-        pot_v, e_pv, hess_v = self.vehicle_region.potential(dp)
-        # attitude [B 23]-[B 24]
+        # vehicle sub-region error [B 16], [B 45]
+        pot_v, e_pv, hess_v = self.vehicle_region.potential(np.asarray(ref.p_v) - p)
+        # attitude error [B 23]-[B 24]
         et = attitude_error(e, ref.e_v)
         e0, e1 = et[..., 0], et[..., 1:]
         rtil = quat_to_rot(et)
-        w_db = mv(rtil, np.asarray(ref.w_v, dtype=float))
-        # end-effector sub-region [B 17], [B 46] (vehicle frame, x-z)
+        w_db = _mv(rtil, np.asarray(ref.w_v, dtype=float))
+        # end-effector sub-region error [B 17], [B 46] (vehicle frame, x-z)
         jac = U.arm_jacobian(prm, q)
-        p_m = U.end_effector_position(prm, q)
-        dpm = np.asarray(ref.p_m) - p_m
-        pot_m, e_pm3, hess_m3 = self.ee_region.potential(dpm)
+        pot_m, e_pm3, hess_m3 = self.ee_region.potential(np.asarray(ref.p_m) - U.end_effector_position(prm, q))
         e_pm = e_pm3[..., _XZ]
         hess_m = hess_m3[..., _XZ, :][..., :, _XZ]
-        # reference velocities [B 21]-[B 26]
-        sv = np.asarray(ref.p_v_dot) + g.lambda_v1 * e_pv
-        nu_r1 = mv(rt, sv)
-        nu_r2 = w_db + g.lambda_v2 * e1
+        # J^+ [B 12] and the null-space projector [B 11]
         jt = np.swapaxes(jac, -1, -2)
         a_inv = np.linalg.inv(jac @ jt)
         jp = jt @ a_inv
         nsp = np.eye(n) - jp @ jac
-        if self.subtask.active:
+        if self.subtask.active:  # z = k grad H [B 13]
             grad, hess_qd = self.subtask.gradient_and_hessian_times(prm, q, qd)
-            z = g.k_sub * grad
-            z_dot = g.k_sub * hess_qd
+            z, z_dot = g.k_sub * grad, g.k_sub * hess_qd
         else:
-            z = np.zeros_like(q)
-            z_dot = np.zeros_like(q)
+            z = z_dot = np.zeros_like(q)
+        # reference velocities [B 21]-[B 26]
         pmd_dot = np.asarray(ref.p_m_dot)[..., _XZ]
-        sm = pmd_dot + g.lambda_m1 * e_pm
-        qd_r = mv(jp, sm) + mv(nsp, z)
+        nu_r1 = vehicle_reference_velocity(rt, np.asarray(ref.p_v_dot), e_pv, g.lambda_v1)
+        nu_r2 = attitude_reference_velocity(w_db, e1, g.lambda_v2)
+        qd_r = joint_reference_velocity(jp, nsp, pmd_dot, e_pm, g.lambda_m1, z)
         zeta_r = np.concatenate((nu_r1, nu_r2, qd_r), axis=-1)
-        zeta = np.concatenate((nu, qd), axis=-1)
-        r = zeta_r - zeta
-        # derivatives of zeta_r (analytic)
-        p_dot = mv(rot, v)
-        e_pv_dot = mv(hess_v, np.asarray(ref.p_v_dot) - p_dot)
-        sv_dot = np.asarray(ref.p_v_ddot) + g.lambda_v1 * e_pv_dot
-        nu_r1_dot = mv(rt, sv_dot) - cross(w, nu_r1)
+        r = zeta_r - s.zeta  # [B 27]
+        # derivatives of zeta_r (analytic): the same functions at the rates of their arguments
+        e_pv_dot = _mv(hess_v, np.asarray(ref.p_v_dot) - _mv(rot, v))
+        nu_r1_dot = vehicle_reference_velocity(rt, np.asarray(ref.p_v_ddot), e_pv_dot, g.lambda_v1) - cross(w, nu_r1)
         w_til = w_db - w
         e1_dot = 0.5 * (e0[..., None] * w_til - cross(e1, w_til))
-        w_db_dot = mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - cross(w, w_db)
-        nu_r2_dot = w_db_dot + g.lambda_v2 * e1_dot
+        w_db_dot = _mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - cross(w, w_db)
+        nu_r2_dot = attitude_reference_velocity(w_db_dot, e1_dot, g.lambda_v2)
         jd = U.arm_jacobian_dot(prm, q, qd)
-        e_pm_dot = mv(hess_m, pmd_dot - mv(jac, qd))
-        sm_dot = np.asarray(ref.p_m_ddot)[..., _XZ] + g.lambda_m1 * e_pm_dot
+        e_pm_dot = _mv(hess_m, pmd_dot - _mv(jac, qd))
+        sm = pmd_dot + g.lambda_m1 * e_pm
         jdt = np.swapaxes(jd, -1, -2)
         jp_dot = jdt @ a_inv - jp @ (jd @ jt + jac @ jdt) @ a_inv
         nsp_dot = -(jp_dot @ jac + jp @ jd)
-        qd_r_dot = mv(jp_dot, sm) + mv(jp, sm_dot) + mv(nsp_dot, z) + mv(nsp, z_dot)
+        qd_r_dot = (
+            _mv(jp_dot, sm)
+            + joint_reference_velocity(jp, nsp, np.asarray(ref.p_m_ddot)[..., _XZ], e_pm_dot, g.lambda_m1, z_dot)
+            + null_space_term(nsp_dot, z)
+        )
         zeta_r_dot = np.concatenate((nu_r1_dot, nu_r2_dot, qd_r_dot), axis=-1)
         return {
             "e_pv": e_pv,
@@ -476,78 +398,58 @@ class UVMSSubRegionController:
             "r": r,
             "rot": rot,
             "manipulability": np.linalg.det(jac @ jt),
-            "e_sub": mv(nsp, r[..., 6:]),
+            "e_sub": _mv(nsp, r[..., 6:]),  # [B 28]
         }
 
-    def _regressor(self, state: Array, zeta_r: Array, zeta_r_dot: Array, t: float = 0.0) -> Array:
+    def _regressor(self, state: Any, zeta_r: Array, zeta_r_dot: Array, t: float = 0.0) -> Array:
         cur = None if self.current is None else self.current(t)
+        state = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
         if self.regressor == "coupled":
-            return U.regressor(self.params, state, zeta_r, zeta_r_dot, "paper", current=cur)
-        return U.regressor_blockdiag(self.params, state, zeta_r, zeta_r_dot, "paper", current=cur)
+            return U.regressor(self.params, state.array, zeta_r, zeta_r_dot, "paper", current=cur)
+        return U.regressor_blockdiag(self.params, state.array, zeta_r, zeta_r_dot, "paper", current=cur)
 
     def _phi_lower(self, cols: slice) -> Array:
         if isinstance(self.phi_lower, str):
             return U.theta_from_params(self.params, "paper")[cols]
         return np.asarray(self.phi_lower, dtype=float)
 
-    def compute(self, state: Array, ref: UVMSReference, t: float) -> Array:
-        g = self.gains
+    def compute(self, state: UVMSState, ref: UVMSReference, t: float) -> Array:
         s = self.reference_velocity(state, ref)
-        r = s["r"]
-        kp = np.asarray(g.kp)
-        force = (s["rot"].swapaxes(-1, -2) @ (kp[:3] * s["e_pv"])[..., None])[..., 0]
-        moment = kp[3:6] * s["e1"]
-        joint = (s["jacobian"].swapaxes(-1, -2) @ (kp[6:8] * s["e_pm"])[..., None])[..., 0]
-        tau_p = np.concatenate((force, moment, joint), axis=-1)  # K0 Kp e  [B 30]
+        r, kp = s["r"], self._kp
+        force = _mv(np.swapaxes(s["rot"], -1, -2), kp[:3] * s["e_pv"])
+        joint = _mv(np.swapaxes(s["jacobian"], -1, -2), kp[6:8] * s["e_pm"])
+        tau_p = np.concatenate((force, kp[3:6] * s["e1"], joint), axis=-1)  # K0 Kp e  [B 30]
         y = self._regressor(state, s["zeta_r"], s["zeta_r_dot"], t)
         dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
         self._t_last = t
-        gamma = np.asarray(g.gamma_inv)
         if self.law == "adaptive":
-            # [B 31], explicit Euler over the control period (the estimate used now is Phi_hat(t))
-            tau_ff = (y @ self.phi_hat[..., None])[..., 0]
-            self.phi_hat = self.phi_hat + dt * gamma * (np.swapaxes(y, -1, -2) @ r[..., None])[..., 0]
+            tau_ff = _mv(y, self.phi_hat)  # the estimate used now is Phi_hat(t)
+            self.phi_hat = adaptive_update(self.phi_hat, y, r, self._gamma, dt)
             v_r = np.zeros_like(r)
         else:
             kb = self._k_body
             cols = slice(0, kb) if self.robust_block == "vehicle" else slice(0, self._n_theta)
             yb = y[..., cols]
-            ytr = (np.swapaxes(yb, -1, -2) @ r[..., None])[..., 0]
-            phi_rob = self.robust_sign * (2.0 / self.sigma_r) * np.exp(-self.sigma_r * t) * ytr + np.broadcast_to(
-                self._phi_lower(cols), ytr.shape
-            )  # [B 54]
+            ytr = _mv(np.swapaxes(yb, -1, -2), r)
+            phi_rob = robust_parameter_estimate(ytr, t, self.sigma_r, self._phi_lower(cols), self.robust_sign)
             phi = np.array(self.phi_hat)
             phi[..., cols] = phi_rob
-            tau_ff = (y @ phi[..., None])[..., 0]
-            eps = (
-                (self.rho * np.exp(-0.5 * self.sigma_r * t))
-                * ytr
-                / (np.linalg.norm(ytr, axis=-1, keepdims=True) + self.robust_delta)
-            )  # [B 56]
-            v_r = (yb @ eps[..., None])[..., 0]  # [B 52]
+            tau_ff = _mv(y, phi)
+            eps = robust_epsilon(ytr, t, self.sigma_r, self.rho, self.robust_delta)
+            v_r = _mv(yb, eps)  # v_R = Y eps [B 52]
             if self.robust_block == "vehicle":  # arm parameters: [B 31]
                 rest = slice(kb, self._n_theta)
-                upd = (np.swapaxes(y[..., rest], -1, -2) @ r[..., None])[..., 0]
-                gam = gamma if gamma.size == 1 else gamma[rest]
-                self.phi_hat[..., rest] = self.phi_hat[..., rest] + dt * gam * upd
+                gam = self._gamma if self._gamma.size == 1 else self._gamma[rest]
+                self.phi_hat[..., rest] = adaptive_update(self.phi_hat[..., rest], y[..., rest], r, gam, dt)
             self.phi_hat[..., cols] = phi_rob
-        tau = tau_p + np.asarray(g.kr) * r + tau_ff + v_r
+        tau = control_torque(tau_p, self._kr, r, tau_ff, v_r)
         if self.tau_max is not None:
             tmax = np.asarray(self.tau_max, dtype=float)
             tau = np.clip(tau, -tmax, tmax)
         self.diagnostics = {
-            "e_pv": s["e_pv"],
-            "e_pm": s["e_pm"],
-            "e0": s["e0"],
-            "e1": s["e1"],
-            "r": r,
-            "e_sub": s["e_sub"],
-            "manipulability": s["manipulability"],
-            "P_v": s["P_v"],
-            "P_m": s["P_m"],
-            "z": s["z"],
+            **{k: s[k] for k in ("e_pv", "e_pm", "e0", "e1", "r", "e_sub", "manipulability", "P_v", "P_m", "z")},
             "tau": tau,
-            "tau_feedback": tau_p + np.asarray(g.kr) * r,
+            "tau_feedback": tau_p + self._kr * r,
             "tau_robust": v_r,
         }
         return tau

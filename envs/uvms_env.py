@@ -40,6 +40,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from shoal.controllers.uvms import UVMSSubRegionController
+
 from .physics import uvms as U
 from .physics.rotations import quat_to_rot
 from .uvms_scenarios import make_uvms_scenario
@@ -95,7 +97,7 @@ class UVMSSubRegionEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(nd,), dtype=np.float32)
         self.obs_size = 17 + 2 * n
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.obs_size,), dtype=np.float32)
-        self.controller = self.scenario.make_controller()
+        self.controller = UVMSSubRegionController.from_scenario(self.scenario)
         self._state: np.ndarray | None = None
         self._t = 0.0
 

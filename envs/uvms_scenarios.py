@@ -57,20 +57,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from shoal.controllers.uvms import (
-    PAPER_GAINS_ROBUST,
-    PAPER_GAINS_SIM,
-    SubTask,
-    UVMSGains,
-    UVMSReference,
-    UVMSSubRegionController,
-)
-
 from .physics.current import Current, SinusoidalCurrent
 from .physics.uvms import UVMSParams, make_state
 from .tasks.potentials import IntersectionPotential
 from .tasks.regions import PlanarCircle, Sphere
 from .tasks.trajectories import SmoothRamp
+from .tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
 
 Array = NDArray[np.float64]
 
@@ -142,21 +134,6 @@ class UVMSScenario:
             return np.broadcast_to(x, (*batch_shape, x.shape[-1]))
 
         return UVMSReference(b(pv), b(pvd), b(pvdd), b(self.attitude_d), b(z3), b(z3), b(pm), b(pmd), b(pmdd))
-
-    def make_controller(self, **overrides: Any) -> UVMSSubRegionController:
-        """The scenario's controller (``overrides`` replace constructor arguments)."""
-        kwargs: dict[str, Any] = {
-            "params": self.params,
-            "vehicle_region": self.vehicle_region,
-            "ee_region": self.ee_region,
-            "gains": self.gains,
-            "subtask": self.subtask,
-            "law": self.law,
-            "regressor": self.regressor,
-            **self.controller_options,
-        }
-        kwargs.update(overrides)
-        return UVMSSubRegionController(**kwargs)
 
 
 def restoring_gamma(params: UVMSParams, value: float) -> Array:

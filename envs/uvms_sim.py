@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from shoal.controllers.uvms import UVMSSubRegionController
+
 from .physics import uvms as U
 from .uvms_scenarios import UVMSScenario, make_uvms_scenario
 
@@ -56,7 +58,7 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     dt = sc.control_dt
     n_env = round(duration / sc.env_dt)
     sub = sc.substeps
-    ctrl = sc.make_controller(**controller_overrides)
+    ctrl = UVMSSubRegionController.from_scenario(sc, **controller_overrides)
     ctrl.reset(())
     x = sc.initial_state()
     rec: dict[str, list] = {
@@ -130,9 +132,9 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
             break
     if not diverged:  # final sample, without advancing the controller's internal state
         t_end = n_env * sub * dt
-        saved = (np.array(ctrl.phi_hat), ctrl._t_last)
+        saved = ctrl.get_state()
         tau = ctrl(x, sc.reference(t_end), t_end)
-        ctrl.phi_hat, ctrl._t_last = saved
+        ctrl.set_state(saved)
         record(t_end, x, tau)
     out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
     q2 = out["q"][:, 1] if n > 1 else out["q"][:, 0]

@@ -92,6 +92,11 @@ class UVMSState:
     def batch_shape(self) -> tuple[int, ...]:
         return self.array.shape[:-1]
 
+    @property
+    def data(self) -> Array:
+        """The state array itself (the name :class:`~shoal.envs.physics.state.VehicleState` uses)."""
+        return self.array
+
     def _get(self, part: str) -> Array:
         return self.array[..., _LAYOUT_CACHE(self.n_links)[part]]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoal.controllers.uvms import SubTask, UVMSGains, attitude_error
+from shoal.controllers.uvms import SubTask, UVMSGains, UVMSSubRegionController, attitude_error
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.rotations import euler_to_quat, quat_to_rot
 from shoal.envs.uvms_scenarios import UVMS_SCENARIOS, make_uvms_scenario
@@ -40,7 +40,7 @@ def test_attitude_error_convention():
 
 def test_reference_velocity_derivative_matches_finite_differences(scenario):
     rng = np.random.default_rng(0)
-    ctrl = scenario.make_controller()
+    ctrl = UVMSSubRegionController.from_scenario(scenario)
     ctrl.reset(())
     x = _off_region_state(rng)
     t, h = 20.0, 1e-5
@@ -57,7 +57,7 @@ def test_reference_velocity_derivative_matches_finite_differences(scenario):
 
 def test_coupled_regressor_feedforward_is_exact_model(scenario):
     rng = np.random.default_rng(1)
-    ctrl = scenario.make_controller(regressor="coupled")
+    ctrl = UVMSSubRegionController.from_scenario(scenario, regressor="coupled")
     ctrl.reset(())
     x = _off_region_state(rng)
     s = ctrl.reference_velocity(x, scenario.reference(20.0))
@@ -65,7 +65,7 @@ def test_coupled_regressor_feedforward_is_exact_model(scenario):
     ref = U.lhs(scenario.params, x, s["zeta_r"], s["zeta_r_dot"])
     np.testing.assert_allclose(y @ ctrl.phi_hat, ref, rtol=1e-10, atol=1e-10)
     # block-diagonal: the vehicle block is exact for the vehicle alone, off-diagonal blocks are zero
-    ctrl_b = scenario.make_controller(regressor="blockdiag")
+    ctrl_b = UVMSSubRegionController.from_scenario(scenario, regressor="blockdiag")
     yb = ctrl_b._regressor(x, s["zeta_r"], s["zeta_r_dot"])
     assert np.all(yb[:6, 20:] == 0) and np.all(yb[6:, :20] == 0)
     np.testing.assert_allclose(yb[:6, :20], y[:6, :20])
@@ -74,7 +74,7 @@ def test_coupled_regressor_feedforward_is_exact_model(scenario):
 def test_control_law_structure(scenario):
     """tau = K0 Kp e + Kr r + Y Phi_hat [B 30] with the diagnostics' pieces."""
     rng = np.random.default_rng(2)
-    ctrl = scenario.make_controller(regressor="coupled")
+    ctrl = UVMSSubRegionController.from_scenario(scenario, regressor="coupled")
     ctrl.reset(())
     x = _off_region_state(rng)
     ref = scenario.reference(20.0)
@@ -93,7 +93,7 @@ def test_adaptation_law_direction(scenario):
     """Phi_hat_dot = Gamma^-1 Y^T r [B 31]."""
     rng = np.random.default_rng(3)
     gains = UVMSGains(gamma_inv=0.5)
-    ctrl = scenario.make_controller(gains=gains, regressor="coupled")
+    ctrl = UVMSSubRegionController.from_scenario(scenario, gains=gains, regressor="coupled")
     ctrl.reset(())
     x = _off_region_state(rng)
     ref = scenario.reference(20.0)
@@ -108,7 +108,7 @@ def test_adaptation_law_direction(scenario):
 def test_robust_law_gains_decay():
     sc = make_uvms_scenario("uvms-robust")
     rng = np.random.default_rng(4)
-    ctrl = sc.make_controller()
+    ctrl = UVMSSubRegionController.from_scenario(sc)
     ctrl.reset(())
     x = _off_region_state(rng)
     ctrl(x, sc.reference(1.0), 1.0)
@@ -143,7 +143,7 @@ def test_subtask_gradient_signs():
 def test_controller_validation(kwargs, match):
     sc = make_uvms_scenario("uvms-sim1")
     with pytest.raises(ValueError, match=match):
-        sc.make_controller(**kwargs)
+        UVMSSubRegionController.from_scenario(sc, **kwargs)
 
 
 def test_gains_validation():
@@ -158,7 +158,7 @@ def test_scenarios_build():
         sc = make_uvms_scenario(name)
         x = sc.initial_state()
         assert x.shape == (19,)
-        ctrl = sc.make_controller()
+        ctrl = UVMSSubRegionController.from_scenario(sc)
         ctrl.reset(())
         tau = ctrl(x, sc.reference(0.0), 0.0)
         assert tau.shape == (9,) and np.all(np.isfinite(tau))
@@ -169,11 +169,11 @@ def test_scenarios_build():
 def test_controller_batched_matches_single(scenario):
     rng = np.random.default_rng(5)
     xs = np.stack([_off_region_state(rng) for _ in range(3)])
-    ctrl = scenario.make_controller()
+    ctrl = UVMSSubRegionController.from_scenario(scenario)
     ctrl.reset((3,))
     tb = ctrl(xs, scenario.reference(20.0, (3,)), 20.0)
     for i in range(3):
-        c1 = scenario.make_controller()
+        c1 = UVMSSubRegionController.from_scenario(scenario)
         c1.reset(())
         np.testing.assert_allclose(tb[i], c1(xs[i], scenario.reference(20.0), 20.0), rtol=1e-10, atol=1e-10)
 
@@ -195,7 +195,9 @@ def test_measured_current_and_nominal_lower_bound():
     cur = SinusoidalCurrent()
     rng = np.random.default_rng(5)
     x = _off_region_state(rng)
-    ctrl = sc.make_controller(regressor="coupled", current=cur, phi_lower="nominal", law="robust")
+    ctrl = UVMSSubRegionController.from_scenario(
+        sc, regressor="coupled", current=cur, phi_lower="nominal", law="robust"
+    )
     ctrl.reset(())
     t = 3.0
     s = ctrl.reference_velocity(x, sc.reference(t))
