@@ -83,15 +83,27 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from shoal.envs.physics import uvms as U
-from shoal.envs.physics.rotations import cross, quat_conjugate, quat_multiply, quat_to_rot
+from shoal.envs.physics.rotations import cross, quat_to_rot
 from shoal.envs.physics.uvms_state import UVMSState
 from shoal.envs.tasks.potentials import IntersectionPotential
 from shoal.envs.tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
 
 from .base import Controller
+from .uvms_laws import (
+    adaptive_update,
+    attitude_error,
+    attitude_reference_velocity,
+    control_torque,
+    joint_reference_velocity,
+    mv,
+    null_space_term,
+    robust_epsilon,
+    robust_parameter_estimate,
+    vehicle_reference_velocity,
+)
 
 Array = NDArray[np.float64]
 
@@ -114,77 +126,6 @@ __all__ = [
 ]
 
 _XZ = [0, 2]
-
-
-def _mv(m: Array, x: Array) -> Array:
-    """Batched matrix-vector product ``m @ x``."""
-    return (m @ x[..., None])[..., 0]
-
-
-def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:
-    """``e~ = e^* (x) e_d`` ``(..., 4)`` with ``e~0 >= 0``: ``R(e~) = R^T R_d`` (see the module docstring)."""
-    e = np.asarray(e, dtype=float)
-    e_d = np.asarray(e_d, dtype=float)
-    if e.shape == e_d.shape == (4,):  # hot path: Hamilton product of [w, -v] and [w_d, v_d] written out
-        w, x, y, z = e
-        wd, xd, yd, zd = e_d
-        et = np.array(
-            (
-                w * wd + x * xd + y * yd + z * zd,
-                w * xd - wd * x - (y * zd - z * yd),
-                w * yd - wd * y - (z * xd - x * zd),
-                w * zd - wd * z - (x * yd - y * xd),
-            )
-        )
-    else:
-        et = quat_multiply(quat_conjugate(e), e_d)
-    return np.where(et[..., :1] < 0.0, -et, et)
-
-
-
-
-def vehicle_reference_velocity(rt: Array, p_d_dot: Array, e_pv: Array, lambda_v1: float) -> Array:
-    """Linear part of ``zeta_r``: ``R^T (p_vd_dot + lambda_v1 e_pv)`` [B 21] (body frame, m/s)."""
-    return _mv(rt, p_d_dot + lambda_v1 * e_pv)
-
-
-def attitude_reference_velocity(w_db: Array, e1: Array, lambda_v2: float) -> Array:
-    """Angular part of ``zeta_r``: ``R~ omega_d + lambda_v2 e~1`` [B 25] (body frame, rad/s)."""
-    return w_db + lambda_v2 * e1
-
-
-def null_space_term(null: Array, z: Array) -> Array:
-    """Sub-task joint velocity projected into the null space of ``J_M``: ``(I - J^+ J) z`` [B 11], [B 13], [B 26]."""
-    return _mv(null, z)
-
-
-def joint_reference_velocity(
-    pinv: Array, null: Array, p_md_dot: Array, e_pm: Array, lambda_m1: float, z: Array
-) -> Array:
-    """Joint part of ``zeta_r``: ``J^+ (p_md_dot + lambda_m1 e_pm) + (I - J^+ J) z`` [B 22], [B 26] (rad/s)."""
-    return _mv(pinv, p_md_dot + lambda_m1 * e_pm) + null_space_term(null, z)
-
-
-def adaptive_update(phi_hat: Array, y: Array, r: Array, gamma_inv: Array, dt: float) -> Array:
-    """``Phi_hat + dt Gamma^-1 Y^T r``: [B 31] by explicit Euler over one control period ``dt`` (s)."""
-    return phi_hat + dt * gamma_inv * _mv(np.swapaxes(y, -1, -2), r)
-
-
-def robust_parameter_estimate(ytr: Array, t: float, sigma_r: float, phi_lower: Array, sign: float = -1.0) -> Array:
-    """``Phi_hat = sign (2 / sigma_r) e^{-sigma_r t} Y^T r + Phi_lower`` [B 54] (printed: ``sign = -1``)."""
-    return sign * (2.0 / sigma_r) * np.exp(-sigma_r * t) * ytr + np.broadcast_to(phi_lower, ytr.shape)
-
-
-def robust_epsilon(ytr: Array, t: float, sigma_r: float, rho: float, delta: float) -> Array:
-    """``eps(t) = rho e^{-(sigma_r / 2) t} Y^T r / (|Y^T r| + delta)`` [B 56] (direction: module docstring (ii))."""
-    return (rho * np.exp(-0.5 * sigma_r * t)) * ytr / (np.linalg.norm(ytr, axis=-1, keepdims=True) + delta)
-
-
-def control_torque(tau_p: Array, kr: Array, r: Array, tau_ff: Array, v_r: Array) -> Array:
-    """``tau = K0 Kp e + K_r r + Y Phi_hat + v_R`` [B 30], [B 51] (N, N m; ``v_R = 0`` for the adaptive law)."""
-    return tau_p + kr * r + tau_ff + v_r
-
-
 _LAWS = ("adaptive", "robust")
 _REGRESSORS = ("blockdiag", "coupled")
 
@@ -340,7 +281,7 @@ class UVMSSubRegionController(Controller):
         et = attitude_error(e, ref.e_v)
         e0, e1 = et[..., 0], et[..., 1:]
         rtil = quat_to_rot(et)
-        w_db = _mv(rtil, np.asarray(ref.w_v, dtype=float))
+        w_db = mv(rtil, np.asarray(ref.w_v, dtype=float))
         # end-effector sub-region error [B 17], [B 46] (vehicle frame, x-z)
         jac = U.arm_jacobian(prm, q)
         pot_m, e_pm3, hess_m3 = self.ee_region.potential(np.asarray(ref.p_m) - U.end_effector_position(prm, q))
@@ -364,20 +305,20 @@ class UVMSSubRegionController(Controller):
         zeta_r = np.concatenate((nu_r1, nu_r2, qd_r), axis=-1)
         r = zeta_r - s.zeta  # [B 27]
         # derivatives of zeta_r (analytic): the same functions at the rates of their arguments
-        e_pv_dot = _mv(hess_v, np.asarray(ref.p_v_dot) - _mv(rot, v))
+        e_pv_dot = mv(hess_v, np.asarray(ref.p_v_dot) - mv(rot, v))
         nu_r1_dot = vehicle_reference_velocity(rt, np.asarray(ref.p_v_ddot), e_pv_dot, g.lambda_v1) - cross(w, nu_r1)
         w_til = w_db - w
         e1_dot = 0.5 * (e0[..., None] * w_til - cross(e1, w_til))
-        w_db_dot = _mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - cross(w, w_db)
+        w_db_dot = mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - cross(w, w_db)
         nu_r2_dot = attitude_reference_velocity(w_db_dot, e1_dot, g.lambda_v2)
         jd = U.arm_jacobian_dot(prm, q, qd)
-        e_pm_dot = _mv(hess_m, pmd_dot - _mv(jac, qd))
+        e_pm_dot = mv(hess_m, pmd_dot - mv(jac, qd))
         sm = pmd_dot + g.lambda_m1 * e_pm
         jdt = np.swapaxes(jd, -1, -2)
         jp_dot = jdt @ a_inv - jp @ (jd @ jt + jac @ jdt) @ a_inv
         nsp_dot = -(jp_dot @ jac + jp @ jd)
         qd_r_dot = (
-            _mv(jp_dot, sm)
+            mv(jp_dot, sm)
             + joint_reference_velocity(jp, nsp, np.asarray(ref.p_m_ddot)[..., _XZ], e_pm_dot, g.lambda_m1, z_dot)
             + null_space_term(nsp_dot, z)
         )
@@ -398,7 +339,7 @@ class UVMSSubRegionController(Controller):
             "r": r,
             "rot": rot,
             "manipulability": np.linalg.det(jac @ jt),
-            "e_sub": _mv(nsp, r[..., 6:]),  # [B 28]
+            "e_sub": mv(nsp, r[..., 6:]),  # [B 28]
         }
 
     def _regressor(self, state: Any, zeta_r: Array, zeta_r_dot: Array, t: float = 0.0) -> Array:
@@ -416,27 +357,27 @@ class UVMSSubRegionController(Controller):
     def compute(self, state: UVMSState, ref: UVMSReference, t: float) -> Array:
         s = self.reference_velocity(state, ref)
         r, kp = s["r"], self._kp
-        force = _mv(np.swapaxes(s["rot"], -1, -2), kp[:3] * s["e_pv"])
-        joint = _mv(np.swapaxes(s["jacobian"], -1, -2), kp[6:8] * s["e_pm"])
+        force = mv(np.swapaxes(s["rot"], -1, -2), kp[:3] * s["e_pv"])
+        joint = mv(np.swapaxes(s["jacobian"], -1, -2), kp[6:8] * s["e_pm"])
         tau_p = np.concatenate((force, kp[3:6] * s["e1"], joint), axis=-1)  # K0 Kp e  [B 30]
         y = self._regressor(state, s["zeta_r"], s["zeta_r_dot"], t)
         dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
         self._t_last = t
         if self.law == "adaptive":
-            tau_ff = _mv(y, self.phi_hat)  # the estimate used now is Phi_hat(t)
+            tau_ff = mv(y, self.phi_hat)  # the estimate used now is Phi_hat(t)
             self.phi_hat = adaptive_update(self.phi_hat, y, r, self._gamma, dt)
             v_r = np.zeros_like(r)
         else:
             kb = self._k_body
             cols = slice(0, kb) if self.robust_block == "vehicle" else slice(0, self._n_theta)
             yb = y[..., cols]
-            ytr = _mv(np.swapaxes(yb, -1, -2), r)
+            ytr = mv(np.swapaxes(yb, -1, -2), r)
             phi_rob = robust_parameter_estimate(ytr, t, self.sigma_r, self._phi_lower(cols), self.robust_sign)
             phi = np.array(self.phi_hat)
             phi[..., cols] = phi_rob
-            tau_ff = _mv(y, phi)
+            tau_ff = mv(y, phi)
             eps = robust_epsilon(ytr, t, self.sigma_r, self.rho, self.robust_delta)
-            v_r = _mv(yb, eps)  # v_R = Y eps [B 52]
+            v_r = mv(yb, eps)  # v_R = Y eps [B 52]
             if self.robust_block == "vehicle":  # arm parameters: [B 31]
                 rest = slice(kb, self._n_theta)
                 gam = self._gamma if self._gamma.size == 1 else self._gamma[rest]
