@@ -126,6 +126,12 @@ __all__ = [
 ]
 
 _XZ = [0, 2]
+
+
+def _column(t: Any) -> Array:
+    """Per-environment times ``(B,)`` as a column ``(B, 1)`` (broadcasts against parameter axes); floats as they are."""
+    t = np.asarray(t, dtype=float)
+    return t[..., None] if t.ndim else t
 _LAWS = ("adaptive", "robust")
 _REGRESSORS = ("blockdiag", "coupled")
 
@@ -260,10 +266,14 @@ class UVMSSubRegionController(Controller):
         self.phi_hat = np.array(saved["phi_hat"], dtype=float)
         self._t_last = saved["t_last"]
 
-    def __call__(self, state: Any, reference: UVMSReference, t: float) -> Array:
-        """``tau (..., 6 + n)`` for a :class:`UVMSState` (or its array) measured at time ``t`` (s)."""
+    def __call__(self, state: Any, reference: UVMSReference, t: Any) -> Array:
+        """``tau (..., 6 + n)`` for a :class:`UVMSState` (or its array) measured at time ``t`` (s): a
+        float, or one time per environment ``(B,)`` for a batch whose episodes started at different times."""
+        t = np.asarray(t, dtype=float)
+        if t.ndim and t.shape != self._batch_shape[:1]:
+            raise ValueError(f"t: expected a float or shape {self._batch_shape[:1]}, got {t.shape}")
         view = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
-        return super().__call__(view, reference, float(t))
+        return super().__call__(view, reference, t)
 
     # ------------------------------------------------------------------ the law
     def reference_velocity(self, state: Any, ref: UVMSReference) -> dict[str, Array]:
@@ -342,8 +352,8 @@ class UVMSSubRegionController(Controller):
             "e_sub": mv(nsp, r[..., 6:]),  # [B 28]
         }
 
-    def _regressor(self, state: Any, zeta_r: Array, zeta_r_dot: Array, t: float = 0.0) -> Array:
-        cur = None if self.current is None else self.current(t)
+    def _regressor(self, state: Any, zeta_r: Array, zeta_r_dot: Array, t: Any = 0.0) -> Array:
+        cur = None if self.current is None else self.current(_column(t))
         state = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
         if self.regressor == "coupled":
             return U.regressor(self.params, state.array, zeta_r, zeta_r_dot, "paper", current=cur)
@@ -354,15 +364,18 @@ class UVMSSubRegionController(Controller):
             return U.theta_from_params(self.params, "paper")[cols]
         return np.asarray(self.phi_lower, dtype=float)
 
-    def compute(self, state: UVMSState, ref: UVMSReference, t: float) -> Array:
+    def compute(self, state: UVMSState, ref: UVMSReference, t: Any) -> Array:
         s = self.reference_velocity(state, ref)
         r, kp = s["r"], self._kp
         force = mv(np.swapaxes(s["rot"], -1, -2), kp[:3] * s["e_pv"])
         joint = mv(np.swapaxes(s["jacobian"], -1, -2), kp[6:8] * s["e_pm"])
         tau_p = np.concatenate((force, kp[3:6] * s["e1"], joint), axis=-1)  # K0 Kp e  [B 30]
         y = self._regressor(state, s["zeta_r"], s["zeta_r_dot"], t)
-        dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
-        self._t_last = t
+        t = np.asarray(t, dtype=float)
+        # a restarted environment's last time is NaN: no update for it this period
+        dt = np.zeros_like(t) if self._t_last is None else np.nan_to_num(np.maximum(t - self._t_last, 0.0), nan=0.0)
+        self._t_last = t.copy()
+        dt, tc = _column(dt), _column(t)
         if self.law == "adaptive":
             tau_ff = mv(y, self.phi_hat)  # the estimate used now is Phi_hat(t)
             self.phi_hat = adaptive_update(self.phi_hat, y, r, self._gamma, dt)
@@ -372,11 +385,11 @@ class UVMSSubRegionController(Controller):
             cols = slice(0, kb) if self.robust_block == "vehicle" else slice(0, self._n_theta)
             yb = y[..., cols]
             ytr = mv(np.swapaxes(yb, -1, -2), r)
-            phi_rob = robust_parameter_estimate(ytr, t, self.sigma_r, self._phi_lower(cols), self.robust_sign)
+            phi_rob = robust_parameter_estimate(ytr, tc, self.sigma_r, self._phi_lower(cols), self.robust_sign)
             phi = np.array(self.phi_hat)
             phi[..., cols] = phi_rob
             tau_ff = mv(y, phi)
-            eps = robust_epsilon(ytr, t, self.sigma_r, self.rho, self.robust_delta)
+            eps = robust_epsilon(ytr, tc, self.sigma_r, self.rho, self.robust_delta)
             v_r = mv(yb, eps)  # v_R = Y eps [B 52]
             if self.robust_block == "vehicle":  # arm parameters: [B 31]
                 rest = slice(kb, self._n_theta)

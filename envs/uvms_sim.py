@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from shoal.controllers.uvms import UVMSSubRegionController
-
 from .physics import uvms as U
+from .physics.uvms_state import UVMSState
 from .uvms_scenarios import UVMSScenario, make_uvms_scenario
+from .uvms_world import UVMSWorld
 
 __all__ = ["simulate_uvms"]
 
@@ -26,6 +26,29 @@ def _outside(pot, d: np.ndarray) -> np.ndarray:
     """Largest region-function value ``max_j max(0, f_j(d))`` (~ metres outside, normalized regions)."""
     vals = [np.max(r.components(d - c)[0], axis=-1) for (_, r), c in zip(pot.terms, pot._c, strict=True)]
     return np.maximum(np.max(np.stack(vals), axis=0), 0.0)
+
+
+_RECORDED = (
+    "t",
+    "vehicle_position",
+    "quaternion",
+    "vehicle_centre",
+    "vehicle_distance",
+    "vehicle_outside",
+    "vehicle_error",
+    "ee_position",
+    "ee_centre",
+    "ee_distance",
+    "ee_outside",
+    "ee_error",
+    "e0",
+    "e1_norm",
+    "q",
+    "manipulability",
+    "tau",
+    "energy_vehicle",
+    "energy_arm",
+)
 
 
 def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = None, **options: Any) -> dict:
@@ -53,52 +76,23 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     controller_overrides = options.pop("controller_overrides", {})
     plant = options.pop("plant", None)
     sc = scenario_name if isinstance(scenario_name, UVMSScenario) else make_uvms_scenario(scenario_name, **options)
-    params = sc.params if plant is None else plant
     duration = sc.duration if duration is None else float(duration)
-    dt = sc.control_dt
     n_env = round(duration / sc.env_dt)
-    sub = sc.substeps
-    ctrl = UVMSSubRegionController.from_scenario(sc, **controller_overrides)
-    ctrl.reset(())
-    x = sc.initial_state()
-    rec: dict[str, list] = {
-        k: []
-        for k in (
-            "t",
-            "vehicle_position",
-            "quaternion",
-            "vehicle_centre",
-            "vehicle_distance",
-            "vehicle_outside",
-            "vehicle_error",
-            "ee_position",
-            "ee_centre",
-            "ee_distance",
-            "ee_outside",
-            "ee_error",
-            "e0",
-            "e1_norm",
-            "q",
-            "manipulability",
-            "tau",
-            "energy_vehicle",
-            "energy_arm",
-        )
-    }
-    ev = ea = 0.0
-    n = params.n_links
+    world = UVMSWorld(sc, 1, plant=plant, controller_overrides=controller_overrides)
+    world.reset()
+    params = world.plant
+    rec: dict[str, list] = {k: [] for k in _RECORDED}
     wall = time.perf_counter()
-    t = 0.0
     diverged = False
 
-    def record(t: float, x: np.ndarray, tau: np.ndarray) -> None:
+    def record(t: float, x: np.ndarray, tau: np.ndarray, d: dict) -> None:
         ref = sc.reference(t)
-        pv = x[0:3]
-        pm = U.end_effector_position(params, x[13 : 13 + n])
-        d = ctrl.diagnostics
+        s = UVMSState.of(params, x)
+        pv = s.position
+        pm = U.end_effector_position(params, s.q)
         rec["t"].append(t)
         rec["vehicle_position"].append(pv)
-        rec["quaternion"].append(x[3:7])
+        rec["quaternion"].append(s.quaternion)
         rec["vehicle_centre"].append(ref.p_v)
         rec["vehicle_distance"].append(np.linalg.norm(pv - ref.p_v))
         rec["vehicle_outside"].append(_outside(sc.vehicle_region, pv - ref.p_v))
@@ -110,34 +104,27 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         rec["ee_error"].append(np.linalg.norm(d["e_pm"]))
         rec["e0"].append(d["e0"])
         rec["e1_norm"].append(np.linalg.norm(d["e1"]))
-        rec["q"].append(x[13 : 13 + n].copy())
+        rec["q"].append(s.q.copy())
         rec["manipulability"].append(d["manipulability"])
         rec["tau"].append(tau)
         rec["energy_vehicle"].append(ev)
         rec["energy_arm"].append(ea)
 
-    for k in range(n_env):
-        for j in range(sub):
-            t = (k * sub + j) * dt
-            tau = ctrl(x, sc.reference(t), t)
-            if j == 0:
-                record(t, x, tau)
-            ev += float(np.sum(tau[:6] ** 2)) * dt
-            ea += float(np.sum(tau[6:] ** 2)) * dt
-            x = U.rk4_step(params, x, tau, dt, t, sc.current)
-            if not np.all(np.isfinite(x)):
-                diverged = True
-                break
-        if diverged:
+    ev = ea = 0.0
+    for _ in range(n_env):
+        newly = world.step()
+        t0, x0, tau0, d0 = world.step_start
+        record(float(t0[0]), x0[0], tau0[0], {k: v[0] for k, v in d0.items()})
+        ev, ea = float(world.energy_vehicle[0]), float(world.energy_arm[0])
+        if newly[0]:
+            diverged = True
             break
     if not diverged:  # final sample, without advancing the controller's internal state
-        t_end = n_env * sub * dt
-        saved = ctrl.get_state()
-        tau = ctrl(x, sc.reference(t_end), t_end)
-        ctrl.set_state(saved)
-        record(t_end, x, tau)
+        tau = world.control(advance=False)
+        d = world.controller.diagnostics
+        record(float(world.t[0]), world.state[0], tau[0], {k: v[0] for k, v in d.items()})
     out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
-    q2 = out["q"][:, 1] if n > 1 else out["q"][:, 0]
+    q2 = out["q"][:, 1] if params.n_links > 1 else out["q"][:, 0]
     out["summary"] = {
         "scenario": sc.name,
         "duration": float(out["t"][-1]),

@@ -17,6 +17,10 @@ from shoal.envs.tasks.scenarios import get_scenario
 
 IDS = list(shoal.envs.ENV_IDS)
 UVMS_ENV_IDS = list(registration.UVMS_ENV_IDS)
+#: Every registered id, multi-AUV and UVMS: one conformance test over all of them.
+ALL_IDS = [*IDS, *UVMS_ENV_IDS]
+#: Short episodes for the checkers (a UVMS env step is 100 control periods of the full model).
+CHECK_KWARGS = {**{i: {"duration": 2.0} for i in IDS}, **{i: {"duration": 0.5} for i in UVMS_ENV_IDS}}
 
 
 def test_all_ids_registered():
@@ -31,18 +35,33 @@ def test_all_ids_registered():
     assert shoal.envs.register_envs() == [*IDS, *UVMS_ENV_IDS]  # idempotent, UVMS ids included
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", ALL_IDS)
 def test_gymnasium_env_checker(env_id):
-    env = gym.make(env_id, duration=2.0)
+    env = gym.make(env_id, render_mode="rgb_array", **CHECK_KWARGS[env_id])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(env.unwrapped, skip_render_check=True)
+        check_env(env.unwrapped)
     env.close()
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_passive_checker_with_rgb_array(env_id):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make(env_id, render_mode="rgb_array", **CHECK_KWARGS[env_id])  # passive checker on
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+        obs, reward, *_, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+        assert sum(info["reward_terms"].values()) == pytest.approx(reward, abs=1e-12)
+        frame = env.render()
+    assert frame.ndim == 3 and frame.shape[-1] == 3 and frame.dtype == np.uint8
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
 def test_sb3_env_checker(env_id):
-    env = gym.make(env_id, duration=2.0)
+    env = gym.make(env_id, **CHECK_KWARGS[env_id])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sb3_check_env(env.unwrapped, warn=True)

@@ -1,21 +1,17 @@
-"""Gymnasium UVMS environment (shoal.envs.uvms_env)."""
+"""Gymnasium UVMS environment (shoal.envs.uvms_env over shoal.envs.uvms_core); the registry-wide
+conformance checks (Gymnasium check_env with warnings as errors, passive checker with rgb_array,
+SB3 check_env) are in tests/envs/test_gym.py."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
+from shoal.envs.rendering import save_animation
 from shoal.envs.uvms_env import UVMSSubRegionEnv
+from shoal.envs.uvms_sim import simulate_uvms
 
 FAST = {"env_dt": 0.005}  # 10 substeps of 0.5 ms per env step, to keep the test short
-
-
-@pytest.mark.filterwarnings("ignore:.*Box observation space.*")
-@pytest.mark.parametrize("mode", ["residual", "force"])
-def test_check_env(mode):
-    env = UVMSSubRegionEnv("uvms-sim1", action_mode=mode, duration=0.05, scenario_options=FAST)
-    check_env(env, skip_render_check=True)
 
 
 def test_zero_residual_is_the_analytic_law():
@@ -24,29 +20,100 @@ def test_zero_residual_is_the_analytic_law():
     assert obs.shape == env.observation_space.shape == (23,)
     total = 0.0
     for _ in range(20):
-        obs, r, term, trunc, _ = env.step(np.zeros(9, dtype=np.float32))
+        obs, r, term, trunc, info = env.step(np.zeros(9, dtype=np.float32))
         total += r
         assert not term
+        assert sum(info["reward_terms"].values()) == r  # added up in the same order: exact
     assert trunc
     assert np.all(np.isfinite(obs))
     assert total <= 0.0
 
 
-def test_bad_action_mode():
+def test_zero_residual_reproduces_simulate_uvms_exactly():
+    env = UVMSSubRegionEnv("uvms-sim1", duration=0.2)
+    env.reset(seed=0)
+    rec = simulate_uvms("uvms-sim1", duration=0.2)
+    for k in range(4):
+        assert np.array_equal(env.world.state[0, :3], rec["vehicle_position"][k])
+        env.step(np.zeros(9, dtype=np.float32))
+        assert np.array_equal(env.world.step_start[2][0], rec["tau"][k])
+    assert np.array_equal(env.world.state[0, :3], rec["vehicle_position"][4])
+
+
+def test_observation_bounds_are_finite_and_documented():
+    env = UVMSSubRegionEnv("uvms-sim1", duration=0.1, scenario_options=FAST)
+    space = env.observation_space
+    assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
+    assert space.low[-1] == 0.0 and space.high[-1] == 1.0  # progress
+    assert space.high[0] == 5.0 and space.high[3] == 1.0
+
+
+@pytest.mark.parametrize(
+    ("action", "match"),
+    [
+        (np.full(9, np.nan), "NaN or inf"),
+        (np.array([np.inf] + [0.0] * 8), "NaN or inf"),
+        (np.zeros(8), "shape"),
+        (np.zeros((1, 9)), "shape"),
+    ],
+)
+def test_bad_actions_raise(action, match):
+    env = UVMSSubRegionEnv("uvms-sim1", duration=0.1, scenario_options=FAST)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+def test_out_of_box_action_is_clipped_and_counted():
+    env = UVMSSubRegionEnv("uvms-sim1", duration=0.1, scenario_options=FAST)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([3.0, -2.0] + [0.0] * 7))
+    assert info["clipped_actions"] == 2
+    assert info["reward_terms"]["effort"] == pytest.approx(-1e-3 * 2.0)
+
+
+def test_step_before_reset_and_after_the_end_raise():
+    env = UVMSSubRegionEnv("uvms-sim1", duration=0.01, scenario_options=FAST)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(9))
+    env.reset(seed=0)
+    env.step(np.zeros(9))
+    _, _, term, trunc, _ = env.step(np.zeros(9))
+    assert trunc and not term
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(9))
+    env.reset()
+    env.step(np.zeros(9))
+
+
+def test_unknown_keyword_and_bad_options():
+    with pytest.raises(TypeError):
+        UVMSSubRegionEnv(not_an_option=1)
     with pytest.raises(ValueError, match="action_mode"):
         UVMSSubRegionEnv(action_mode="torque")
+    with pytest.raises(ValueError, match="render_mode"):
+        UVMSSubRegionEnv(render_mode="human")
+    with pytest.raises(ValueError, match="reward_scale"):
+        UVMSSubRegionEnv(reward_scale=float("nan"))
 
 
-@pytest.mark.filterwarnings("ignore:.*Box observation space.*")
-@pytest.mark.parametrize("env_id", ["shoal/UVMSSubRegion-v0", "shoal/UVMSSubRegionResidual-v0"])
-def test_registered_ids_pass_gymnasium_and_sb3_checkers(env_id):
-    import gymnasium as gym
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+def test_rgb_array_frames_and_gif(tmp_path):
+    env = UVMSSubRegionEnv("uvms-sim1", duration=0.02, render_mode="rgb_array", scenario_options=FAST)
+    env.reset(seed=0)
+    frames = [env.render()]
+    for _ in range(3):
+        env.step(np.zeros(9, dtype=np.float32))
+        frames.append(env.render())
+    assert frames[0].shape == (480, 480, 3) and frames[0].dtype == np.uint8
+    assert frames[0].std() > 0  # something is drawn
+    path = save_animation(frames, tmp_path / "uvms.gif")
+    assert (tmp_path / "uvms.gif").stat().st_size > 0 and path.endswith("uvms.gif")
 
-    import shoal.envs  # noqa: F401 - registers the ids
 
-    env = gym.make(env_id, duration=0.05, scenario_options=FAST)
-    check_env(env.unwrapped, skip_render_check=True)
-    sb3_check_env(env.unwrapped, warn=True)
-    obs, _ = env.reset(seed=1)
-    assert env.observation_space.contains(obs)
+def test_init_noise_is_seeded():
+    a = UVMSSubRegionEnv("uvms-sim1", duration=0.1, init_noise=0.01, scenario_options=FAST)
+    b = UVMSSubRegionEnv("uvms-sim1", duration=0.1, init_noise=0.01, scenario_options=FAST)
+    oa, _ = a.reset(seed=3)
+    ob, _ = b.reset(seed=3)
+    oc, _ = b.reset(seed=4)
+    assert np.array_equal(oa, ob) and not np.array_equal(oa, oc)

@@ -1,0 +1,263 @@
+"""Batched RL core of the UVMS sub-region task: actions, observations, reward terms, episode ends.
+
+:class:`UVMSCore` wraps one :class:`~shoal.envs.uvms_world.UVMSWorld` of ``B`` environments
+and is shared by the Gymnasium env (:class:`~shoal.envs.uvms_env.UVMSSubRegionEnv`, ``B = 1``)
+and the SB3 ``VecEnv`` (:class:`~shoal.envs.uvms_vec_env.UVMSVecEnv`), so both compute the
+same numbers. Every environment step lasts the scenario's ``env_dt`` (0.05 s) and runs
+``env_dt / control_dt`` control periods with the agent's action held.
+
+Action (``Box(-1, 1, (6 + n,))``, float32), by ``action_mode``:
+
+* ``"residual"``: ``tau = tau_controller + residual_scale * a`` (N, N m); ``residual_scale``
+  defaults to ``(20, 20, 20, 5, 5, 5, 2, ..., 2)``;
+* ``"force"``: ``tau = force_scale * a``, no controller; ``force_scale`` defaults to
+  ``(200, 200, 200, 50, 50, 50, 20, ..., 20)``.
+
+An action of the wrong shape, or with NaN or inf, raises ``ValueError``; finite components
+outside ``[-1, 1]`` are clipped and counted (``info["clipped_actions"]``).
+
+Observation (``Box(low, high, (17 + 2 n,))``, float32; 23 entries for 3 links), each field
+clipped to the finite bounds in brackets (``info["clipped_observations"]`` counts clipped
+entries)::
+
+    R_v^T (p_v - p_vd)  (3)  vehicle offset from its sub-region reference, body frame (m)   [-5, 5]
+    e~1                 (3)  attitude-error vector part [B 23]                             [-1, 1]
+    nu                  (6)  vehicle body velocity: v (m/s) [-5, 5], omega (rad/s)        [-10, 10]
+    p_m - p_md          (2)  end-effector offset from its circle centre, vehicle x-z (m)   [-3, 3]
+    q, q_dot            (2n) joint angles (rad) [-2 pi, 2 pi] and rates (rad/s)           [-20, 20]
+    det(J J^T)          (1)  manipulability [B 91] (m^4)                                   [0, 1]
+    e~0                 (1)  attitude-error scalar part                                    [0, 1]
+    t / duration        (1)  episode progress                                              [0, 1]
+
+Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of the step)::
+
+    region      = -reward_scale (P_v + P_m)     sub-region potentials sum_j b_j/2 max(0, f_j)^2 [B 45]-[B 48]
+    effort      = -action_cost |a|^2            (clipped action)
+    attitude    = -attitude_weight (1 - e~0)
+    termination = -termination_penalty          when the episode terminates, else 0
+
+Termination: the plant diverged (non-finite state; the state is held at the last finite
+one) or the vehicle is more than ``max_vehicle_distance`` (2 m) from its reference.
+Truncation at the episode ``duration``. Stepping an environment whose episode has ended
+raises ``RuntimeError`` (reset it first).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from shoal.controllers.uvms import UVMSSubRegionController
+
+from .physics import arm
+from .physics.rotations import quat_to_rot
+from .physics.uvms_state import UVMSState
+from .uvms_scenarios import make_uvms_scenario
+from .uvms_world import UVMSWorld
+
+Array = NDArray[np.float64]
+
+__all__ = ["REWARD_TERMS", "UVMSCore"]
+
+#: Names of ``info["reward_terms"]``, in the order they are added up.
+REWARD_TERMS = ("region", "effort", "attitude", "termination")
+
+
+def _obs_bounds(n: int) -> tuple[Array, Array]:
+    high = np.concatenate(
+        ([5.0] * 3, [1.0] * 3, [5.0] * 3, [10.0] * 3, [3.0] * 2, [2 * np.pi] * n, [20.0] * n, [1.0, 1.0, 1.0])
+    )
+    low = -high
+    low[-3:] = 0.0
+    return low.astype(np.float32), high.astype(np.float32)
+
+
+class UVMSCore:
+    """``B`` UVMS sub-region environments (see the module docstring for every quantity)."""
+
+    def __init__(
+        self,
+        scenario: str = "uvms-sim1",
+        n_envs: int = 1,
+        action_mode: str = "residual",
+        duration: float | None = None,
+        residual_scale: Any = None,
+        force_scale: Any = None,
+        reward_scale: float = 100.0,
+        action_cost: float = 1e-3,
+        attitude_weight: float = 1.0,
+        max_vehicle_distance: float = 2.0,
+        termination_penalty: float = 100.0,
+        init_noise: float = 0.0,
+        scenario_options: dict[str, Any] | None = None,
+    ) -> None:
+        if action_mode not in ("residual", "force"):
+            raise ValueError(f"UVMSSubRegionEnv.action_mode: expected 'residual' or 'force', got {action_mode!r}")
+        if not isinstance(scenario, str):
+            raise ValueError(f"UVMSSubRegionEnv.scenario: expected a UVMS scenario name, got {scenario!r}")
+        self.scenario = make_uvms_scenario(scenario, **(scenario_options or {}))
+        self.params = self.scenario.params
+        n, nd = self.params.n_links, self.params.n_dof
+        self.action_mode = action_mode
+        self.duration = float(self.scenario.duration if duration is None else duration)
+        if not (np.isfinite(self.duration) and self.duration >= self.scenario.env_dt):
+            raise ValueError(f"UVMSSubRegionEnv.duration: must be at least env_dt, got {duration!r}")
+        self.residual_scale = np.asarray(
+            residual_scale if residual_scale is not None else [20.0] * 3 + [5.0] * 3 + [2.0] * n, dtype=float
+        )
+        self.force_scale = np.asarray(
+            force_scale if force_scale is not None else [200.0] * 3 + [50.0] * 3 + [20.0] * n, dtype=float
+        )
+        for name in ("residual_scale", "force_scale"):
+            v = getattr(self, name)
+            if v.shape != (nd,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ValueError(f"UVMSSubRegionEnv.{name}: expected {nd} finite non-negative entries")
+        for name, value in (("reward_scale", reward_scale), ("action_cost", action_cost),
+                            ("attitude_weight", attitude_weight), ("max_vehicle_distance", max_vehicle_distance),
+                            ("termination_penalty", termination_penalty), ("init_noise", init_noise)):  # fmt: skip
+            v = float(value)
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"UVMSSubRegionEnv.{name}: must be finite and >= 0, got {value!r}")
+            setattr(self, name, v)
+        self.n_envs = int(n_envs)
+        controller = "scenario" if action_mode == "residual" else None
+        self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller)
+        self.n_dof = nd
+        self.obs_low, self.obs_high = _obs_bounds(n)
+        self.obs_size = self.obs_low.size
+        self.max_steps = round(self.duration / self.scenario.env_dt)
+        self.env_steps = np.zeros(self.n_envs, dtype=np.int64)
+        self.done = np.ones(self.n_envs, dtype=bool)  # reset first
+        # the attitude error and manipulability of the observation come from the law's own functions
+        self._probe = UVMSSubRegionController.from_scenario(self.scenario)
+
+    # ------------------------------------------------------------------ episodes
+    def initial_states(self, rngs: list[np.random.Generator]) -> Array:
+        """Initial states ``(len(rngs), 13 + 2 n)``: the scenario's, plus ``init_noise`` (m, rad)
+        Gaussian noise on the vehicle position and the joint angles drawn from each generator."""
+        x = self.scenario.initial_state((len(rngs),))
+        if self.init_noise > 0:
+            s = UVMSState.of(self.params, x)
+            n = self.params.n_links
+            for i, rng in enumerate(rngs):
+                s.position[i] += self.init_noise * rng.normal(size=3)
+                s.q[i] += self.init_noise * rng.normal(size=n)
+        return x
+
+    def reset_all(self, rngs: list[np.random.Generator]) -> tuple[np.ndarray, int]:
+        """Reset every environment; returns the observations ``(B, obs)`` and the clipped count."""
+        self.world.reset(self.initial_states(rngs))
+        self.env_steps[:] = 0
+        self.done[:] = False
+        return self.observe()
+
+    def reset_some(self, mask: Array, rngs: list[np.random.Generator]) -> None:
+        """Restart the environments of ``mask`` (generators in mask order). The world's clock is
+        shared, so a restarted environment's sub-region reference continues from the shared time:
+        only :meth:`reset_all` restarts the scenario's trajectory."""
+        mask = np.asarray(mask, dtype=bool)
+        self.world.reset_envs(mask, self.initial_states(rngs))
+        self.env_steps[mask] = 0
+        self.done[mask] = False
+
+    # ------------------------------------------------------------------ actions
+    def check_actions(self, actions: Any) -> tuple[Array, Array]:
+        """``(clipped actions (B, 6 + n), clipped count (B,))``; ``ValueError`` for a wrong shape or NaN/inf."""
+        try:
+            a = np.asarray(actions, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action: expected numbers, got {actions!r}") from exc
+        if a.shape != (self.n_envs, self.n_dof):
+            want = (self.n_dof,) if self.n_envs == 1 else (self.n_envs, self.n_dof)
+            raise ValueError(f"action: expected shape {want}, got {np.shape(actions)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action: contains NaN or inf: {a.tolist()}")
+        outside = np.abs(a) > 1.0
+        return np.clip(a, -1.0, 1.0), outside.sum(axis=-1)
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: Any) -> dict[str, Any]:
+        """One environment step of every environment; returns the batched results (see :meth:`_results`)."""
+        if np.any(self.done):
+            raise RuntimeError(
+                f"UVMSSubRegionEnv: the episode of environment(s) {np.flatnonzero(self.done).tolist()} has ended; "
+                "call reset() first"
+            )
+        a, clipped = self.check_actions(actions)
+        scale = self.residual_scale if self.action_mode == "residual" else self.force_scale
+        diverged = self.world.step(scale * a)
+        self.env_steps += 1
+        obs, obs_clipped = self.observe()
+        pot_v, pot_m, dist, e0 = self._measures()
+        terminated = diverged | (dist > self.max_vehicle_distance)
+        truncated = (self.env_steps >= self.max_steps) & ~terminated
+        terms = {
+            "region": -self.reward_scale * (pot_v + pot_m),
+            "effort": -self.action_cost * np.sum(a * a, axis=-1),
+            "attitude": -self.attitude_weight * (1.0 - e0),
+            "termination": np.where(terminated, -self.termination_penalty, 0.0),
+        }
+        reward = terms["region"] + terms["effort"] + terms["attitude"] + terms["termination"]
+        self.done = terminated | truncated
+        return {
+            "obs": obs,
+            "reward": reward,
+            "terminated": terminated,
+            "truncated": truncated,
+            "reward_terms": terms,
+            "P_v": pot_v,
+            "P_m": pot_m,
+            "vehicle_distance": dist,
+            "diverged": diverged,
+            "clipped_actions": clipped,
+            "clipped_observations": obs_clipped,
+            "tau": self.world.last_tau,
+        }
+
+    def info(self, res: dict[str, Any], b: int) -> dict[str, Any]:
+        """The Gymnasium ``info`` of environment ``b`` from :meth:`step`'s results."""
+        return {
+            "t": float(self.world.t[b]),
+            "reward_terms": {k: float(v[b]) for k, v in res["reward_terms"].items()},
+            "P_v": float(res["P_v"][b]),
+            "P_m": float(res["P_m"][b]),
+            "vehicle_distance": float(res["vehicle_distance"][b]),
+            "diverged": bool(res["diverged"][b]),
+            "clipped_actions": int(res["clipped_actions"][b]),
+            "clipped_observations": int(res["clipped_observations"][b]),
+            "tau": res["tau"][b].copy(),
+        }
+
+    # ------------------------------------------------------------------ observation
+    def _errors(self) -> tuple[dict[str, Array], Any]:
+        ref = self.world.reference()
+        return self._probe.reference_velocity(self.world.state, ref), ref
+
+    def _measures(self) -> tuple[Array, Array, Array, Array]:
+        """``(P_v, P_m, |p_v - p_vd|, e~0)`` per environment at the current state."""
+        s, ref = self._errors()
+        view = self.world.view
+        return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"]
+
+    def observe(self) -> tuple[np.ndarray, Array]:
+        """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment."""
+        s, ref = self._errors()
+        view = self.world.view
+        rot = quat_to_rot(view.quaternion)
+        offset = (np.swapaxes(rot, -1, -2) @ (view.position - ref.p_v)[..., None])[..., 0]
+        pm = arm.end_effector_position(self.params, view.q)
+        progress = np.minimum(1.0, self.env_steps * self.scenario.env_dt / self.duration)
+        obs = np.concatenate(
+            (offset, s["e1"], view.velocity, (pm - ref.p_m)[..., [0, 2]], view.q, view.q_dot,
+             s["manipulability"][:, None], s["e0"][:, None], progress[:, None]),
+            axis=-1,
+        )  # fmt: skip
+        with np.errstate(over="ignore"):
+            obs32 = obs.astype(np.float32)
+        outside = (obs32 < self.obs_low) | (obs32 > self.obs_high) | ~np.isfinite(obs32)
+        obs32 = np.nan_to_num(obs32, nan=0.0)
+        np.minimum(obs32, self.obs_high, out=obs32)
+        np.maximum(obs32, self.obs_low, out=obs32)
+        return obs32, outside.sum(axis=-1)
