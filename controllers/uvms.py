@@ -100,6 +100,7 @@ from .uvms_laws import (
     joint_reference_velocity,
     mv,
     null_space_term,
+    regressor_transpose_times,
     robust_epsilon,
     robust_parameter_estimate,
     vehicle_reference_velocity,
@@ -384,7 +385,7 @@ class UVMSSubRegionController(Controller):
             kb = self._k_body
             cols = slice(0, kb) if self.robust_block == "vehicle" else slice(0, self._n_theta)
             yb = y[..., cols]
-            ytr = mv(np.swapaxes(yb, -1, -2), r)
+            ytr = regressor_transpose_times(yb, r)
             phi_rob = robust_parameter_estimate(ytr, tc, self.sigma_r, self._phi_lower(cols), self.robust_sign)
             phi = np.array(self.phi_hat)
             phi[..., cols] = phi_rob

@@ -22,6 +22,7 @@ __all__ = [
     "joint_reference_velocity",
     "mv",
     "null_space_term",
+    "regressor_transpose_times",
     "robust_epsilon",
     "robust_parameter_estimate",
     "vehicle_reference_velocity",
@@ -29,8 +30,23 @@ __all__ = [
 
 
 def mv(m: Array, x: Array) -> Array:
-    """Batched matrix-vector product ``m @ x``."""
-    return (m @ x[..., None])[..., 0]
+    """Batched matrix-vector product ``m @ x``, summed element by element along the rows.
+
+    Not ``matmul``: whether it takes its BLAS path depends on the strides of ``m`` (e.g. a
+    rotation built component-first), which change with the batch size, and the two paths round
+    differently; an environment of a batch must follow a lone one bit for bit.
+    """
+    return np.sum(m * x[..., None, :], axis=-1)
+
+
+def regressor_transpose_times(y: Array, r: Array) -> Array:
+    """``Y^T r`` ``(..., K)`` for ``Y (..., N, K)``, ``r (..., N)``, summed row by row.
+
+    Not ``matmul``: for the near-zero columns of ``Y`` (parameters the motion barely excites)
+    its BLAS and non-BLAS paths round differently with the batch layout, and an environment of a
+    batch must follow a lone one bit for bit.
+    """
+    return np.sum(y * r[..., :, None], axis=-2)
 
 
 def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:
@@ -77,7 +93,7 @@ def joint_reference_velocity(
 
 def adaptive_update(phi_hat: Array, y: Array, r: Array, gamma_inv: Array, dt: float) -> Array:
     """``Phi_hat + dt Gamma^-1 Y^T r``: [B 31] by explicit Euler over one control period ``dt`` (s)."""
-    return phi_hat + dt * gamma_inv * mv(np.swapaxes(y, -1, -2), r)
+    return phi_hat + dt * gamma_inv * regressor_transpose_times(y, r)
 
 
 def robust_parameter_estimate(ytr: Array, t: float, sigma_r: float, phi_lower: Array, sign: float = -1.0) -> Array:

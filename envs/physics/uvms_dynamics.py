@@ -32,7 +32,6 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg.lapack import dgesv as _dgesv
 
 from . import dynamics as dyn
 from .rotations import rot_cf
@@ -41,7 +40,15 @@ from .uvms_params import UVMSParams, UVMSState, _body_theta_full, state_size, th
 
 Array = NDArray[np.float64]
 
-__all__ = ["coriolis_matrix", "forward_dynamics", "lhs", "mass_matrix", "regressor", "regressor_blockdiag"]
+__all__ = [
+    "coriolis_matrix",
+    "forward_dynamics",
+    "lhs",
+    "mass_matrix",
+    "regressor",
+    "regressor_blockdiag",
+    "rotate_cf",
+]
 
 
 def _terms_true(params: UVMSParams, structure: str = "full") -> dyn.ModelTerms:
@@ -131,6 +138,17 @@ def _geometry(params: UVMSParams, state: Array, still: bool = False) -> _Geometr
     return geo
 
 
+def rotate_cf(rot: Array, v: Array, transpose: bool = False) -> Array:
+    """``R v`` (or ``R^T v``) ``(B, 3)`` for a component-first ``rot (3, 3, B)`` and ``v (B, 3)``.
+
+    Summed element by element (not ``matmul``, whose BLAS path depends on the strides and hence on
+    the batch size), so an environment of a batch follows a lone one bit for bit.
+    """
+    if transpose:
+        return np.sum(rot * v.T[:, None, :], axis=0).T
+    return np.sum(rot * v.T[None, :, :], axis=1).T
+
+
 def _flat_vec(x: ArrayLike, batch: tuple[int, ...], flat: int, size: int) -> Array:
     x = np.asarray(x, dtype=float)
     if x.size == flat * size:
@@ -169,9 +187,8 @@ def _body_forces(
     else:
         v_c = _flat_vec(current[0], geo.batch, flat, 3)
         v_c_dot = _flat_vec(current[1], geo.batch, flat, 3)
-        rt = geo.rot.transpose(2, 1, 0)  # (B, 3, 3) R^T, NED -> vehicle
-        cb = _to_bodies(geo.jac, (rt @ v_c[..., None])[..., 0])  # R_wb^T v_c
-        cb_dot = _to_bodies(geo.jac, (rt @ v_c_dot[..., None])[..., 0]) - np.cross(vel[..., 3:], cb)
+        cb = _to_bodies(geo.jac, rotate_cf(geo.rot, v_c, transpose=True))  # R_wb^T v_c
+        cb_dot = _to_bodies(geo.jac, rotate_cf(geo.rot, v_c_dot, transpose=True)) - np.cross(vel[..., 3:], cb)
         if current_bodies is not None:
             mask = np.asarray(current_bodies, dtype=float)[None, :, None]
             cb, cb_dot = cb * mask, cb_dot * mask
@@ -328,10 +345,8 @@ def _forward(params: UVMSParams, geo: _Geometry, tau: ArrayLike, current: tuple[
     h = lhs(params, None, current=current, _geo=geo).reshape(flat, nd)
     rhs = _flat_vec(tau, geo.batch, flat, nd) - h
     m = _mass(params, geo.jac)
-    if flat == 1:  # one system: LAPACK gesv directly (the LU solve np.linalg.solve wraps, without its overhead)
-        _, _, x, info = _dgesv(m[0], rhs[0])
-        if info == 0:
-            return x[None]
+    # one solver for every batch size (scipy's and numpy's LAPACK builds differ in the last bit), so an
+    # environment of a batch follows the trajectory of a lone one bit for bit
     return np.linalg.solve(m, rhs[..., None])[..., 0]
 
 

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .rotations import quat_derivative_cf, quat_normalize
-from .uvms_dynamics import _forward, _geometry, mass_matrix
+from .uvms_dynamics import _forward, _geometry, mass_matrix, rotate_cf
 from .uvms_params import UVMSParams
 from .uvms_state import UVMSState, state_size
 
@@ -47,7 +47,7 @@ def state_derivative(
     zd = _forward(params, geo, tau, current)
     flat = zd.shape[0]
     nu = geo.zeta[:, :6]
-    p_dot = (geo.rot.transpose(2, 0, 1) @ nu[:, :3, None])[..., 0]  # R(e) v
+    p_dot = rotate_cf(geo.rot, nu[:, :3])  # R(e) v
     e_dot = ((nu[:, 3:] @ _QUAT_RATE).reshape(flat, 4, 4) @ geo.e[..., None])[..., 0]  # 1/2 E(e) omega
     out = np.concatenate((p_dot, e_dot, zd[:, :6], geo.zeta[:, 6:], zd[:, 6:]), axis=-1)
     return out.reshape(*geo.batch, state_size(n))

@@ -1,0 +1,127 @@
+"""Stable-Baselines3 ``VecEnv`` of ``B`` UVMS sub-region environments, one batched world.
+
+``UVMSVecEnv(n_envs=B, scenario=..., **kwargs)`` steps one
+:class:`~shoal.envs.uvms_core.UVMSCore` (one :class:`~shoal.envs.uvms_world.UVMSWorld` of
+``B`` environments, the controller batched over them): slot ``b`` is environment ``b``, with
+the observation and action spaces of :class:`~shoal.envs.uvms_env.UVMSSubRegionEnv`.
+``kwargs`` are that env's (``action_mode``, ``duration``, ``init_noise``, ...).
+
+An environment whose episode ends is reset automatically (its own clock restarts at
+``t = 0``, its controller estimates return to the nominal ones; the others are untouched):
+``infos[b]["terminal_observation"]`` holds the last observation,
+``infos[b]["TimeLimit.truncated"]`` whether it was a time-out.
+
+Seeding: ``seed(s)`` makes the next :meth:`reset` seed environment ``b`` with ``s + b`` (as
+``UVMSSubRegionEnv.reset(seed=s + b)`` would); automatic resets continue each environment's
+generator. Environment ``b`` therefore follows the trajectory of a separate
+``UVMSSubRegionEnv`` reset with seed ``s + b``, given the same actions (tested bit for bit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from .uvms_core import UVMSCore
+from .uvms_rendering import UVMSRenderer
+
+__all__ = ["UVMSVecEnv"]
+
+
+class UVMSVecEnv(VecEnv):
+    """``B`` UVMS environments in one batched world (see the module docstring)."""
+
+    def __init__(
+        self, n_envs: int = 1, scenario: str = "uvms-sim1", render_mode: str | None = None, **kwargs: Any
+    ) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        if isinstance(n_envs, bool) or not isinstance(n_envs, int | np.integer) or n_envs < 1:
+            raise ValueError(f"n_envs: expected an integer >= 1, got {n_envs!r}")
+        kwargs.setdefault("action_mode", "residual")
+        self.core = UVMSCore(scenario, int(n_envs), **kwargs)
+        self.render_mode = render_mode
+        self._seeds: list[int | None] = [None] * self.core.n_envs
+        self._rngs = [seeding.np_random(None)[0] for _ in range(self.core.n_envs)]
+        self._renderer: UVMSRenderer | None = None
+        self._actions: np.ndarray | None = None
+        obs_space = spaces.Box(self.core.obs_low, self.core.obs_high, dtype=np.float32)
+        act_space = spaces.Box(-1.0, 1.0, (self.core.n_dof,), np.float32)
+        super().__init__(self.core.n_envs, obs_space, act_space)
+
+    # ------------------------------------------------------------------ VecEnv API
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        self._seeds = [None if seed is None else int(seed) + b for b in range(self.num_envs)]
+        return list(self._seeds)
+
+    def reset(self) -> np.ndarray:
+        self._rngs = [seeding.np_random(s)[0] for s in self._seeds]
+        self._seeds = [None] * self.num_envs
+        obs, _ = self.core.reset_all(self._rngs)
+        if self._renderer is not None:
+            self._renderer.reset()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("UVMSVecEnv: step_async must come before step_wait")
+        res = self.core.step(self._actions)
+        self._actions = None
+        if self._renderer is not None:
+            self._renderer.record()
+        obs = res["obs"]
+        done = res["terminated"] | res["truncated"]
+        infos = [self.core.info(res, b) for b in range(self.num_envs)]
+        if np.any(done):
+            for b in np.flatnonzero(done):
+                infos[b]["terminal_observation"] = obs[b].copy()
+                infos[b]["TimeLimit.truncated"] = bool(res["truncated"][b])
+            self.core.reset_some(done, [self._rngs[b] for b in np.flatnonzero(done)])
+            obs = obs.copy()
+            obs[done] = self.core.observe()[0][done]
+        return obs, res["reward"].astype(np.float32), done, infos
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        if (mode or self.render_mode) != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = UVMSRenderer(self.core.world)
+            self._renderer.reset()
+        return self._renderer.render()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [self.render("rgb_array")] + [None] * (self.num_envs - 1)
+
+    # ------------------------------------------------------------------ attributes
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int | np.integer):
+            return [int(indices)]
+        return [int(i) for i in indices]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self.core, attr_name) if attr_name != "render_mode" else self.render_mode
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise AttributeError(f"UVMSVecEnv.set_attr: the {self.num_envs} environments share one core; not settable")
+
+    def env_method(self, method_name: str, *args: Any, indices: VecEnvIndices = None, **kwargs: Any) -> list[Any]:
+        raise AttributeError(f"UVMSVecEnv.env_method: no per-environment methods ({method_name!r})")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
