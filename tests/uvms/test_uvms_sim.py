@@ -44,7 +44,9 @@ def test_uvms_sim1_full_manipulability_comparison():
         assert s["final_ee_outside"] == 0.0
         assert s["final_vehicle_outside"] == 0.0
         assert s["final_e0"] > 0.999
-    assert on["min_manipulability"] > off["min_manipulability"]
+    # README table: det(J J^T) ends at 0.0823 with the sub-task, 0.0546 without (+51 %)
+    assert on["final_manipulability"] >= 1.3 * off["final_manipulability"]
+    assert off["final_manipulability"] == pytest.approx(off["min_manipulability"], rel=0.01)  # no climb without it
 
 
 def test_simulate_uvms_outputs_and_plant_mismatch():
@@ -65,9 +67,16 @@ def test_uvms_robust_full_run_claims():
     """[B section 7] robust simulation, 60 s, as printed: joint 2 inside its limits, the end-effector
     tracks its circles, e~0 stays near 1; the vehicle is pushed out of its sphere intersection by the
     current and, as printed, does not come back (README "Underwater vehicle-manipulator system")."""
-    s = simulate_uvms("uvms-robust")["summary"]
+    from shoal.baselines.uvms_eval import uvms_episode_metrics
+
+    rec = simulate_uvms("uvms-robust")
+    s = rec["summary"]
+    m = uvms_episode_metrics(rec, (-2.10, 2.10))
     assert not s["diverged"]
     assert s["q2_min"] > -2.10 and s["q2_max"] < 2.10
     assert s["max_ee_outside"] == 0.0
     assert s["final_e0"] > 0.998
     assert s["max_vehicle_outside"] > 0.0  # the current pushes the vehicle out
+    # README: the vehicle leaves the sphere intersection (after ~2.4 s) and does not come back
+    assert m["vehicle_exits"] >= 1 and m["vehicle_reentries"] == 0
+    assert s["final_vehicle_outside"] > 0.0
