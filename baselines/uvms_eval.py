@@ -140,6 +140,9 @@ UVMS_METRICS: dict[str, str] = {
     "joint_limit_margin": "rad, min over time and joints of the distance to q_min / q_max (negative: violated)",
     "max_abs_tau_vehicle": "N or N m, largest vehicle generalised force",
     "max_abs_tau_arm": "N m, largest joint torque",
+    "lyapunov_initial": "J, V [B 33]-[B 42] ([B 58] for the robust law) at t = 0, with the plant's M and Phi",
+    "lyapunov_max_increase": "J, largest increase of V between consecutive env_dt records (<= 0: V never grew)",
+    "lyapunov_final": "J, V at the end",
     "diverged": "1 if the simulation went non-finite",
 }
 
@@ -162,6 +165,7 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("q2_min", "q2_min", ".3f"),
     ("q2_max", "q2_max", ".3f"),
     ("joint_limit_margin", "jl_margin", ".3f"),
+    ("lyapunov_max_increase", "dV_max[J]", ".3g"),
     ("diverged", "div", ".0f"),
 )
 
@@ -348,6 +352,10 @@ def uvms_episode_metrics(
     out["joint_limit_margin"] = float(np.min(np.minimum(q_max - q, q - q_min)))
     out["max_abs_tau_vehicle"] = float(np.max(np.abs(tau[:, :6])))
     out["max_abs_tau_arm"] = float(np.max(np.abs(tau[:, 6:])))
+    lyap = np.asarray(record.get("lyapunov", ()), dtype=float)
+    out["lyapunov_initial"] = float(lyap[0]) if lyap.size else math.nan
+    out["lyapunov_max_increase"] = float(np.max(np.diff(lyap))) if lyap.size > 1 else math.nan
+    out["lyapunov_final"] = float(lyap[-1]) if lyap.size else math.nan
     out["diverged"] = float(bool(s["diverged"]))
     return out
 

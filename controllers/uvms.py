@@ -49,32 +49,7 @@ Both come from :func:`shoal.envs.physics.uvms.regressor` (the plant's own kernel
 with the exact regressor ``Y Phi = M zeta_r_dot + C zeta_r + D zeta_r + g`` holds to
 round-off for the true ``Phi`` (no current).
 
-Adaptive-robust law [B 49]-[B 56], implemented as printed::
-
-    tau = K0 Kp e + K_r r + Y Phi_hat + v_R,    v_R = Y eps(t),
-    Phi_hat = -(2 / sigma_r) e^{-sigma_r t} Y^T r + Phi_lower                 [B 54]
-    eps(t) = rho e^{-(sigma_r / 2) t}                                         [B 56]
-
-Notes on the printed form: (i) its gains **decay with time**: ``Phi_hat -> Phi_lower`` and
-``eps -> 0`` as ``e^{-sigma_r t}`` (with ``sigma_r = 0.01`` the time constants are 100 s and
-200 s), so after a few hundred seconds only ``K0 Kp e + K_r r + Y Phi_lower`` remains;
-(ii) ``eps`` is printed as a scalar while ``Y eps`` needs a parameter-sized vector: here
-``eps = rho e^{-sigma_r t / 2} Y^T r / (|Y^T r| + delta)`` (``delta = robust_delta``), the
-direction for which ``-r^T v_R <= 0`` in the closed loop [B 55]; (iii) with ``r = zeta_r - zeta``
-the printed minus sign of [B 54] makes ``Y Phi_hat`` contribute ``-(2/sigma_r) e^{-sigma_r t} Y Y^T r``,
-i.e. ``+r^T (2/sigma_r) e^{-sigma_r t} Y Y^T r >= 0`` in ``V_dot`` (destabilising);
-``robust_sign=+1`` flips it. As in [B section 7] the robust part applies to the vehicle
-parameters only (``robust_block="vehicle"``); the arm's parameters follow [B 31].
-(iv) ``Y`` is evaluated at the reference velocities (``zeta_r``, ``zeta_r_dot``): for a
-vehicle whose sub-region moves slowly they are about zero, so ``Y^T r``, ``Phi_hat`` and
-``v_R`` act through the restoring columns only (heave, roll, pitch) and never in surge;
-inside the intersection ``e_pv = 0``, so at rest no surge force is produced at all and a
-steady current cannot be balanced there (measured in the README: the vehicle leaves the
-sphere intersection under the current of [B 98] and does not return).
-``current=`` (a measured current, the dynamic compensation of [B 96]) puts the current
-into the regressor's hydrodynamic terms (vehicle block only with the block-diagonal
-regressor); with ``phi_lower="nominal"`` and the coupled regressor this is the
-``uvms-robust-current-ff`` variant of :mod:`shoal.baselines.uvms_eval`.
+The adaptive-robust law [B 49]-[B 56] as printed, and how it behaves: :mod:`.uvms_laws`.
 """
 
 from __future__ import annotations
@@ -98,6 +73,7 @@ from .uvms_laws import (
     attitude_reference_velocity,
     control_torque,
     joint_reference_velocity,
+    lyapunov_terms,
     mv,
     null_space_term,
     regressor_transpose_times,
@@ -259,6 +235,24 @@ class UVMSSubRegionController(Controller):
         self.phi_hat = self.phi0_scale * np.array(phi, dtype=float)
         self._t_last: float | None = None
 
+    def lyapunov(self, plant: U.UVMSParams, state: Any, reference: UVMSReference) -> dict[str, Array]:
+        """The terms of ``V`` [B 33]-[B 42], [B 58] (:func:`~.uvms_laws.lyapunov_terms`) and their sum
+        ``"V"`` per environment, at the controller's current estimate, with the true ``plant`` (for
+        evaluation only: ``M(q)`` and ``Phi`` of the plant)."""
+        s = self.reference_velocity(state, reference)
+        view = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
+        mass = U.mass_matrix(plant, view.q)
+        tilde = gamma = None
+        if self.law == "adaptive":
+            tilde, gamma = self.phi_hat - U.theta_from_params(plant, "paper"), self._gamma
+        elif self.robust_block == "vehicle":  # the arm's parameters still follow [B 31]
+            rest = slice(self._k_body, self._n_theta)
+            gam = self._gamma if self._gamma.size == 1 else self._gamma[rest]
+            tilde, gamma = self.phi_hat[..., rest] - U.theta_from_params(plant, "paper")[rest], gam
+        terms = lyapunov_terms(mass, s["r"], s["P_v"], s["P_m"], s["e0"], self._kp, tilde, gamma)
+        terms["V"] = sum(terms.values())
+        return terms
+
     def get_state(self) -> dict[str, Any]:
         return {"phi_hat": self.phi_hat.copy(), "t_last": self._t_last}
 
@@ -335,23 +329,10 @@ class UVMSSubRegionController(Controller):
         )
         zeta_r_dot = np.concatenate((nu_r1_dot, nu_r2_dot, qd_r_dot), axis=-1)
         return {
-            "e_pv": e_pv,
-            "e0": e0,
-            "e1": e1,
-            "e_pm": e_pm,
-            "P_v": pot_v,
-            "P_m": pot_m,
-            "jacobian": jac,
-            "pinv": jp,
-            "null": nsp,
-            "z": z,
-            "zeta_r": zeta_r,
-            "zeta_r_dot": zeta_r_dot,
-            "r": r,
-            "rot": rot,
-            "manipulability": np.linalg.det(jac @ jt),
-            "e_sub": mv(nsp, r[..., 6:]),  # [B 28]
-        }
+            "e_pv": e_pv, "e0": e0, "e1": e1, "e_pm": e_pm, "P_v": pot_v, "P_m": pot_m, "jacobian": jac, "pinv": jp,
+            "null": nsp, "z": z, "zeta_r": zeta_r, "zeta_r_dot": zeta_r_dot, "r": r, "rot": rot,
+            "manipulability": np.linalg.det(jac @ jt), "e_sub": mv(nsp, r[..., 6:]),  # e_sub [B 28]
+        }  # fmt: skip
 
     def _regressor(self, state: Any, zeta_r: Array, zeta_r_dot: Array, t: Any = 0.0) -> Array:
         cur = None if self.current is None else self.current(_column(t))

@@ -48,6 +48,7 @@ _RECORDED = (
     "tau",
     "energy_vehicle",
     "energy_arm",
+    "lyapunov",
 )
 
 
@@ -71,7 +72,9 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         ``e0`` (quaternion error scalar part), ``e1_norm``, ``q (T, n)``,
         ``manipulability`` (det(J J^T)), ``tau (T, 6 + n)``, ``energy_vehicle`` and
         ``energy_arm`` (cumulative ``int |tau|^2 dt`` over the vehicle's 6 and the arm's ``n``
-        generalised forces, every control step), and ``summary`` (dict of scalars).
+        generalised forces, every control step), ``lyapunov`` (``V`` [B 33]-[B 42], [B 58] of
+        :meth:`UVMSSubRegionController.lyapunov`, J, with the simulated plant's ``M`` and ``Phi``),
+        and ``summary`` (dict of scalars).
     """
     controller_overrides = options.pop("controller_overrides", {})
     plant = options.pop("plant", None)
@@ -110,8 +113,12 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         rec["energy_vehicle"].append(ev)
         rec["energy_arm"].append(ea)
 
+    def lyapunov() -> float:  # V [B 33]-[B 42], [B 58] at the current state and estimate, true plant
+        return float(world.controller.lyapunov(params, world.state, world.reference())["V"][0])
+
     ev = ea = 0.0
     for _ in range(n_env):
+        rec["lyapunov"].append(lyapunov())
         newly = world.step()
         t0, x0, tau0, d0 = world.step_start
         record(float(t0[0]), x0[0], tau0[0], {k: v[0] for k, v in d0.items()})
@@ -120,6 +127,7 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
             diverged = True
             break
     if not diverged:  # final sample, without advancing the controller's internal state
+        rec["lyapunov"].append(lyapunov())
         tau = world.control(advance=False)
         d = world.controller.diagnostics
         record(float(world.t[0]), world.state[0], tau[0], {k: v[0] for k, v in d.items()})
