@@ -37,78 +37,34 @@ import json
 import math
 import os
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from shoal.envs.fileio import atomic_write_text
-from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
+from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, list_scenarios
 
-from .metrics import METRICS, episode_metrics, summarise
-from .rollout import POLICIES, check_policy, rollout
+from . import uvms_rollout
+from .metrics import summarise
+from .rollout import POLICIES, rollout  # noqa: F401 - rollout re-exported (the AUV episode is in .systems)
+from .systems import (  # noqa: F401 - re-exported: the grid pieces callers know from here
+    EPISODE_KEYS,
+    SYSTEMS,
+    TABLE_COLUMNS,
+    System,
+    _fmt_episode,
+    _policy_name,
+    evaluate_episode,
+    plot_files,
+    resolve,
+    system_of,
+)
 
 #: Version of the ``results.json`` layout.
 SCHEMA_VERSION = 1
 
 #: Evaluation backends of ``shoal-eval --backend`` (``ray``: :mod:`shoal.baselines.ray_backend`).
 BACKENDS: tuple[str, ...] = ("local", "ray")
-
-#: Columns of the printed table: (metric, header, format).
-TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
-    ("success", "success", ".2f"),
-    ("time_to_slot", "t_slot[s]", ".2f"),
-    ("fraction_on_boundary", "on_bnd", ".3f"),
-    ("final_potential", "P_final", ".3g"),
-    ("rms_potential", "P_rms", ".3g"),
-    ("region_error", "region_err[s]", ".3g"),
-    ("control_energy", "energy", ".4g"),
-    ("peak_force", "peak_tau", ".3g"),
-    ("min_separation", "min_sep[m]", ".3f"),
-    ("collision_steps", "collisions", ".3g"),
-    ("max_lyapunov_increase", "max_dV", ".2g"),
-)
-
-
-def _names(value: str | Scenario | Sequence[str | Scenario] | None, default: str) -> list:
-    """A list of names from a name, a comma-separated string or a sequence (deduplicated)."""
-    if value is None:
-        value = [default]
-    if isinstance(value, str | Scenario):
-        value = [value]
-    out: list = []
-    for v in value:
-        parts = [v] if isinstance(v, Scenario) else [p.strip() for p in str(v).split(",")]
-        for p in parts:
-            if (isinstance(p, Scenario) or p) and p not in out:
-                out.append(p)
-    if not out:
-        raise ValueError(f"no names given (e.g. {default!r})")
-    return out
-
-
-def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None) -> tuple[list[Scenario], list[Any]]:
-    """Validate and resolve the grid: scenarios (with ``overrides`` applied) and policies.
-
-    Raises ``ValueError`` listing the valid scenario names, policy names or scenario fields.
-    """
-    scen_names = _names(scenario, "ismail2012")
-    unknown = [s for s in scen_names if isinstance(s, str) and s not in SCENARIOS]
-    if unknown:
-        raise ValueError(f"unknown scenario(s) {unknown}; known scenarios: {list_scenarios()}")
-    policies = policy if isinstance(policy, list | tuple) else [policy]
-    policies = [p for q in policies for p in (_names(q, "adaptive") if isinstance(q, str) else [q])]
-    if not policies:
-        raise ValueError(f"no policy given; known policies: {list(POLICIES)}")
-    for p in policies:
-        check_policy(p)
-    scenarios = [get_scenario(s, **(overrides or {})) for s in scen_names]
-    return scenarios, policies
-
-
-def _policy_name(policy: Any) -> str:
-    return policy if isinstance(policy, str) else str(getattr(policy, "name", type(policy).__name__))
-
 
 def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
@@ -138,15 +94,6 @@ def _csv_text(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def _fmt_episode(m: dict[str, Any]) -> str:
-    t = m["time_to_slot"]
-    return (
-        f"success={m['success']} t_slot={'-' if math.isnan(t) else f'{t:.2f}s'} "
-        f"P_final={m['final_potential']:.3g} min_sep={m['min_separation']:.3f}m "
-        f"max_dV={m['max_lyapunov_increase']:.2g}"
-    )
-
-
 def run(
     scenario: str | Scenario | Sequence[str | Scenario] = "ismail2012",
     policy: Any = "adaptive",
@@ -159,16 +106,11 @@ def run(
 ) -> dict[str, Any]:
     """Evaluate every policy on every scenario for ``episodes`` seeds (see the module
     docstring for the result layout and the files written into ``out``; ``out=None``
-    writes nothing)."""
-    from .uvms_eval import requested as _uvms_requested
-
-    if _uvms_requested(scenario):  # uvms-* scenarios: same files and schema, UVMS metrics
-        from .uvms_eval import run as _uvms_run
-
-        return _uvms_run(scenario, policy, episodes, seed, overrides, out, plots, progress)
+    writes nothing). The system (multi-AUV or UVMS) comes from :func:`system_of`."""
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
-    scenarios, policies = resolve(scenario, policy, overrides)
+    system = system_of(scenario)
+    scenarios, policies = system.resolve(scenario, policy, overrides)
     out_dir = None if out is None else Path(out)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -181,43 +123,17 @@ def run(
             pname = _policy_name(pol)
             for e in range(episodes):
                 want_plot = plots and out_dir is not None and e == 0
-                entry, rec = evaluate_episode(sc, pol, e, seed + e, record=want_plot)
+                entry, rec = system.episode(sc, pol, e, seed + e, record=want_plot)
                 per_episode.append(entry)
                 done += 1
                 if progress:
-                    print(f"[{done}/{total}] {sc.name} {pname} seed={seed + e}: {_fmt_episode(entry)} "
+                    print(f"[{done}/{total}] {sc.name} {pname} seed={seed + e}: {system.describe(entry)} "
                           f"({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
                 if want_plot:
-                    files += plot_files(rec, sc, pname, out_dir)
-    return assemble_results(scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files)
-
-
-#: Keys of an episode entry that are not metrics.
-EPISODE_KEYS: tuple[str, ...] = ("scenario", "policy", "episode", "seed", "diverged", "wall_s")
-
-
-def evaluate_episode(
-    sc: Scenario, policy: Any, episode: int, seed: int, record: bool = False
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One episode of the grid: ``(entry, rec)``, the ``episodes`` entry of ``results.json``
-    (:data:`EPISODE_KEYS` and every metric) and the rollout's record. Every backend
-    (local, Ray) calls this, so the numbers are the same for the same seed."""
-    t0 = time.perf_counter()
-    rec = rollout(sc, policy, seed, record=record)
-    m = episode_metrics(rec, sc.settle_tolerance, sc.safety_distance)
-    if rec["diverged"]:
-        m["success"] = False
-    wall = time.perf_counter() - t0
-    entry = {"scenario": sc.name, "policy": _policy_name(policy), "episode": episode, "seed": seed,
-             "diverged": rec["diverged"], "wall_s": round(wall, 3), **m}  # fmt: skip
-    return entry, rec
-
-
-def plot_files(rec: dict[str, Any], sc: Scenario, pname: str, out_dir: Path) -> list[str]:
-    """The three PNGs of a pair's first episode (paths as strings)."""
-    from .plots import plot_episode
-
-    return [str(p) for p in plot_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")]
+                    files += system.plot(rec, sc, pname, out_dir)
+    return assemble_results(
+        scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files, system
+    )  # fmt: skip
 
 
 def assemble_results(
@@ -230,20 +146,23 @@ def assemble_results(
     plots: bool,
     per_episode: list[dict[str, Any]],
     files: list[str],
+    system: System | None = None,
 ) -> dict[str, Any]:
     """Rows, config and files of a finished grid (``per_episode`` in scenario, policy,
     episode order); writes ``results.json``, ``results.csv`` and ``episodes.csv`` into
-    ``out_dir`` unless it is ``None``. Shared by the local and the Ray backend."""
+    ``out_dir`` unless it is ``None``. Shared by the local and the Ray backend, for both systems."""
+    system = SYSTEMS["auv"] if system is None else system
     rows: list[dict[str, Any]] = []
     for sc in scenarios:
         for pol in policies:
             pname = _policy_name(pol)
-            metrics_list = [{k: v for k, v in ep.items() if k not in EPISODE_KEYS} for ep in per_episode
+            metrics_list = [{k: v for k, v in ep.items() if k in system.metrics} for ep in per_episode
                             if ep["scenario"] == sc.name and ep["policy"] == pname]  # fmt: skip
-            rows.append(summary_row(sc.name, pname, episodes, metrics_list, METRICS))
+            rows.append(summary_row(sc.name, pname, episodes, metrics_list, system.metrics))
+    extra = {} if system.name == "auv" else {"system": system.name}
     return results_document(
         [sc.name for sc in scenarios], [_policy_name(p) for p in policies], episodes, seed, overrides, out_dir,
-        plots, METRICS, {sc.name: sc.to_dict() for sc in scenarios}, rows, per_episode, files,
+        plots, system.metrics, {sc.name: sc.to_dict() for sc in scenarios}, rows, per_episode, files, **extra,
     )  # fmt: skip
 
 
@@ -342,11 +261,8 @@ def format_rows(
 
 def format_table(results: dict[str, Any]) -> str:
     """One line per (policy, scenario): ``mean +- ci95`` (``mean`` alone with one episode)."""
-    if results.get("config", {}).get("system") == "uvms":
-        from .uvms_eval import format_table as _uvms_table
-
-        return _uvms_table(results)
-    return format_rows(results["rows"], TABLE_COLUMNS)
+    system = SYSTEMS[results.get("config", {}).get("system", "auv")]
+    return format_rows(results["rows"], system.columns, hide_zero_ci=system.name != "auv")
 
 
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:
@@ -384,9 +300,7 @@ def _listing() -> str:
     lines.append("  zero: no force")
     lines.append("  residual-ppo, sb3:RUN_DIR: trained SB3 policies (train extra)")
     lines.append("  rllib:CHECKPOINT: an RLlib shoal-train run folder or checkpoint (ray extra)")
-    from .uvms_eval import listing as _uvms_listing
-
-    lines += _uvms_listing()
+    lines += uvms_rollout.listing()
     return "\n".join(lines)
 
 

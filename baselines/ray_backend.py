@@ -39,7 +39,8 @@ from typing import Any
 from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
-from .evaluate import _fmt_episode, _jsonable, _policy_name, assemble_results, evaluate_episode, plot_files, resolve
+from .evaluate import _jsonable, assemble_results
+from .systems import SYSTEMS, _policy_name, system_of
 
 #: Version of the per-task files under ``OUT/tasks``.
 TASK_SCHEMA_VERSION = 1
@@ -95,11 +96,12 @@ def _safe(name: str) -> str:
 class Task:
     """One episode of the grid."""
 
-    scenario: Scenario
+    scenario: Any  # a multi-AUV Scenario or a UVMSCase (name, to_dict)
     policy: Any
     episode: int
     seed: int
     record: bool
+    system: str = "auv"
 
     @property
     def policy_name(self) -> str:
@@ -118,7 +120,8 @@ class Task:
 
 def _episode_task(task: Task) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The body of a Ray task: the episode entry and, for a plotted episode, its record."""
-    entry, rec = evaluate_episode(task.scenario, task.policy, task.episode, task.seed, record=task.record)
+    episode = SYSTEMS[task.system].episode
+    entry, rec = episode(task.scenario, task.policy, task.episode, task.seed, record=task.record)
     return entry, rec if task.record else None
 
 
@@ -173,12 +176,13 @@ def run_grid(
     Raises :class:`GridError` after every task has finished or failed if any failed."""
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
-    scenarios, policies = resolve(scenario, policy, overrides)
+    system = system_of(scenario)
+    scenarios, policies = system.resolve(scenario, policy, overrides)
     out_dir = None if out is None else Path(out)
     task_dir = None if out_dir is None else out_dir / "tasks"
     if task_dir is not None:
         task_dir.mkdir(parents=True, exist_ok=True)
-    tasks = [Task(sc, pol, e, seed + e, plots and out_dir is not None and e == 0)
+    tasks = [Task(sc, pol, e, seed + e, plots and out_dir is not None and e == 0, system.name)
              for sc in scenarios for pol in policies for e in range(episodes)]  # fmt: skip
     done: dict[int, tuple[dict[str, Any], list[str]]] = {}
     if task_dir is not None:
@@ -206,21 +210,24 @@ def run_grid(
                     except Exception as exc:  # a raising task or a worker that died for good
                         failed.append((task.filename, f"{type(exc).__name__}: {exc}".splitlines()[0]))
                         continue
-                    files = plot_files(rec, task.scenario, task.policy_name, out_dir) if task.record else []
+                    files = system.plot(rec, task.scenario, task.policy_name, out_dir) if task.record else []
                     if task_dir is not None:
                         write_task(task_dir / task.filename, task, entry, files)
                     done[i] = (entry, files)
                     executed.append(task.filename)
                     if progress:
                         head = f"[{len(done)}/{len(tasks)}] {task.scenario.name} {task.policy_name} seed={task.seed}"
-                        print(f"{head}: {_fmt_episode(entry)} ({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)
+                        line = f"{head}: {system.describe(entry)} ({entry['wall_s']:.1f} s)"
+                        print(line, file=sys.stderr, flush=True)
     stats = {"tasks": len(tasks), "executed": executed, "skipped": skipped, "failed": failed}
     if failed:
         where = f"; the {len(done)} finished ones are kept in {task_dir}; rerun to run the rest" if task_dir else ""
         raise GridError(f"{len(failed)} of {len(tasks)} tasks failed (first: {failed[0][0]}: {failed[0][1]}){where}")
     per_episode = [done[i][0] for i in range(len(tasks))]
     files = [f for i in range(len(tasks)) for f in done[i][1]]
-    results = assemble_results(scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files)
+    results = assemble_results(
+        scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files, system
+    )  # fmt: skip
     return results, stats
 
 

@@ -1,113 +1,30 @@
-"""Evaluation of the UVMS scenarios of [B section 7] (``shoal-eval --scenario uvms-...``).
+"""UVMS evaluation metrics and plots (``shoal-eval --scenario uvms-...``; the grid is run by
+:func:`shoal.baselines.evaluate.run`, the episodes by :mod:`shoal.baselines.uvms_rollout`).
 
-:func:`shoal.baselines.evaluate.run` hands every scenario whose name starts with ``uvms-``
-to :func:`run` here, which writes the same ``results.json`` / ``results.csv`` /
-``episodes.csv`` layout (same ``schema_version``; ``config["system"] == "uvms"``) with
-the UVMS metrics of :data:`UVMS_METRICS`, and :func:`format_table` prints them.
-
-Scenarios (:data:`UVMS_EVAL_SCENARIOS`; ``MATH.md`` section 6, built by
-:func:`shoal.envs.uvms_scenarios.make_uvms_scenario`):
-
-* ``uvms-sim1``: simulation 1 with the manipulability sub-task ``H = det(J J^T)`` [B 91]
-  (the default of ``make_uvms_scenario("uvms-sim1")``);
-* ``uvms-sim1-nosubtask``: simulation 1 without sub-task (``z = 0``);
-* ``uvms-sim2`` / ``uvms-sim2-nosubtask``: the moving vehicle sphere of [B 94];
-* ``uvms-robust``: current [B 98], two sub-regions each, two sub-tasks [B 99].
-
-Policies (:data:`UVMS_POLICIES`; the analytic controllers of :mod:`shoal.controllers.uvms`;
-the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means
-``uvms-adaptive``):
-
-* ``uvms-adaptive``: [B 30]-[B 31] with the paper's block-diagonal regressor [B 89];
-* ``uvms-adaptive-coupled``: the same law with the exact coupled regressor;
-* ``uvms-robust``: the adaptive-robust law [B 49]-[B 56] as printed (block-diagonal);
-* ``uvms-robust-stable``: [B 54] with the stabilising sign (``robust_sign=+1``, see the
-  controller's module docstring), otherwise as printed;
-* ``uvms-robust-current-ff``: a documented variant, not the paper's robust simulation: the
-  controller measures the current and puts it in the regressor (the dynamic compensation
-  of [B 96] the paper mentions and sets aside), the exact coupled regressor, and
-  ``Phi_lower`` = the nominal vehicle parameters instead of 0 (printed sign of [B 54]).
-
-Overrides (``--set KEY=VALUE``; :data:`UVMS_OVERRIDES`): ``duration``, ``control_dt``,
-``k_sub``, ``manipulability`` (sim scenarios), ``divide_by_gain``, ``robust_sign``,
-``sigma_r``, ``rho``, ``robust_delta``, ``phi0_scale`` (robust scenario) and
-``model_mismatch`` (relative spread of a plant drawn by ``UVMSParams.perturbed`` from the
-episode seed; 0, the default, simulates the nominal plant and every seed gives the same run).
-
-Plots (first episode of each pair): ``<scenario>__<policy>__vertical_plane.png`` (vehicle
-and end-effector paths, sub-regions and arm poses in the NED x-z plane, as [B Figs. 7, 12])
-and ``<scenario>__<policy>__timeseries.png`` (distances to the sub-region centres,
-``det(J J^T)``, ``e~0``, joint angles with their limits, forces and torques; [B Figs. 8-10,
-13-14]), written atomically (:func:`shoal.baselines.plots.save_figure`).
+* :data:`UVMS_METRICS` and :func:`uvms_episode_metrics`: the per-episode metrics (units in the
+  ``metric_units`` of ``results.json``), including the largest one-step increase of the
+  Lyapunov function ``V`` [B 33]-[B 42], [B 58];
+* :data:`TABLE_COLUMNS`: the printed table;
+* :func:`plot_uvms_episode`: ``<scenario>__<policy>__vertical_plane.png`` (vehicle and
+  end-effector paths, sub-regions and arm poses in the NED x-z plane, as [B Figs. 7, 12]) and
+  ``<scenario>__<policy>__timeseries.png`` (distances to the sub-region centres,
+  ``det(J J^T)``, ``e~0``, joint angles with their limits, forces and torques; [B Figs. 8-10,
+  13-14]), written atomically (:func:`shoal.baselines.plots.save_figure`).
 """
 
 from __future__ import annotations
 
 import math
 import os
-import sys
-import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from shoal.envs.uvms_scenarios import UVMSScenario, make_uvms_scenario
-from shoal.envs.uvms_sim import simulate_uvms
+from shoal.envs.uvms_scenarios import UVMSScenario
 
-__all__ = [
-    "UVMS_EVAL_SCENARIOS",
-    "UVMS_METRICS",
-    "UVMS_OVERRIDES",
-    "UVMS_POLICIES",
-    "build_scenario",
-    "format_table",
-    "is_uvms",
-    "listing",
-    "plot_uvms_episode",
-    "requested",
-    "resolve_policy",
-    "run",
-    "uvms_episode_metrics",
-]
-
-#: Evaluation scenarios: name -> (``make_uvms_scenario`` name, options, description).
-UVMS_EVAL_SCENARIOS: dict[str, tuple[str, dict[str, Any], str]] = {
-    "uvms-sim1": ("uvms-sim1", {"manipulability": True}, "[B sec. 7] simulation 1, manipulability sub-task [B 91]"),
-    "uvms-sim1-nosubtask": ("uvms-sim1", {"manipulability": False}, "[B sec. 7] simulation 1, no sub-task"),
-    "uvms-sim2": ("uvms-sim2", {"manipulability": True}, "[B sec. 7] simulation 2 (moving sphere [B 94]), sub-task"),
-    "uvms-sim2-nosubtask": ("uvms-sim2", {"manipulability": False}, "[B sec. 7] simulation 2, no sub-task"),
-    "uvms-robust": ("uvms-robust", {}, "[B sec. 7] current [B 98], two sub-regions, two sub-tasks [B 99]"),
-}
-
-#: Policies: name -> (controller overrides, description).
-UVMS_POLICIES: dict[str, tuple[dict[str, Any], str]] = {
-    "uvms-adaptive": ({"law": "adaptive", "regressor": "blockdiag"}, "[B 30]-[B 31], block-diagonal regressor [B 89]"),
-    "uvms-adaptive-coupled": ({"law": "adaptive", "regressor": "coupled"}, "[B 30]-[B 31], exact coupled regressor"),
-    "uvms-robust": ({"law": "robust", "regressor": "blockdiag"}, "[B 49]-[B 56] as printed (block-diagonal)"),
-    "uvms-robust-stable": (
-        {"law": "robust", "regressor": "blockdiag", "robust_sign": 1.0},
-        "[B 49]-[B 56] with the stabilising sign of [B 54] (robust_sign=+1)",
-    ),
-    "uvms-robust-current-ff": (
-        {"law": "robust", "regressor": "coupled", "phi_lower": "nominal", "current": "measured"},
-        "[B 49]-[B 56] (printed sign), current measured in the regressor [B 96], exact coupled regressor, "
-        "Phi_lower = nominal vehicle parameters",
-    ),
-}
-
-_SIM_KEYS = ("duration", "control_dt", "k_sub", "manipulability")
-_ROBUST_KEYS = ("duration", "control_dt", "k_sub", "divide_by_gain", "robust_sign", "sigma_r", "rho",
-                "robust_delta", "phi0_scale")  # fmt: skip
-#: Valid ``--set`` keys per base scenario (``model_mismatch`` is valid for all).
-UVMS_OVERRIDES: dict[str, tuple[str, ...]] = {
-    "uvms-sim1": _SIM_KEYS,
-    "uvms-sim2": _SIM_KEYS,
-    "uvms-robust": _ROBUST_KEYS,
-}
-_BOOL_KEYS = ("manipulability", "divide_by_gain")
-_CONTROLLER_KEYS = ("robust_sign", "sigma_r", "rho", "robust_delta", "phi0_scale")
+__all__ = ["TABLE_COLUMNS", "UVMS_METRICS", "plot_uvms_episode", "uvms_episode_metrics"]
 
 #: Episode metrics and their units (the ``metric_units`` of ``results.json``).
 UVMS_METRICS: dict[str, str] = {
@@ -169,118 +86,6 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("diverged", "div", ".0f"),
 )
 
-
-def is_uvms(name: Any) -> bool:
-    """Whether a scenario name (or a built :class:`UVMSScenario`) belongs to this module."""
-    return isinstance(name, UVMSScenario) or (isinstance(name, str) and name.startswith("uvms-"))
-
-
-def requested(scenario: Any) -> bool:
-    """Whether a ``shoal-eval`` scenario argument (name, comma list or sequence) names a UVMS scenario."""
-    values = [scenario] if isinstance(scenario, str) or not isinstance(scenario, Sequence) else list(scenario)
-    return any(is_uvms(v) or (isinstance(v, str) and any(is_uvms(p.strip()) for p in v.split(","))) for v in values)
-
-
-def resolve_policy(name: Any) -> str:
-    """Canonical policy name (``adaptive`` -> ``uvms-adaptive``); ``ValueError`` listing the valid ones."""
-    if not isinstance(name, str):
-        raise ValueError(f"UVMS scenarios take a policy name out of {list(UVMS_POLICIES)}, got {name!r}")
-    full = name if name.startswith("uvms-") else f"uvms-{name}"
-    if full not in UVMS_POLICIES:
-        raise ValueError(f"unknown UVMS policy {name!r}; known UVMS policies: {list(UVMS_POLICIES)}")
-    return full
-
-
-def _parse_value(key: str, value: Any) -> Any:
-    if key in _BOOL_KEYS:
-        if isinstance(value, bool):
-            return value
-        text = str(value).strip().lower()
-        if text in ("1", "true", "yes", "on"):
-            return True
-        if text in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"--set {key}: expected true/false, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"--set {key}: expected a number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise ValueError(f"--set {key}: must be finite, got {value!r}")
-    return v
-
-
-def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[dict, dict, float]:
-    """``(scenario options, controller overrides, model_mismatch)`` from ``--set`` values."""
-    valid = UVMS_OVERRIDES[base]
-    opts: dict[str, Any] = {}
-    ctrl: dict[str, Any] = {}
-    mismatch = 0.0
-    for key, value in (overrides or {}).items():
-        if key == "model_mismatch":
-            mismatch = _parse_value(key, value)
-            if not 0.0 <= mismatch < 1.0:
-                raise ValueError(f"--set model_mismatch: expected 0 <= value < 1, got {value!r}")
-            continue
-        if key not in valid:
-            raise ValueError(f"unknown override {key!r} for {base}; valid keys: {[*valid, 'model_mismatch']}")
-        v = _parse_value(key, value)
-        if key in ("duration", "control_dt", "sigma_r") and v <= 0:
-            raise ValueError(f"--set {key}: must be positive, got {value!r}")
-        if key == "robust_sign" and v not in (-1.0, 1.0):
-            raise ValueError(f"--set robust_sign: expected -1 or +1, got {value!r}")
-        (ctrl if key in _CONTROLLER_KEYS else opts)[key] = v
-    return opts, ctrl, mismatch
-
-
-def build_scenario(name: str, overrides: Mapping[str, Any] | None = None) -> tuple[UVMSScenario, dict, float]:
-    """Build an evaluation scenario: ``(scenario, controller overrides, model_mismatch)``."""
-    if name not in UVMS_EVAL_SCENARIOS:
-        raise ValueError(f"unknown UVMS scenario {name!r}; known UVMS scenarios: {list(UVMS_EVAL_SCENARIOS)}")
-    base, options, description = UVMS_EVAL_SCENARIOS[name]
-    opts, ctrl, mismatch = _split_overrides(base, overrides)
-    merged = {**options, **opts}
-    if "control_dt" in merged:  # keep env_dt a multiple of control_dt
-        merged.setdefault("env_dt", 0.05)
-    sc = make_uvms_scenario(base, **merged)
-    from dataclasses import replace
-
-    return replace(sc, name=name, description=description), ctrl, mismatch
-
-
-def _scenario_config(sc: UVMSScenario, ctrl: Mapping[str, Any], mismatch: float) -> dict[str, Any]:
-    def regions(pot: Any) -> list[dict[str, Any]]:
-        return [{"weight": float(w), "region": type(r).__name__, "radius": float(getattr(r, "radius", math.nan))}
-                for w, r in pot.terms]  # fmt: skip
-
-    st = sc.subtask
-    return {
-        "name": sc.name,
-        "description": sc.description,
-        "duration": sc.duration,
-        "control_dt": sc.control_dt,
-        "env_dt": sc.env_dt,
-        "law": sc.law,
-        "regressor": sc.regressor,
-        "kp": list(sc.gains.kp),
-        "kr": list(sc.gains.kr),
-        "lambda": [sc.gains.lambda_v1, sc.gains.lambda_v2, sc.gains.lambda_m1],
-        "k_sub": sc.gains.k_sub,
-        "subtask": {
-            "manipulability_weight": st.manipulability_weight,
-            "joint_limit_weight": st.joint_limit_weight,
-            "q_min": st.q_min,
-            "q_max": st.q_max,
-            "c": st.c,
-        },
-        "vehicle_regions": regions(sc.vehicle_region),
-        "ee_regions": regions(sc.ee_region),
-        "current": None if sc.current is None else repr(sc.current),
-        "p0": list(sc.p0),
-        "q0": list(sc.q0),
-        "controller_options": {**sc.controller_options, **ctrl},
-        "model_mismatch": mismatch,
-    }
 
 
 # ============================================================================ metrics
@@ -454,100 +259,3 @@ def plot_uvms_episode(
 
 
 # ============================================================================ run
-
-
-def listing() -> list[str]:
-    """Lines for ``shoal-eval --list``."""
-    lines = ["uvms scenarios (--set keys: " + ", ".join(sorted({*_SIM_KEYS, *_ROBUST_KEYS, "model_mismatch"})) + "):"]
-    lines += [f"  {name}: {desc}" for name, (_, _, desc) in UVMS_EVAL_SCENARIOS.items()]
-    lines.append("uvms policies (for uvms-* scenarios; the uvms- prefix is optional):")
-    lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_POLICIES.items()]
-    return lines
-
-
-def _names(value: Any) -> list[str]:
-    values = [value] if isinstance(value, str) else list(value)
-    out: list[str] = []
-    for v in values:
-        for p in str(v).split(","):
-            p = p.strip()
-            if p and p not in out:
-                out.append(p)
-    return out
-
-
-def run(
-    scenario: str | Sequence[str] = "uvms-sim1",
-    policy: Any = "uvms-adaptive",
-    episodes: int = 1,
-    seed: int = 0,
-    overrides: dict[str, Any] | None = None,
-    out: str | os.PathLike | None = None,
-    plots: bool = True,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Evaluate UVMS policies on UVMS scenarios; the result and files follow
-    :func:`shoal.baselines.evaluate.run` (``schema_version``, ``config``, ``rows``,
-    ``episodes``, ``files``; ``results.json``, ``results.csv``, ``episodes.csv`` in ``out``)."""
-    from . import evaluate as ev
-
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
-    scen_names = _names(scenario)
-    if not scen_names:
-        raise ValueError("no scenario given")
-    mixed = [s for s in scen_names if not is_uvms(s)]
-    if mixed:
-        raise ValueError(f"UVMS scenarios cannot be mixed with multi-AUV scenarios {mixed} in one run")
-    policies = [resolve_policy(p) for q in ([policy] if isinstance(policy, str) else list(policy)) for p in _names(q)]
-    if not policies:
-        raise ValueError(f"no policy given; known UVMS policies: {list(UVMS_POLICIES)}")
-    built = [(name, *build_scenario(name, overrides)) for name in scen_names]  # validates before simulating
-    out_dir = None if out is None else Path(out)
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    files: list[str] = []
-    rows: list[dict[str, Any]] = []
-    per_episode: list[dict[str, Any]] = []
-    configs: dict[str, Any] = {}
-    total = len(built) * len(policies) * episodes
-    done = 0
-    for name, sc, ctrl_over, mismatch in built:
-        configs[name] = _scenario_config(sc, ctrl_over, mismatch)
-        st = sc.subtask
-        for pol in policies:
-            overrides_c = {**UVMS_POLICIES[pol][0], **ctrl_over}
-            if overrides_c.get("current") == "measured":  # the controller is told the scenario's current
-                overrides_c["current"] = sc.current
-            metrics_list = []
-            for e in range(episodes):
-                ep_seed = seed + e
-                plant = None if mismatch == 0 else sc.params.perturbed(np.random.default_rng(ep_seed), mismatch)
-                t0 = time.perf_counter()
-                rec = simulate_uvms(sc, controller_overrides=overrides_c, plant=plant)
-                wall = time.perf_counter() - t0
-                m = uvms_episode_metrics(rec, (st.q_min, st.q_max))
-                metrics_list.append(m)
-                diverged = bool(rec["summary"]["diverged"])
-                per_episode.append({"scenario": name, "policy": pol, "episode": e, "seed": ep_seed,
-                                    "diverged": diverged, "wall_s": round(wall, 3), **m})  # fmt: skip
-                done += 1
-                if progress:
-                    print(f"[{done}/{total}] {name} {pol} seed={ep_seed}: d_v_end={m['vehicle_final_distance']:.3f}m "
-                          f"d_ee_end={m['ee_final_distance']:.4f}m det_min={m['min_manipulability']:.4f} "
-                          f"E_v={m['energy_vehicle']:.4g} ({wall:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
-                if plots and out_dir is not None and e == 0:
-                    paths = plot_uvms_episode(rec, sc, out_dir, prefix=f"{name}__{pol}__")
-                    files += [str(p) for p in paths]
-            rows.append(ev.summary_row(name, pol, episodes, metrics_list, UVMS_METRICS))
-    return ev.results_document(
-        scen_names, policies, episodes, seed, overrides, out_dir, plots, UVMS_METRICS, configs, rows, per_episode,
-        files, system="uvms",
-    )  # fmt: skip
-
-
-def format_table(results: Mapping[str, Any]) -> str:
-    """One line per (scenario, policy) with the :data:`TABLE_COLUMNS` (``mean +- ci95`` with several episodes)."""
-    from .evaluate import format_rows
-
-    return format_rows(results["rows"], TABLE_COLUMNS, hide_zero_ci=True)

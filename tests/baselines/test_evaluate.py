@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from shoal.baselines import evaluate
+from shoal.baselines import evaluate, systems
 from shoal.baselines.evaluate import SCHEMA_VERSION, main, run
 from shoal.baselines.metrics import METRICS, episode_metrics
 from shoal.baselines.rollout import POLICIES, rollout
@@ -90,6 +90,7 @@ def test_validation_before_simulation(monkeypatch, tmp_path):
         raise AssertionError("simulated before validating")
 
     monkeypatch.setattr(evaluate, "rollout", boom)
+    monkeypatch.setattr(systems, "rollout", boom)  # where the AUV episode runs
     with pytest.raises(ValueError, match="ismail2012-mismatch"):
         run(["ismail2012", "nope"], "adaptive", out=tmp_path)
     with pytest.raises(ValueError, match="oracle"):

@@ -12,6 +12,7 @@ import pytest
 
 from shoal.baselines import evaluate as ev
 from shoal.baselines import uvms_eval as UE
+from shoal.envs.uvms_registry import build_scenario
 
 
 def _record(outside_v, outside_ee=None, q=None):
@@ -104,17 +105,17 @@ def test_uvms_eval_validation():
         ev.run("uvms-sim1", "adaptive", overrides={"manipulability": "maybe"}, out=None)
     with pytest.raises(ValueError, match="cannot be mixed"):
         ev.run(["uvms-sim1", "ismail2012"], "adaptive", out=None)
-    with pytest.raises(ValueError, match="unknown UVMS scenario"):
+    with pytest.raises(ValueError, match=r"unknown scenario.*UVMS scenarios"):
         ev.run("uvms-sim9", "adaptive", out=None)
     assert "uvms-robust-stable" in ev._listing()
 
 
 def test_uvms_eval_overrides_reach_the_run():
-    sc, ctrl, mismatch = UE.build_scenario("uvms-robust", {"duration": "0.1", "robust_sign": "1", "rho": 5})
+    sc, ctrl, mismatch = build_scenario("uvms-robust", {"duration": "0.1", "robust_sign": "1", "rho": 5})
     assert sc.duration == pytest.approx(0.1) and ctrl == {"robust_sign": 1.0, "rho": 5.0} and mismatch == 0.0
-    sc, _, _ = UE.build_scenario("uvms-sim1-nosubtask", {"k_sub": "3"})
+    sc, _, _ = build_scenario("uvms-sim1-nosubtask", {"k_sub": "3"})
     assert not sc.subtask.active and sc.gains.k_sub == 3.0 and sc.name == "uvms-sim1-nosubtask"
-    res = UE.run("uvms-sim2", "adaptive", episodes=2, seed=4, overrides={"duration": 0.05, "model_mismatch": 0.2},
+    res = ev.run("uvms-sim2", "adaptive", episodes=2, seed=4, overrides={"duration": 0.05, "model_mismatch": 0.2},
                  out=None, progress=False)  # fmt: skip
     e0, e1 = res["episodes"]
     assert (e0["seed"], e1["seed"]) == (4, 5)

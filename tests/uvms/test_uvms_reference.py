@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shoal.baselines import uvms_eval
+from shoal.baselines import uvms_rollout
+from shoal.envs import uvms_registry
 from shoal.envs.uvms_env import UVMSSubRegionEnv
 from shoal.envs.uvms_sim import simulate_uvms
 
@@ -31,16 +32,16 @@ def _close(prefix: str, rec: dict) -> None:
 
 
 def _cases():
-    for name in uvms_eval.UVMS_EVAL_SCENARIOS:
-        for pol in uvms_eval.UVMS_POLICIES:
+    for name in uvms_registry.UVMS_EVAL_SCENARIOS:
+        for pol in uvms_rollout.UVMS_POLICIES:
             marks = () if (name, pol) in FAST else (pytest.mark.slow,)
             yield pytest.param(name, pol, marks=marks, id=f"{name}-{pol}")
 
 
 @pytest.mark.parametrize(("name", "policy"), list(_cases()))
 def test_short_runs_match_reference(name: str, policy: str) -> None:
-    sc, _, _ = uvms_eval.build_scenario(name)
-    over = dict(uvms_eval.UVMS_POLICIES[policy][0])
+    sc, _, _ = uvms_registry.build_scenario(name)
+    over = dict(uvms_rollout.UVMS_POLICIES[policy][0])
     if over.get("current") == "measured":
         over["current"] = sc.current
     _close(f"{name}__{policy}", simulate_uvms(sc, duration=0.25, controller_overrides=over))
@@ -48,7 +49,7 @@ def test_short_runs_match_reference(name: str, policy: str) -> None:
 
 @pytest.mark.slow
 def test_sim1_10s_matches_reference() -> None:
-    sc, _, _ = uvms_eval.build_scenario("uvms-sim1")
+    sc, _, _ = uvms_registry.build_scenario("uvms-sim1")
     _close("sim1_10s", simulate_uvms(sc, duration=10.0))
 
 

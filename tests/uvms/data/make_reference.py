@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from shoal.baselines import uvms_eval
+from shoal.baselines import uvms_rollout
+from shoal.envs import uvms_registry
 from shoal.envs.uvms_sim import simulate_uvms
 
 KEYS = ("vehicle_position", "quaternion", "q", "tau", "manipulability", "e0")
@@ -32,12 +33,12 @@ def record(scenario, duration, overrides):
 
 def main() -> None:
     data: dict[str, np.ndarray] = {}
-    sc, _, _ = uvms_eval.build_scenario("uvms-sim1")
+    sc, _, _ = uvms_registry.build_scenario("uvms-sim1")
     for k, v in record(sc, 10.0, {}).items():
         data[f"sim1_10s__{k}"] = v
-    for name in uvms_eval.UVMS_EVAL_SCENARIOS:
-        sc, _, _ = uvms_eval.build_scenario(name)
-        for pol, (over, _) in uvms_eval.UVMS_POLICIES.items():
+    for name in uvms_registry.UVMS_EVAL_SCENARIOS:
+        sc, _, _ = uvms_registry.build_scenario(name)
+        for pol, (over, _) in uvms_rollout.UVMS_POLICIES.items():
             over = dict(over)
             if over.get("current") == "measured":
                 over["current"] = sc.current

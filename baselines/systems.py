@@ -1,0 +1,164 @@
+"""The systems of the evaluation grid: the multi-AUV one and the UVMS one, behind one interface.
+
+:data:`SYSTEMS` is the small table :func:`shoal.baselines.evaluate.run` (and the Ray backend)
+pick a grid's system from (:func:`system_of`: the system whose registry owns every scenario
+name). Each :class:`System` says how to build its grid (``resolve``: every name, override and
+policy validated before anything runs), run one episode (``episode``: the same numbers on every
+backend for the same seed), describe and plot it, and which metrics and table columns it
+reports. The multi-AUV pieces are here; the UVMS ones in :mod:`.uvms_rollout` and :mod:`.uvms_eval`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
+from shoal.envs.uvms_registry import list_uvms_scenarios
+from shoal.envs.uvms_registry import owns as _uvms_owns
+
+from . import uvms_rollout
+from .metrics import METRICS, episode_metrics
+from .rollout import POLICIES, check_policy, rollout
+from .uvms_eval import TABLE_COLUMNS as UVMS_TABLE_COLUMNS
+from .uvms_eval import UVMS_METRICS
+
+__all__ = ["EPISODE_KEYS", "SYSTEMS", "TABLE_COLUMNS", "System", "evaluate_episode", "plot_files", "resolve",
+           "system_of"]  # fmt: skip
+
+#: Columns of the printed table: (metric, header, format).
+TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("success", "success", ".2f"),
+    ("time_to_slot", "t_slot[s]", ".2f"),
+    ("fraction_on_boundary", "on_bnd", ".3f"),
+    ("final_potential", "P_final", ".3g"),
+    ("rms_potential", "P_rms", ".3g"),
+    ("region_error", "region_err[s]", ".3g"),
+    ("control_energy", "energy", ".4g"),
+    ("peak_force", "peak_tau", ".3g"),
+    ("min_separation", "min_sep[m]", ".3f"),
+    ("collision_steps", "collisions", ".3g"),
+    ("max_lyapunov_increase", "max_dV", ".2g"),
+)
+
+
+def _names(value: str | Scenario | Sequence[str | Scenario] | None, default: str) -> list:
+    """A list of names from a name, a comma-separated string or a sequence (deduplicated)."""
+    if value is None:
+        value = [default]
+    if isinstance(value, str | Scenario):
+        value = [value]
+    out: list = []
+    for v in value:
+        parts = [v] if isinstance(v, Scenario) else [p.strip() for p in str(v).split(",")]
+        for p in parts:
+            if (isinstance(p, Scenario) or p) and p not in out:
+                out.append(p)
+    if not out:
+        raise ValueError(f"no names given (e.g. {default!r})")
+    return out
+
+
+def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None) -> tuple[list[Scenario], list[Any]]:
+    """Validate and resolve the grid: scenarios (with ``overrides`` applied) and policies.
+
+    Raises ``ValueError`` listing the valid scenario names, policy names or scenario fields.
+    """
+    scen_names = _names(scenario, "ismail2012")
+    unknown = [s for s in scen_names if isinstance(s, str) and s not in SCENARIOS]
+    if unknown:
+        raise ValueError(f"unknown scenario(s) {unknown}; known scenarios: {list_scenarios()}")
+    policies = policy if isinstance(policy, list | tuple) else [policy]
+    policies = [p for q in policies for p in (_names(q, "adaptive") if isinstance(q, str) else [q])]
+    if not policies:
+        raise ValueError(f"no policy given; known policies: {list(POLICIES)}")
+    for p in policies:
+        check_policy(p)
+    scenarios = [get_scenario(s, **(overrides or {})) for s in scen_names]
+    return scenarios, policies
+
+
+def _policy_name(policy: Any) -> str:
+    return policy if isinstance(policy, str) else str(getattr(policy, "name", type(policy).__name__))
+
+
+def _fmt_episode(m: dict[str, Any]) -> str:
+    t = m["time_to_slot"]
+    return (
+        f"success={m['success']} t_slot={'-' if math.isnan(t) else f'{t:.2f}s'} "
+        f"P_final={m['final_potential']:.3g} min_sep={m['min_separation']:.3f}m "
+        f"max_dV={m['max_lyapunov_increase']:.2g}"
+    )
+
+
+#: Keys of an episode entry that are not metrics.
+EPISODE_KEYS: tuple[str, ...] = ("scenario", "policy", "episode", "seed", "diverged", "wall_s")
+
+
+def evaluate_episode(
+    sc: Scenario, policy: Any, episode: int, seed: int, record: bool = False
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One episode of the grid: ``(entry, rec)``, the ``episodes`` entry of ``results.json``
+    (:data:`EPISODE_KEYS` and every metric) and the rollout's record. Every backend
+    (local, Ray) calls this, so the numbers are the same for the same seed."""
+    t0 = time.perf_counter()
+    rec = rollout(sc, policy, seed, record=record)
+    m = episode_metrics(rec, sc.settle_tolerance, sc.safety_distance)
+    if rec["diverged"]:
+        m["success"] = False
+    wall = time.perf_counter() - t0
+    entry = {"scenario": sc.name, "policy": _policy_name(policy), "episode": episode, "seed": seed,
+             "diverged": rec["diverged"], "wall_s": round(wall, 3), **m}  # fmt: skip
+    return entry, rec
+
+
+def plot_files(rec: dict[str, Any], sc: Scenario, pname: str, out_dir: Path) -> list[str]:
+    """The three PNGs of a pair's first episode (paths as strings)."""
+    from .plots import plot_episode
+
+    return [str(p) for p in plot_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")]
+
+
+@dataclass(frozen=True)
+class System:
+    """One system of the evaluation: how to build its grid, run and describe an episode, plot it,
+    and which metrics and table columns it reports. Both backends (local, Ray) run every system."""
+
+    name: str
+    owns: Callable[[Any], bool]
+    resolve: Callable[..., tuple[list[Any], list[Any]]]
+    episode: Callable[..., tuple[dict[str, Any], dict[str, Any]]]
+    plot: Callable[..., list[str]]
+    describe: Callable[[dict[str, Any]], str]
+    metrics: dict[str, str]
+    columns: tuple[tuple[str, str, str], ...]
+
+
+#: The systems ``shoal-eval`` evaluates (:func:`system_of` picks one per grid).
+SYSTEMS: dict[str, System] = {
+    "auv": System("auv", lambda s: isinstance(s, Scenario) or s in SCENARIOS, resolve, evaluate_episode,
+                  plot_files, _fmt_episode, METRICS, TABLE_COLUMNS),
+    "uvms": System("uvms", _uvms_owns, uvms_rollout.resolve, uvms_rollout.evaluate_episode, uvms_rollout.plot_files,
+                   uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS),
+}  # fmt: skip
+
+
+def system_of(scenario: Any) -> System:
+    """The one system that owns every scenario of a grid; ``ValueError`` for unknown or mixed names."""
+    if scenario is None:
+        return SYSTEMS["auv"]
+    names = [scenario] if isinstance(scenario, str) or not isinstance(scenario, Sequence) else list(scenario)
+    names = [p for v in names for p in ([v] if not isinstance(v, str) else [x.strip() for x in v.split(",")]) if p]
+    owners = [(n, [s for s in SYSTEMS.values() if s.owns(n)]) for n in names]
+    unknown = [n for n, o in owners if not o]
+    if unknown:
+        raise ValueError(f"unknown scenario(s) {unknown}; known scenarios: {list_scenarios()}; "
+                         f"UVMS scenarios: {list_uvms_scenarios()}")  # fmt: skip
+    found = {o[0].name for _, o in owners}
+    if len(found) > 1:
+        raise ValueError(f"scenarios of different systems {sorted(found)} cannot be mixed in one run: {names}")
+    return SYSTEMS[found.pop() if found else "auv"]

@@ -1,0 +1,142 @@
+"""UVMS episodes of the evaluation grid: policies, the grid's scenarios and one episode.
+
+The UVMS entry of the system table of :func:`shoal.baselines.evaluate.run` (the one grid
+runner, local or on Ray): :func:`resolve` validates and builds the grid, :func:`evaluate_episode`
+runs one episode (:func:`~shoal.envs.uvms_sim.simulate_uvms`, the one loop of
+:class:`~shoal.envs.uvms_world.UVMSWorld`) and returns its ``results.json`` entry,
+:func:`plot_files` writes its plots. Scenarios and ``--set`` overrides:
+:mod:`shoal.envs.uvms_registry`; metrics and plots: :mod:`.uvms_eval`.
+
+Policies (:data:`UVMS_POLICIES`; the analytic controllers of :mod:`shoal.controllers.uvms`;
+the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means ``uvms-adaptive``):
+
+* ``uvms-adaptive``: [B 30]-[B 31] with the paper's block-diagonal regressor [B 89];
+* ``uvms-adaptive-coupled``: the same law with the exact coupled regressor;
+* ``uvms-robust``: the adaptive-robust law [B 49]-[B 56] as printed (block-diagonal);
+* ``uvms-robust-stable``: [B 54] with the stabilising sign (``robust_sign=+1``);
+* ``uvms-robust-current-ff``: a documented variant, not the paper's robust simulation: the
+  controller measures the current and puts it in the regressor (the dynamic compensation of
+  [B 96]), the exact coupled regressor, and ``Phi_lower`` = the nominal vehicle parameters.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shoal.envs.uvms_registry import UVMS_EVAL_SCENARIOS, UVMS_OVERRIDES, build_scenario, scenario_config
+from shoal.envs.uvms_scenarios import UVMSScenario
+from shoal.envs.uvms_sim import simulate_uvms
+
+from .uvms_eval import plot_uvms_episode, uvms_episode_metrics
+
+__all__ = ["UVMS_POLICIES", "UVMSCase", "evaluate_episode", "format_episode", "listing", "plot_files",
+           "resolve", "resolve_policy"]  # fmt: skip
+
+#: Policies: name -> (controller overrides, description).
+UVMS_POLICIES: dict[str, tuple[dict[str, Any], str]] = {
+    "uvms-adaptive": ({"law": "adaptive", "regressor": "blockdiag"}, "[B 30]-[B 31], block-diagonal regressor [B 89]"),
+    "uvms-adaptive-coupled": ({"law": "adaptive", "regressor": "coupled"}, "[B 30]-[B 31], exact coupled regressor"),
+    "uvms-robust": ({"law": "robust", "regressor": "blockdiag"}, "[B 49]-[B 56] as printed (block-diagonal)"),
+    "uvms-robust-stable": (
+        {"law": "robust", "regressor": "blockdiag", "robust_sign": 1.0},
+        "[B 49]-[B 56] with the stabilising sign of [B 54] (robust_sign=+1)",
+    ),
+    "uvms-robust-current-ff": (
+        {"law": "robust", "regressor": "coupled", "phi_lower": "nominal", "current": "measured"},
+        "[B 49]-[B 56] (printed sign), current measured in the regressor [B 96], exact coupled regressor, "
+        "Phi_lower = nominal vehicle parameters",
+    ),
+}
+
+
+
+@dataclass(frozen=True)
+class UVMSCase:
+    """One scenario of a UVMS grid: the built scenario, the controller overrides of ``--set`` and the
+    model mismatch (``name`` and :meth:`to_dict` as a multi-AUV ``Scenario`` has them)."""
+
+    name: str
+    scenario: UVMSScenario
+    controller_overrides: dict[str, Any] = field(default_factory=dict)
+    model_mismatch: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return scenario_config(self.scenario, self.controller_overrides, self.model_mismatch)
+
+
+def resolve_policy(name: Any) -> str:
+    """Canonical policy name (``adaptive`` -> ``uvms-adaptive``); ``ValueError`` listing the valid ones."""
+    if not isinstance(name, str):
+        raise ValueError(f"UVMS scenarios take a policy name out of {list(UVMS_POLICIES)}, got {name!r}")
+    full = name if name in UVMS_POLICIES else f"uvms-{name}"
+    if full not in UVMS_POLICIES:
+        raise ValueError(f"unknown UVMS policy {name!r}; known UVMS policies: {list(UVMS_POLICIES)}")
+    return full
+
+
+def _names(value: Any) -> list[str]:
+    values = [value] if isinstance(value, str) else list(value)
+    out: list[str] = []
+    for v in values:
+        for p in str(v).split(","):
+            p = p.strip()
+            if p and p not in out:
+                out.append(p)
+    return out
+
+
+def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None) -> tuple[list[UVMSCase], list[str]]:
+    """Validate and build the grid (every scenario and policy, before anything is simulated)."""
+    names = _names(scenario)
+    if not names:
+        raise ValueError("no scenario given")
+    policies = [resolve_policy(p) for q in ([policy] if isinstance(policy, str) else list(policy)) for p in _names(q)]
+    if not policies:
+        raise ValueError(f"no policy given; known UVMS policies: {list(UVMS_POLICIES)}")
+    cases = [UVMSCase(name, *build_scenario(name, overrides)) for name in names]
+    return cases, policies
+
+
+def evaluate_episode(
+    case: UVMSCase, policy: str, episode: int, seed: int, record: bool = False
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One episode: ``(entry, rec)``, the ``results.json`` episode entry and the simulation record.
+    The plant is perturbed from ``seed`` when ``model_mismatch > 0``."""
+    sc = case.scenario
+    over = {**UVMS_POLICIES[policy][0], **case.controller_overrides}
+    mismatch = case.model_mismatch
+    plant = None if mismatch == 0 else sc.params.perturbed(np.random.default_rng(seed), mismatch)
+    t0 = time.perf_counter()
+    rec = simulate_uvms(sc, controller_overrides=over, plant=plant)
+    wall = time.perf_counter() - t0
+    m = uvms_episode_metrics(rec, (sc.subtask.q_min, sc.subtask.q_max))
+    entry = {"scenario": case.name, "policy": policy, "episode": episode, "seed": seed,
+             "diverged": bool(rec["summary"]["diverged"]), "wall_s": round(wall, 3), **m}  # fmt: skip
+    return entry, rec
+
+
+def plot_files(rec: dict[str, Any], case: UVMSCase, pname: str, out_dir: Path) -> list[str]:
+    """The two PNGs of a pair's first episode (paths as strings)."""
+    return [str(p) for p in plot_uvms_episode(rec, case.scenario, out_dir, prefix=f"{case.name}__{pname}__")]
+
+
+def format_episode(m: dict[str, Any]) -> str:
+    """The progress line of one episode."""
+    return (f"d_v_end={m['vehicle_final_distance']:.3f}m d_ee_end={m['ee_final_distance']:.4f}m "
+            f"det_min={m['min_manipulability']:.4f} E_v={m['energy_vehicle']:.4g} "
+            f"dV_max={m['lyapunov_max_increase']:.3g}")  # fmt: skip
+
+
+def listing() -> list[str]:
+    """Lines for ``shoal-eval --list``."""
+    keys = sorted({k for v in UVMS_OVERRIDES.values() for k in v} | {"model_mismatch"})
+    lines = ["uvms scenarios (--set keys: " + ", ".join(keys) + "):"]
+    lines += [f"  {name}: {desc}" for name, (_, _, desc) in UVMS_EVAL_SCENARIOS.items()]
+    lines.append("uvms policies (for uvms-* scenarios; the uvms- prefix is optional):")
+    lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_POLICIES.items()]
+    return lines

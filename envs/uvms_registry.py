@@ -1,0 +1,153 @@
+"""The UVMS evaluation scenarios as plain data: names, ``--set`` overrides validated, built scenarios.
+
+Scenarios (:data:`UVMS_EVAL_SCENARIOS`; ``MATH.md`` section 6, built by
+:func:`shoal.envs.uvms_scenarios.make_uvms_scenario`):
+
+* ``uvms-sim1``: simulation 1 with the manipulability sub-task ``H = det(J J^T)`` [B 91];
+* ``uvms-sim1-nosubtask``: simulation 1 without sub-task (``z = 0``);
+* ``uvms-sim2`` / ``uvms-sim2-nosubtask``: the moving vehicle sphere of [B 94];
+* ``uvms-robust``: current [B 98], two sub-regions each, two sub-tasks [B 99].
+
+Overrides (``--set KEY=VALUE``; :data:`UVMS_OVERRIDES`, checked before anything runs):
+``duration``, ``control_dt``, ``k_sub``, ``manipulability`` (sim scenarios), ``divide_by_gain``,
+``robust_sign``, ``sigma_r``, ``rho``, ``robust_delta``, ``phi0_scale`` (robust scenario) and
+``model_mismatch`` (relative spread of a plant drawn by ``UVMSParams.perturbed`` from the
+episode seed; 0, the default, simulates the nominal plant and every seed gives the same run).
+An unknown key, a non-number, a non-finite or out-of-range value raises ``ValueError`` naming it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any
+
+from .uvms_scenarios import UVMSScenario, make_uvms_scenario
+
+__all__ = ["UVMS_EVAL_SCENARIOS", "UVMS_OVERRIDES", "build_scenario", "list_uvms_scenarios", "owns", "scenario_config"]
+
+#: Evaluation scenarios: name -> (``make_uvms_scenario`` name, options, description).
+UVMS_EVAL_SCENARIOS: dict[str, tuple[str, dict[str, Any], str]] = {
+    "uvms-sim1": ("uvms-sim1", {"manipulability": True}, "[B sec. 7] simulation 1, manipulability sub-task [B 91]"),
+    "uvms-sim1-nosubtask": ("uvms-sim1", {"manipulability": False}, "[B sec. 7] simulation 1, no sub-task"),
+    "uvms-sim2": ("uvms-sim2", {"manipulability": True}, "[B sec. 7] simulation 2 (moving sphere [B 94]), sub-task"),
+    "uvms-sim2-nosubtask": ("uvms-sim2", {"manipulability": False}, "[B sec. 7] simulation 2, no sub-task"),
+    "uvms-robust": ("uvms-robust", {}, "[B sec. 7] current [B 98], two sub-regions, two sub-tasks [B 99]"),
+}
+
+
+_SIM_KEYS = ("duration", "control_dt", "k_sub", "manipulability")
+_ROBUST_KEYS = ("duration", "control_dt", "k_sub", "divide_by_gain", "robust_sign", "sigma_r", "rho",
+                "robust_delta", "phi0_scale")  # fmt: skip
+#: Valid ``--set`` keys per base scenario (``model_mismatch`` is valid for all).
+UVMS_OVERRIDES: dict[str, tuple[str, ...]] = {
+    "uvms-sim1": _SIM_KEYS,
+    "uvms-sim2": _SIM_KEYS,
+    "uvms-robust": _ROBUST_KEYS,
+}
+_BOOL_KEYS = ("manipulability", "divide_by_gain")
+_CONTROLLER_KEYS = ("robust_sign", "sigma_r", "rho", "robust_delta", "phi0_scale")
+
+
+def list_uvms_scenarios() -> list[str]:
+    """The UVMS evaluation scenario names."""
+    return list(UVMS_EVAL_SCENARIOS)
+
+
+def owns(name: Any) -> bool:
+    """Whether a scenario (a name or a built :class:`UVMSScenario`) is a UVMS evaluation scenario."""
+    return isinstance(name, UVMSScenario) or (isinstance(name, str) and name in UVMS_EVAL_SCENARIOS)
+
+
+def _parse_value(key: str, value: Any) -> Any:
+    if key in _BOOL_KEYS:
+        if isinstance(value, bool):
+            return value
+        text = str(value).strip().lower()
+        if text in ("1", "true", "yes", "on"):
+            return True
+        if text in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"--set {key}: expected true/false, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"--set {key}: expected a number, got {value!r}") from exc
+    if not math.isfinite(v):
+        raise ValueError(f"--set {key}: must be finite, got {value!r}")
+    return v
+
+
+def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[dict, dict, float]:
+    """``(scenario options, controller overrides, model_mismatch)`` from ``--set`` values."""
+    valid = UVMS_OVERRIDES[base]
+    opts: dict[str, Any] = {}
+    ctrl: dict[str, Any] = {}
+    mismatch = 0.0
+    for key, value in (overrides or {}).items():
+        if key == "model_mismatch":
+            mismatch = _parse_value(key, value)
+            if not 0.0 <= mismatch < 1.0:
+                raise ValueError(f"--set model_mismatch: expected 0 <= value < 1, got {value!r}")
+            continue
+        if key not in valid:
+            raise ValueError(f"unknown override {key!r} for {base}; valid keys: {[*valid, 'model_mismatch']}")
+        v = _parse_value(key, value)
+        if key in ("duration", "control_dt", "sigma_r") and v <= 0:
+            raise ValueError(f"--set {key}: must be positive, got {value!r}")
+        if key == "robust_sign" and v not in (-1.0, 1.0):
+            raise ValueError(f"--set robust_sign: expected -1 or +1, got {value!r}")
+        (ctrl if key in _CONTROLLER_KEYS else opts)[key] = v
+    return opts, ctrl, mismatch
+
+
+def build_scenario(name: str, overrides: Mapping[str, Any] | None = None) -> tuple[UVMSScenario, dict, float]:
+    """Build an evaluation scenario: ``(scenario, controller overrides, model_mismatch)``."""
+    if name not in UVMS_EVAL_SCENARIOS:
+        raise ValueError(f"unknown UVMS scenario {name!r}; known UVMS scenarios: {list(UVMS_EVAL_SCENARIOS)}")
+    base, options, description = UVMS_EVAL_SCENARIOS[name]
+    opts, ctrl, mismatch = _split_overrides(base, overrides)
+    merged = {**options, **opts}
+    if "control_dt" in merged:  # keep env_dt a multiple of control_dt
+        merged.setdefault("env_dt", 0.05)
+    sc = make_uvms_scenario(base, **merged)
+    return replace(sc, name=name, description=description), ctrl, mismatch
+
+
+def scenario_config(sc: UVMSScenario, ctrl: Mapping[str, Any], mismatch: float) -> dict[str, Any]:
+    def regions(pot: Any) -> list[dict[str, Any]]:
+        return [{"weight": float(w), "region": type(r).__name__, "radius": float(getattr(r, "radius", math.nan))}
+                for w, r in pot.terms]  # fmt: skip
+
+    st = sc.subtask
+    return {
+        "name": sc.name,
+        "description": sc.description,
+        "duration": sc.duration,
+        "control_dt": sc.control_dt,
+        "env_dt": sc.env_dt,
+        "law": sc.law,
+        "regressor": sc.regressor,
+        "kp": list(sc.gains.kp),
+        "kr": list(sc.gains.kr),
+        "lambda": [sc.gains.lambda_v1, sc.gains.lambda_v2, sc.gains.lambda_m1],
+        "k_sub": sc.gains.k_sub,
+        "subtask": {
+            "manipulability_weight": st.manipulability_weight,
+            "joint_limit_weight": st.joint_limit_weight,
+            "q_min": st.q_min,
+            "q_max": st.q_max,
+            "c": st.c,
+        },
+        "vehicle_regions": regions(sc.vehicle_region),
+        "ee_regions": regions(sc.ee_region),
+        "current": None if sc.current is None else repr(sc.current),
+        "p0": list(sc.p0),
+        "q0": list(sc.q0),
+        "controller_options": {**sc.controller_options, **ctrl},
+        "model_mismatch": mismatch,
+    }
+
+
+# ============================================================================ metrics
