@@ -5,7 +5,10 @@ at B x 4 for several B), the PettingZoo parallel env (1 env x 4 vehicles, env-st
 agent-steps/s; with ``--compare-mpe N`` alternately with PettingZoo's MPE ``simple_spread``,
 4 agents, when ``mpe2`` is installed) and the SB3 VecEnv at B = 1, 64 and 1024 (agent-steps/s; with
 ``info_level="minimal"``, the training setting, and with full per-slot info dicts), each with the
-peak resident memory of the process. Numbers only; nothing here asserts a speed.
+peak resident memory of the process; then the UVMS (``--uvms``, or ``--uvms-only``): one control
+period of the UVMSWorld (controller + RK4 plant) at B = 1 and 256 and the UVMS VecEnv, as simulated
+seconds per wall second against the targets of issue 11 (>= 20 for one env, >= 100 at B = 256).
+Numbers only; nothing here asserts a speed.
 """
 
 from __future__ import annotations
@@ -111,14 +114,43 @@ def bench_vec_env(batch_sizes: tuple[int, ...], min_time: float, info_level: str
     return lines
 
 
+def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
+    """``UVMSWorld.step`` of one control period (the paper's gains, 2 kHz) and the UVMS VecEnv step."""
+    from shoal.envs.uvms_vec_env import UVMSVecEnv
+    from shoal.envs.uvms_world import UVMSWorld
+
+    lines = []
+    for b in batch_sizes:
+        world = UVMSWorld("uvms-sim1", b)
+        world.reset()
+        sec = _timeit(lambda world=world: world.step(substeps=1), min_time)
+        lines.append(
+            f"UVMS world    B={b:5d} (uvms-sim1, control+RK4): {sec * 1e6:9.0f} us/control step  "
+            f"{b * world.dt / sec:8.2f} sim-s/s aggregate (target {20 if b == 1 else 100})  peak {_peak_mb():.0f} MB"
+        )
+    venv = UVMSVecEnv(1, "uvms-sim1")
+    venv.reset()
+    act = np.zeros((1, venv.core.n_dof), dtype=np.float32)
+    sec = _timeit(lambda: venv.step(act), min_time)
+    lines.append(f"UVMS VecEnv   B=    1 (residual, 0.05 s steps):   {1 / sec:9.2f} env-steps/s  "
+                 f"{venv.core.scenario.env_dt / sec:8.2f} sim-s/s")  # fmt: skip
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
     parser.add_argument("--physics-only", action="store_true")
+    parser.add_argument("--uvms", action="store_true", help="also measure the UVMS (slow: ~1 min)")
+    parser.add_argument("--uvms-only", action="store_true", help="measure the UVMS only")
     parser.add_argument("--compare-mpe", type=int, default=0, metavar="ROUNDS",
                         help="measure the parallel env and MPE simple_spread alternately, ROUNDS times "
                         "(needs mpe2; the machine's speed drifts, so compare within one run)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.uvms_only:
+        for line in bench_uvms((1, 256), args.min_time):
+            print(line, flush=True)
+        return
     for line in bench_physics((1, 64, 1024), args.min_time):
         print(line, flush=True)
     if args.physics_only:
@@ -130,6 +162,9 @@ def main(argv: list[str] | None = None) -> None:
             print(line, flush=True)
     for level in ("minimal", "full"):
         for line in bench_vec_env((1, 64, 1024), args.min_time, level):
+            print(line, flush=True)
+    if args.uvms:
+        for line in bench_uvms((1, 256), args.min_time):
             print(line, flush=True)
 
 
