@@ -53,7 +53,9 @@ def test_sim1_10s_matches_reference() -> None:
     _close("sim1_10s", simulate_uvms(sc, duration=10.0))
 
 
-def test_env_steps_match_reference() -> None:
+def env_record() -> tuple[np.ndarray, np.ndarray]:
+    """Observations and rewards of 4 ``UVMSSubRegionEnv`` steps with :data:`ENV_ACTIONS` (also used by
+    ``data/make_reference.py`` to write the reference)."""
     env = UVMSSubRegionEnv("uvms-sim1")
     obs, _ = env.reset(seed=0)
     obs_list, rewards = [obs], []
@@ -61,5 +63,10 @@ def test_env_steps_match_reference() -> None:
         obs, r, *_ = env.step(a.astype(np.float32))
         obs_list.append(obs)
         rewards.append(r)
-    np.testing.assert_allclose(np.asarray(obs_list), DATA["env__obs"], rtol=1e-6, atol=1e-6)
+    return np.asarray(obs_list), np.asarray(rewards)
+
+
+def test_env_steps_match_reference() -> None:
+    obs, rewards = env_record()
+    np.testing.assert_allclose(obs, DATA["env__obs"], rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(rewards, DATA["env__reward"], rtol=1e-9, atol=1e-9)

@@ -8,11 +8,13 @@ Contents (recorded every ``env_dt`` = 0.05 s by ``simulate_uvms``):
 * ``env__obs`` / ``env__reward``: 4 steps of ``UVMSSubRegionEnv`` with fixed residual actions.
 
 Keys: ``vehicle_position``, ``quaternion``, ``q``, ``tau``, ``manipulability``, ``e0``.
-The test ``tests/uvms/test_uvms_reference.py`` asserts the current code agrees to 1e-9.
+The test ``tests/uvms/test_uvms_reference.py`` asserts the current code agrees to 1e-9. (Written by
+the code of commit aacb37e, before issue 11; rerunning it now rewrites the reference with the new code.)
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +25,6 @@ from shoal.envs.uvms_sim import simulate_uvms
 
 KEYS = ("vehicle_position", "quaternion", "q", "tau", "manipulability", "e0")
 OUT = Path(__file__).with_name("uvms_reference.npz")
-ENV_ACTIONS = np.array([[0.3, -0.2, 0.1, 0.0, 0.5, -0.4, 0.2, -0.1, 0.3]] * 2 + [[-0.5] * 9] * 2)
 
 
 def record(scenario, duration, overrides):
@@ -44,17 +45,10 @@ def main() -> None:
                 over["current"] = sc.current
             for k, v in record(sc, 0.25, over).items():
                 data[f"{name}__{pol}__{k}"] = v
-    from shoal.envs.uvms_env import UVMSSubRegionEnv
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from test_uvms_reference import env_record  # the same 4 env steps the test replays
 
-    env = UVMSSubRegionEnv("uvms-sim1")
-    obs, _ = env.reset(seed=0)
-    obs_list, rewards = [obs], []
-    for a in ENV_ACTIONS:
-        obs, r, *_ = env.step(a.astype(np.float32))
-        obs_list.append(obs)
-        rewards.append(r)
-    data["env__obs"] = np.asarray(obs_list)
-    data["env__reward"] = np.asarray(rewards)
+    data["env__obs"], data["env__reward"] = env_record()
     np.savez_compressed(OUT, **data)
     print(f"wrote {OUT} ({OUT.stat().st_size} bytes, {len(data)} arrays)")
 
