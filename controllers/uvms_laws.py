@@ -64,7 +64,7 @@ def mv(m: Array, x: Array) -> Array:
     rotation built component-first), which change with the batch size, and the two paths round
     differently; an environment of a batch must follow a lone one bit for bit.
     """
-    return np.sum(m * x[..., None, :], axis=-1)
+    return np.add.reduce(m * x[..., None, :], axis=-1)
 
 
 def regressor_transpose_times(y: Array, r: Array) -> Array:
@@ -74,7 +74,7 @@ def regressor_transpose_times(y: Array, r: Array) -> Array:
     its BLAS and non-BLAS paths round differently with the batch layout, and an environment of a
     batch must follow a lone one bit for bit.
     """
-    return np.sum(y * r[..., :, None], axis=-2)
+    return np.add.reduce(y * r[..., :, None], axis=-2)
 
 
 def attitude_error(e: ArrayLike, e_d: ArrayLike) -> Array:

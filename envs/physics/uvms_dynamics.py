@@ -145,8 +145,8 @@ def rotate_cf(rot: Array, v: Array, transpose: bool = False) -> Array:
     the batch size), so an environment of a batch follows a lone one bit for bit.
     """
     if transpose:
-        return np.sum(rot * v.T[:, None, :], axis=0).T
-    return np.sum(rot * v.T[None, :, :], axis=1).T
+        return np.add.reduce(rot * v.T[:, None, :], axis=0).T
+    return np.add.reduce(rot * v.T[None, :, :], axis=1).T
 
 
 def _flat_vec(x: ArrayLike, batch: tuple[int, ...], flat: int, size: int) -> Array:
