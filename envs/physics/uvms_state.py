@@ -98,10 +98,10 @@ class UVMSState:
         return self.array
 
     def _get(self, part: str) -> Array:
-        return self.array[..., _LAYOUT_CACHE(self.n_links)[part]]
+        return self.array[..., _layout(self.n_links)[part]]
 
     def _set(self, part: str, value: ArrayLike) -> None:
-        self.array[..., _LAYOUT_CACHE(self.n_links)[part]] = value
+        self.array[..., _layout(self.n_links)[part]] = value
 
     position = property(lambda s: s._get("position"), lambda s, v: s._set("position", v))
     quaternion = property(lambda s: s._get("quaternion"), lambda s, v: s._set("quaternion", v))
@@ -110,8 +110,6 @@ class UVMSState:
     angular_velocity = property(lambda s: s._get("angular_velocity"), lambda s, v: s._set("angular_velocity", v))
     q = property(lambda s: s._get("q"), lambda s, v: s._set("q", v))
     q_dot = property(lambda s: s._get("q_dot"), lambda s, v: s._set("q_dot", v))
-    #: ``[nu; q_dot]`` as one view (the state stores them next to each other only without the arm angles).
-    nu_q = property(lambda s: s._get("velocity_and_q"))
 
     @property
     def zeta(self) -> Array:
@@ -129,12 +127,12 @@ class UVMSState:
 _LAYOUTS: dict[int, dict[str, slice]] = {}
 
 
-def _LAYOUT_CACHE(n_links: int) -> dict[str, slice]:
+def _layout(n_links: int) -> dict[str, slice]:
+    """:func:`STATE_LAYOUT` plus the linear and angular halves of the velocity (cached per arm size)."""
     lay = _LAYOUTS.get(n_links)
     if lay is None:
         lay = dict(STATE_LAYOUT(n_links))
         lay["linear_velocity"] = slice(lay["velocity"].start, lay["velocity"].start + 3)
         lay["angular_velocity"] = slice(lay["velocity"].start + 3, lay["velocity"].stop)
-        lay["velocity_and_q"] = slice(lay["velocity"].start, lay["q"].stop)
         _LAYOUTS[n_links] = lay
     return lay

@@ -309,3 +309,18 @@ def test_shared_geometry_follows_the_state(params):
     np.testing.assert_array_equal(second, fresh)
     other = U.UVMSParams(link_mass=4.0)
     assert not np.allclose(U.state_derivative(other, x, tau), fresh)
+
+
+def test_state_view_names_the_layout_and_writes_through(params):
+    x = U.make_state([1.0, 2.0, 3.0], [0.1, 0.2, 0.3], velocity=[1, 2, 3, 4, 5, 6], q_dot=[7, 8, 9])
+    s = U.UVMSState.of(params, x)
+    assert np.array_equal(s.position, [1, 2, 3]) and np.array_equal(s.quaternion, [1, 0, 0, 0])
+    assert np.array_equal(s.linear_velocity, [1, 2, 3]) and np.array_equal(s.angular_velocity, [4, 5, 6])
+    assert np.array_equal(s.q, [0.1, 0.2, 0.3]) and np.array_equal(s.zeta, [1, 2, 3, 4, 5, 6, 7, 8, 9])
+    s.q += 1.0
+    s.position = [0.0, 0.0, 0.0]
+    assert np.allclose(x[13:16], [1.1, 1.2, 1.3]) and np.array_equal(x[:3], [0, 0, 0])  # views into x
+    batch = U.UVMSState.of(params, np.stack([x, x]))
+    assert batch.batch_shape == (2,) and batch.q.shape == (2, 3) and batch.finite().all()
+    with pytest.raises(ValueError, match="last axis 19"):
+        U.UVMSState.of(params, np.zeros(18))
