@@ -4,6 +4,7 @@ from .adaptive_boundary import AdaptiveBoundaryController, lyapunov_value
 from .base import Controller
 from .classic import ComputedTorqueController, PDController
 from .registry import CONTROLLERS, make_controller
+from .uvms import UVMSSubRegionController
 
 __all__ = [
     "CONTROLLERS",
@@ -11,6 +12,7 @@ __all__ = [
     "ComputedTorqueController",
     "Controller",
     "PDController",
+    "UVMSSubRegionController",
     "lyapunov_value",
     "make_controller",
 ]
