@@ -120,8 +120,10 @@ class UVMSScenario:
         x = make_state(self.p0, self.q0, self.attitude0)
         return np.broadcast_to(x, (*batch_shape, x.shape[-1])).copy()
 
-    def reference(self, t: float, batch_shape: tuple[int, ...] = ()) -> UVMSReference:
-        """Desired signals at ``t`` (identical for every environment of the batch)."""
+    def reference(self, t: Any, batch_shape: tuple[int, ...] = ()) -> UVMSReference:
+        """Desired signals at ``t``: a float, or per-environment times ``(B,)`` (the moving centres
+        come out ``(B, 3)``, the constant signals stay unbatched and broadcast). ``batch_shape``
+        broadcasts every field to ``batch_shape + (size,)``."""
         pv, pvd, pvdd = self.vehicle_centre.sample(t)
         pm, pmd, pmdd = self.ee_centre.sample(t)
         z3 = np.zeros(3)

@@ -137,7 +137,7 @@ class UVMSWorld:
 
     def reference(self, t: ArrayLike | None = None):
         """The scenario's desired signals at ``t`` ``(B,)`` (default every environment's time)."""
-        return self.scenario.reference(self.t if t is None else t, (self.n_envs,))
+        return self.scenario.reference(self.t if t is None else t)  # centres (B, 3), constants broadcast
 
     def control(self, t: ArrayLike | None = None, advance: bool = True) -> Array:
         """The controller's force at the current state and time ``(B, 6 + n)`` (zeros without one);

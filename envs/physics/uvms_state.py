@@ -74,7 +74,7 @@ class UVMSState:
     angles (rad) and rates (rad/s).
     """
 
-    __slots__ = ("array", "n_links")
+    __slots__ = ("_lay", "array", "n_links")
 
     def __init__(self, array: ArrayLike, n_links: int) -> None:
         a = np.asarray(array, dtype=float)
@@ -82,6 +82,7 @@ class UVMSState:
             raise ValueError(f"state: expected last axis {state_size(n_links)} ({n_links} links), got shape {a.shape}")
         self.array = a
         self.n_links = n_links
+        self._lay = _layout(n_links)
 
     @classmethod
     def of(cls, params: Any, array: ArrayLike) -> UVMSState:
@@ -98,10 +99,10 @@ class UVMSState:
         return self.array
 
     def _get(self, part: str) -> Array:
-        return self.array[..., _layout(self.n_links)[part]]
+        return self.array[..., self._lay[part]]
 
     def _set(self, part: str, value: ArrayLike) -> None:
-        self.array[..., _layout(self.n_links)[part]] = value
+        self.array[..., self._lay[part]] = value
 
     position = property(lambda s: s._get("position"), lambda s, v: s._set("position", v))
     quaternion = property(lambda s: s._get("quaternion"), lambda s, v: s._set("quaternion", v))
