@@ -24,12 +24,24 @@ simulated. Files in ``out`` (each written atomically):
   ``nan`` is written as ``null``;
 * ``results.csv`` (the rows) and ``episodes.csv`` (the episodes);
 * with plots, ``<scenario>__<policy>__{trajectories3d,projections,timeseries}.png`` of the
-  first episode of each pair.
+  first episode of each pair (both names made file-name safe by
+  :func:`~.results_io.safe_name`, so nothing lands outside ``out``).
+
+``out`` is checked (a writable folder) and locked before the first episode
+(:func:`~.results_io.output_folder`: a second process on it fails); the three result
+files are published as one set (:func:`~.results_io.publish`, ``results.json`` last with
+the SHA-256 of the CSVs under ``sha256``). If writing fails, the computed episodes are
+saved to a fallback file under the system's temporary folder and the
+:class:`ResultsNotWritten` error names it (its ``results`` attribute holds them too).
+(:func:`~.results_io.verify_result_set` checks that the files of a folder belong together.)
+Trained policies whose files would be unpickled need the opt-ins of :mod:`.trust`
+(``--trust-pickle``, ``--trust-checkpoint``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import datetime as _dt
 import io
@@ -42,23 +54,33 @@ from pathlib import Path
 from typing import Any
 
 from shoal.envs.fileio import atomic_write_text
-from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, list_scenarios
+from shoal.envs.tasks.scenarios import Scenario
 
-from . import uvms_rollout
 from .metrics import summarise
+from .results_io import (
+    FolderLocked,
+    ResultsNotWritten,
+    output_folder,
+    publish_result_set,
+)
 from .rollout import POLICIES, rollout  # noqa: F401 - rollout re-exported (the AUV episode is in .systems)
 from .systems import (  # noqa: F401 - re-exported: the grid pieces callers know from here
     EPISODE_KEYS,
+    FIXED_FIELDS,
     SYSTEMS,
     TABLE_COLUMNS,
     System,
     _fmt_episode,
+    _or_na,
     _policy_name,
+    check_grid_arguments,
     evaluate_episode,
     plot_files,
     resolve,
     system_of,
 )
+from .trust import KINDS as TRUST_KINDS
+from .trust import trusting
 
 #: Version of the ``results.json`` layout.
 SCHEMA_VERSION = 1
@@ -106,14 +128,20 @@ def run(
 ) -> dict[str, Any]:
     """Evaluate every policy on every scenario for ``episodes`` seeds (see the module
     docstring for the result layout and the files written into ``out``; ``out=None``
-    writes nothing). The system (multi-AUV or UVMS) comes from :func:`system_of`."""
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    writes nothing). The system (multi-AUV or UVMS) comes from :func:`~.systems.system_of`."""
+    check_grid_arguments(episodes, seed)
+    system_of(scenario).resolve(scenario, policy, overrides)  # every name and value checked before the folder
+    with contextlib.ExitStack() as stack:
+        if out is not None:
+            stack.enter_context(output_folder(out, "shoal-eval"))
+        return _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress)
+
+
+def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress) -> dict[str, Any]:
+    """The one grid loop of both systems (the Ray backend runs the same episodes as tasks)."""
     system = system_of(scenario)
     scenarios, policies = system.resolve(scenario, policy, overrides)
     out_dir = None if out is None else Path(out)
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
     files: list[str] = []
     per_episode: list[dict[str, Any]] = []
     total = len(scenarios) * len(policies) * episodes
@@ -130,7 +158,11 @@ def run(
                     print(f"[{done}/{total}] {sc.name} {pname} seed={seed + e}: {system.describe(entry)} "
                           f"({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
                 if want_plot:
-                    files += system.plot(rec, sc, pname, out_dir)
+                    try:
+                        files += system.plot(rec, sc, pname, out_dir)
+                    except OSError as exc:  # a full disk costs the figure, not the episodes
+                        print(f"shoal-eval: warning: the plots of {sc.name} x {pname} were not written: {exc}",
+                              file=sys.stderr, flush=True)  # fmt: skip
     return assemble_results(
         scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files, system
     )  # fmt: skip
@@ -223,14 +255,16 @@ def results_document(
 
 
 def write_result_files(results: dict[str, Any], out_dir: Path) -> None:
-    """Write ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``,
-    each atomically, and list them first in ``results["files"]`` (before the plots)."""
+    """Publish ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``
+    as one set (:func:`~.results_io.publish_result_set`: ``results.json`` last, with the
+    SHA-256 of the CSVs under ``sha256``), and list them first in ``results["files"]``
+    (before the plots). On an ``OSError`` the previous set is left intact and
+    :class:`~.results_io.ResultsNotWritten` says where the computed episodes were saved."""
     names = ("results.json", "results.csv", "episodes.csv")
     results["files"] = [str(out_dir / n) for n in names] + list(results["files"])
-    _write_atomic(out_dir / "results.csv", _csv_text(_jsonable(results["rows"])))
-    _write_atomic(out_dir / "episodes.csv", _csv_text(_jsonable(results["episodes"])))
-    text = json.dumps(_jsonable(results), indent=2, allow_nan=False)
-    _write_atomic(out_dir / "results.json", text + "\n")
+    csvs = {"results.csv": _csv_text(_jsonable(results["rows"])),
+            "episodes.csv": _csv_text(_jsonable(results["episodes"]))}  # fmt: skip
+    publish_result_set(out_dir, results, csvs, lambda r: json.dumps(_jsonable(r), indent=2, allow_nan=False) + "\n")
 
 
 def format_rows(
@@ -246,7 +280,7 @@ def format_rows(
         for key, _, fmt in columns:
             m, ci = row[f"{key}_mean"], row[f"{key}_ci95"]
             if m is None or (isinstance(m, float) and math.isnan(m)):
-                cells.append("nan")
+                cells.append("n/a")  # undefined for this row (e.g. max_dV of a policy without a Lyapunov function)
             elif ci is None or (isinstance(ci, float) and math.isnan(ci)) or (hide_zero_ci and ci == 0):
                 cells.append(format(m, fmt))
             else:
@@ -265,6 +299,10 @@ def format_table(results: dict[str, Any]) -> str:
     return format_rows(results["rows"], system.columns, hide_zero_ci=system.name != "auv")
 
 
+def _listing() -> str:
+    return "\n".join(line for system in SYSTEMS.values() for line in system.listing())
+
+
 def _parse_sets(items: Sequence[str]) -> dict[str, str]:
     out: dict[str, str] = {}
     for item in items:
@@ -273,35 +311,6 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
             raise ValueError(f"--set: expected key=value, got {item!r}")
         out[key.strip()] = value.strip()
     return out
-
-
-#: Disturbance fields of a scenario and their nominal values (shown by ``--list``).
-_DISTURBANCES: dict[str, Any] = {
-    "model_mismatch": 0.0,
-    "current": "none",
-    "saturation": False,
-    "sensor_noise": 0.0,
-    "thruster_fault": "none",
-    "initial_position_noise": 0.0,
-}
-
-
-def _listing() -> str:
-    lines = ["scenarios:"]
-    for name in list_scenarios():
-        sc = SCENARIOS[name]
-        dist = {k: getattr(sc, k) for k in _DISTURBANCES if getattr(sc, k) != _DISTURBANCES[k]}
-        extra = f" [disturbances: {', '.join(f'{k}={v}' for k, v in dist.items())}]" if dist else ""
-        lines.append(f"  {name}: {sc.description}{extra}")
-    lines.append("policies:")
-    lines.append("  adaptive: adaptive union-of-boundaries law of Ismail 2012 [A 19]-[A 25]")
-    lines.append("  pd: PD toward the slot with nominal restoring-force compensation")
-    lines.append("  oracle: computed-torque slot tracking with the plant's true parameters")
-    lines.append("  zero: no force")
-    lines.append("  residual-ppo, sb3:RUN_DIR: trained SB3 policies (train extra)")
-    lines.append("  rllib:CHECKPOINT: an RLlib shoal-train run folder or checkpoint (ray extra)")
-    lines += uvms_rollout.listing()
-    return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -328,6 +337,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "started for the run)")  # fmt: skip
     parser.add_argument("--num-cpus", type=int, help="CPUs of the local Ray started for --backend ray "
                         "(default: all)")  # fmt: skip
+    parser.add_argument("--trust-pickle", action="store_true", help="allow reading the pickled *vecnormalize.pkl "
+                        "of sb3: folders written by an older shoal (pickles can run code; convert them once with "
+                        "python -m shoal.baselines.sb3_files instead)")  # fmt: skip
+    parser.add_argument("--trust-checkpoint", action="store_true", help="allow loading rllib: checkpoints, which "
+                        "RLlib reads with pickle (they can run code): only for checkpoints you trust")  # fmt: skip
     args = parser.parse_args(None if argv is None else list(argv))
     if args.list:
         print(_listing())
@@ -347,14 +361,27 @@ def main(argv: Sequence[str] | None = None) -> int:
             plots=not args.no_plots,
             progress=not args.quiet,
         )
-        if args.backend == "ray":
-            from .ray_backend import run as run_ray
+        trust = [k for k in TRUST_KINDS if getattr(args, f"trust_{k}")]
+        with trusting(*trust):
+            if args.backend == "ray":
+                from .ray_backend import run as run_ray
 
-            results = run_ray(**kwargs, address=args.address, num_cpus=args.num_cpus)
-        else:
-            results = run(**kwargs)
-    except (ValueError, ImportError) as exc:
+                results = run_ray(**kwargs, address=args.address, num_cpus=args.num_cpus)
+            else:
+                results = run(**kwargs)
+    except (ValueError, ImportError) as exc:  # bad input (OutputFolderError, UntrustedFile included)
         parser.error(str(exc))
+    except ResultsNotWritten as exc:  # the numbers were computed: show them, then say what was not saved
+        print(format_table(exc.results))
+        print(f"shoal-eval: error: {exc}", file=sys.stderr)
+        return 1
+    except FolderLocked as exc:
+        print(f"shoal-eval: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"shoal-eval: interrupted; no result files were written to {args.out} (figures of finished pairs "
+              "may be there; a Ray run keeps its finished tasks under OUT/tasks)", file=sys.stderr)  # fmt: skip
+        return 130
     except RuntimeError as exc:  # GridError of the Ray backend: some tasks failed, the others are kept
         if args.backend != "ray":
             raise
