@@ -63,7 +63,7 @@ def test_controller_keywords():
 
 
 def test_uvms_eval_override():
-    from shoal.baselines.uvms_eval import _split_overrides
+    from shoal.envs.uvms_registry import _split_overrides
 
     with pytest.raises(TypeError, match="unexpected keyword argument 'warp'"):
         _split_overrides("uvms-sim1", {"warp": 1})
