@@ -66,6 +66,29 @@ class Controller(ABC):
     def compute(self, state: VehicleState, reference: PoseReference, t: float) -> Array:
         """The control law proper; ``tau (..., 6)``."""
 
+    def batched_arrays(self) -> dict[str, Array]:
+        """Copies of the controller's per-environment arrays (attributes whose leading
+        axes are the reset batch shape, e.g. adaptive estimates ``(B, N, k)``), for
+        :meth:`restore_envs`."""
+        shape = self._batch_shape
+        if shape is None:
+            return {}
+        n = len(shape)
+        return {
+            name: value.copy()
+            for name, value in vars(self).items()
+            if isinstance(value, np.ndarray) and value.shape[:n] == shape
+        }
+
+    def restore_envs(self, saved: dict[str, Array], keep: NDArray[np.bool_]) -> None:
+        """Put back the rows ``keep (B,)`` of arrays saved by :meth:`batched_arrays`
+        (a call meant for some environments only leaves the others' state as it was)."""
+        for name, old in saved.items():
+            new = np.array(getattr(self, name), copy=True)
+            if new.shape == old.shape:
+                new[keep] = old[keep]
+                setattr(self, name, new)
+
     def get_state(self) -> dict[str, Any]:
         """Internal state (adaptive estimates) for checkpointing; empty for static laws."""
         return {}

@@ -172,13 +172,16 @@ class MultiAUVWorld:
         ref = self.reference()
         return self.task.evaluate(state.position, state.euler, ref.position, ref.euler)
 
-    def measure(self) -> VehicleState:
-        """The state as the controller sees it (with sensor noise if the scenario has it)."""
+    def measure(self, env_ids: list[int] | None = None) -> VehicleState:
+        """The state as the controller sees it (with sensor noise if the scenario has it).
+
+        With ``env_ids`` only those environments are measured (their generators advance);
+        the other rows hold the true state and their generators are untouched."""
         if self.scenario.sensor_noise <= 0:
             return self.state
         s = self.scenario.sensor_noise
         data = self.state.data.copy()
-        for b in range(self.n_envs):
+        for b in range(self.n_envs) if env_ids is None else env_ids:
             rng = self.rngs[b]
             noise = rng.standard_normal((self.n_vehicles, 13))
             data[b, :, 0:3] += s * SENSOR_NOISE_STD["position"] * noise[:, 0:3]

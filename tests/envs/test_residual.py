@@ -40,7 +40,7 @@ def test_zero_action_reproduces_controller(name, scenario):
     zero = {a: np.zeros(6, np.float32) for a in env.possible_agents}
     assert np.array_equal(env.world.state.data, ref_states[0])
     for k in range(STEPS):
-        assert np.array_equal(core._tau_c, ref_forces[k])
+        assert np.array_equal(core.controller_force, ref_forces[k])
         env.step(zero)
         assert np.array_equal(env.world.state.data, ref_states[k + 1]), k
 
@@ -60,7 +60,7 @@ def test_residual_action_adds_scaled_force():
     # Without saturation the applied force is tau_c + scale * a * tau_max.
     env = union_boundary_v0.parallel_env(residual=True, residual_scale=0.25)
     env.reset(seed=0)
-    tau_c = env.core._tau_c.copy()
+    tau_c = env.core.controller_force.copy()
     a = np.array([0.5, -0.2, 0.1, 0.0, 0.3, -1.0], np.float32)
     captured = {}
     step = env.world.step
