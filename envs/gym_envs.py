@@ -9,7 +9,9 @@
   (its initial position and slot: the sphere top) alone; observation ``(obs_dim,)``,
   action ``(6,)``.
 
-Both accept the same keyword arguments as
+``info_level="numeric"``: the info holds fixed numeric entries only, the same keys at reset
+and every step (floats averaged over the vehicles, counts summed;
+:func:`~shoal.envs.infos.numeric_keys`). Both accept the same keyword arguments as
 :class:`~shoal.envs.union_boundary_v0.UnionBoundaryEnv` (reward options, ``residual``,
 scenario overrides, ...). Registered ids (see :mod:`.registration`):
 ``shoal/UnionBoundary-v0``, ``shoal/UnionBoundaryResidual-v0``, ``shoal/RegionTracking-v0``,
@@ -24,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .infos import check_info_level, numeric_infos, numeric_reset_info
 from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario, get_scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
@@ -54,6 +57,8 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
 
     def __init__(self, scenario: str | Scenario, render_mode: str | None, kwargs: dict[str, Any]) -> None:
+        kwargs = dict(kwargs)
+        self.info_level = check_info_level(kwargs.pop("info_level", "full"))
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
@@ -80,6 +85,8 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
         self._render_reset()
         if self.render_mode == "human":
             self.render()
+        if self.info_level == "numeric":
+            return obs[0].reshape(-1), numeric_reset_info(self.core.info_keys, 0, numpy=True)
         return obs[0].reshape(-1), {"termination_reason": "", "steps": 0}
 
     def step(self, action: Any):
@@ -92,6 +99,10 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
             raise ValueError(f"action: expected shape {(n * 6,)}, got {a.shape}")
         out = self.core.step(a.reshape(1, n, 6))
         reward = float(out.reward[0].mean())
+        self._render_step()
+        obs, term, trunc = out.obs[0].reshape(-1), bool(out.terminated[0]), bool(out.truncated[0])
+        if self.info_level == "numeric":
+            return obs, reward, term, trunc, numeric_infos(out, self.core.info_keys, mean=True)[0][0]
         info = {
             "reward_terms": {k: float(v[0].mean()) for k, v in out.reward_terms.items()},
             "union_potential": out.union_potential[0].copy(),
@@ -100,9 +111,9 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
             "clipped_actions": int(out.clipped_actions[0].sum()),
             "termination_reason": out.termination_reason[0],
             "steps": int(out.steps[0]),
+            **{k: v[0].copy() for k, v in out.extra.items()},
         }
-        self._render_step()
-        return out.obs[0].reshape(-1), reward, bool(out.terminated[0]), bool(out.truncated[0]), info
+        return obs, reward, term, trunc, info
 
 
 class UnionBoundaryGymEnv(_CoreGymEnv):
@@ -129,6 +140,7 @@ class RegionTrackingGymEnv(_CoreGymEnv):
         vehicle: int = 3,
         **kwargs: Any,
     ):
+        info_level = kwargs.pop("info_level", "full")
         core_kwargs, overrides = split_kwargs(kwargs)
         single = single_vehicle_scenario(scenario, vehicle, **overrides)
-        super().__init__(single, render_mode, core_kwargs)
+        super().__init__(single, render_mode, {**core_kwargs, "info_level": info_level})

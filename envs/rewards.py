@@ -52,6 +52,12 @@ class RewardTerms:
         if not (math.isfinite(self.p0) and self.p0 > 0):
             raise ValueError(f"p0: must be positive and finite, got {self.p0}")
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the terms, in the order :meth:`terms` returns them."""
+        first = "shaping" if self.kind == "shaped" else "potential"
+        return (first, "on_boundary", "effort", "collision")
+
     def potential(self, union: Array) -> Array:
         """``Phi = -log(1 + P_T / p0)`` ``(B, N)`` of the raw union potential."""
         return -np.log1p(union / self.p0)

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from .episode_end import EpisodeEnd
 from .frontend import CORE_KWARGS, split_kwargs, world_seed
-from .infos import StepOutput
+from .infos import StepOutput, numeric_keys, numeric_reset_info
 from .observation import ObservationBuilder, ObservationInputs, ObservationLayout, nearest_neighbours
 from .physics.state import VehicleState
 from .rewards import REWARDS, RewardTerms
@@ -136,6 +136,7 @@ class UnionBoundaryCore:
         self.obs_dim = self.observations.dim
         self.obs_low, self.obs_high = self.observations.low, self.observations.high
 
+        self._extra_keys: tuple[str, ...] = ()
         self._started = False
         self._done = np.ones(self.n_envs, dtype=bool)
         self._phi = np.zeros(self.batch_shape)
@@ -368,8 +369,16 @@ class UnionBoundaryCore:
             steps=w.steps.copy(),
         )
 
-    def reset_info(self, b: int, i: int) -> dict[str, Any]:
-        """Info of vehicle ``i`` of environment ``b`` right after a reset."""
+    @property
+    def info_keys(self) -> tuple[str, ...]:
+        """Keys of the ``"numeric"`` info level (:func:`~.infos.numeric_keys`)."""
+        return numeric_keys(self.rewards.names, self._extra_keys)
+
+    def reset_info(self, b: int, i: int, level: str = "full") -> dict[str, Any]:
+        """Info of vehicle ``i`` of environment ``b`` right after a reset (``level``
+        ``"full"`` or ``"numeric"``)."""
+        if level == "numeric":
+            return numeric_reset_info(self.info_keys, int(self.world.steps[b]))
         return {"termination_reason": "", "steps": int(self.world.steps[b])}
 
     def state(self, b: int = 0) -> NDArray[np.float32]:

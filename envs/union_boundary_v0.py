@@ -20,7 +20,10 @@ arguments that are not the env's own are scenario overrides (``duration=10.0``,
 
 Per-agent infos: ``reward_terms`` (they sum to the reward), ``union_potential`` (raw
 ``P_T``), ``on_boundary``, ``collisions``, ``clipped_actions`` (action components
-outside ``[-1, 1]`` clipped this step), ``termination_reason`` and ``steps``.
+outside ``[-1, 1]`` clipped this step), ``termination_reason`` and ``steps``. With
+``info_level="numeric"`` the infos hold only fixed numeric entries with the same keys at
+reset and at every step (:func:`~shoal.envs.infos.numeric_keys`), which TorchRL's
+``PettingZooWrapper`` needs.
 Bad input raises ``ValueError`` naming the agent (non-finite action, wrong shape,
 missing or unknown agent key); stepping after the episode ended raises ``RuntimeError``.
 """
@@ -36,6 +39,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from .infos import check_info_level, numeric_infos
 from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
@@ -56,6 +60,9 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
         residual_scale: residual action scale (fraction of ``tau_max``).
         terminate_on_collision: end the episode on a collision.
         max_cycles: horizon in steps (default ``scenario.max_steps``).
+        info_level: ``"full"`` (the infos of the module docstring) or ``"numeric"``
+            (fixed numeric entries only, the same keys at reset and every step, for
+            clients such as TorchRL; :func:`~shoal.envs.infos.numeric_keys`).
         **kwargs: reward parameters of the core (``gamma``, ``p0``, ``on_boundary_bonus``,
             ``effort_weight``, ``collision_penalty``, ``max_offset``, ``n_neighbours``);
             anything else is a scenario override.
@@ -79,8 +86,10 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
         residual_scale: float = 0.3,
         terminate_on_collision: bool = False,
         max_cycles: int | None = None,
+        info_level: str = "full",
         **kwargs: Any,
     ) -> None:
+        self.info_level = check_info_level(info_level)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}"
@@ -163,7 +172,7 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
         if self.render_mode == "human":
             self.render()
         observations = {a: obs[0, i] for i, a in enumerate(self.agents)}
-        infos = {a: self.core.reset_info(0, i) for i, a in enumerate(self.agents)}
+        infos = {a: self.core.reset_info(0, i, self.info_level) for i, a in enumerate(self.agents)}
         return observations, infos
 
     def step(self, actions: dict[str, Any]):
@@ -190,7 +199,10 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
             raise ValueError(f"action for agent {agent}: contains non-finite values {batch[0, self._index[agent]]}")
         out = self.core.step(batch)
         agents = self.agents  # all agents act until the episode ends, in index order
-        obs, reward, per_agent = out.obs[0], out.reward[0].tolist(), out.agent_infos()[0]
+        obs, reward = out.obs[0], out.reward[0].tolist()
+        per_agent = (
+            numeric_infos(out, self.core.info_keys)[0] if self.info_level == "numeric" else out.agent_infos()[0]
+        )
         observations = {a: obs[i] for i, a in enumerate(agents)}
         rewards = dict(zip(agents, reward, strict=True))
         terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])

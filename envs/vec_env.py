@@ -31,6 +31,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
+from .infos import check_info_level, numeric_infos
 from .rendering import UnionBoundaryRenderer
 from .tasks.scenarios import Scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs
@@ -45,7 +46,8 @@ class UnionBoundaryVecEnv(VecEnv):
         n_envs: number of environments ``B``.
         scenario: scenario name or :class:`Scenario`.
         render_mode: ``None`` or ``"rgb_array"`` (renders environment 0).
-        info_level: ``"full"`` (every slot's info is the ParallelEnv agent's info) or
+        info_level: ``"full"`` (every slot's info is the ParallelEnv agent's info),
+            ``"numeric"`` (the ParallelEnv's ``info_level="numeric"`` dicts) or
             ``"minimal"`` (empty dicts except the auto-reset keys; faster for large ``B``).
         **kwargs: the :class:`~shoal.envs.union_boundary_v0.UnionBoundaryEnv` options
             (``reward``, ``team_reward``, ``residual``, ..., scenario overrides).
@@ -61,9 +63,7 @@ class UnionBoundaryVecEnv(VecEnv):
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
-        if info_level not in ("full", "minimal"):
-            raise ValueError(f"info_level: expected 'full' or 'minimal', got {info_level!r}")
-        self.info_level = info_level
+        self.info_level = check_info_level(info_level, ("full", "numeric", "minimal"))
         core_kwargs, overrides = split_kwargs(kwargs)
         self.core = UnionBoundaryCore(scenario, n_envs, overrides, **core_kwargs)
         self.scenario = self.core.scenario
@@ -97,7 +97,10 @@ class UnionBoundaryVecEnv(VecEnv):
         self._env_seeds = None
         self._reset_seeds()
         self._reset_options()
-        self.reset_infos = [self.core.reset_info(b, i) for b in range(self.n_envs) for i in range(self.n_vehicles)]
+        level = "numeric" if self.info_level == "numeric" else "full"
+        self.reset_infos = [
+            self.core.reset_info(b, i, level) for b in range(self.n_envs) for i in range(self.n_vehicles)
+        ]
         if self._renderer is not None:
             self._renderer.reset()
         return obs.reshape(self.num_envs, -1)
@@ -121,6 +124,8 @@ class UnionBoundaryVecEnv(VecEnv):
         n = self.n_vehicles
         if self.info_level == "full":
             infos = [info for env_infos in out.agent_infos() for info in env_infos]
+        elif self.info_level == "numeric":
+            infos = [info for env_infos in numeric_infos(out, self.core.info_keys) for info in env_infos]
         else:
             infos = [{} for _ in range(self.num_envs)]
         done_ids = np.flatnonzero(done_env).tolist()
@@ -131,13 +136,14 @@ class UnionBoundaryVecEnv(VecEnv):
                 info["terminal_observation"] = out.obs[b, i]
                 info["TimeLimit.truncated"] = time_limit
         if done_ids:
+            level = "numeric" if self.info_level == "numeric" else "full"
             new = self.core.reset_envs(done_ids)
             obs = obs.copy()
             for b in done_ids:
                 rows = slice(b * self.n_vehicles, (b + 1) * self.n_vehicles)
                 obs[rows] = new[b]
                 for i in range(self.n_vehicles):
-                    self.reset_infos[b * self.n_vehicles + i] = self.core.reset_info(b, i)
+                    self.reset_infos[b * self.n_vehicles + i] = self.core.reset_info(b, i, level)
             if self._renderer is not None and 0 in done_ids:
                 self._renderer.reset()
         elif self._renderer is not None:

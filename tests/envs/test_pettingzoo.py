@@ -92,7 +92,9 @@ def test_observation_fields():
         assert np.isclose(np.linalg.norm(direction), 1.0, atol=1e-5) or not direction.any()
         assert o[s["time_fraction"]][0] == 0.0
         np.testing.assert_allclose(o[s["target_velocity"]], world.scenario.reference_velocity, atol=1e-7)
-        np.testing.assert_allclose(o[s["controller_force"]], core.controller_force[0, i] / core.tau_max, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(
+            o[s["controller_force"]], core.controller_force[0, i] / core.tau_max, rtol=1e-5, atol=1e-6
+        )
     obs, *_ = env.step({a: np.zeros(6, np.float32) for a in env.agents})
     assert obs["auv_0"][s["time_fraction"]][0] == pytest.approx(1 / core.horizon)
 
