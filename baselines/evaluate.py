@@ -66,6 +66,9 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("peak_force", "peak_tau", ".3g"),
     ("min_separation", "min_sep[m]", ".3f"),
     ("collision_steps", "collisions", ".3g"),
+    ("obstacle_collision_steps", "obst_coll", ".3g"),
+    ("filter_active_fraction", "filt_on", ".3f"),
+    ("filter_change_max", "filt_dtau[N]", ".3g"),
     ("max_lyapunov_increase", "max_dV", ".2g"),
 )
 

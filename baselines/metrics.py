@@ -19,7 +19,11 @@ An *episode record* is a mapping of time series sampled at the control instants
 ``euler (T, N, 3)`` (optional)
     attitude (rad); the reference attitude is level and north-facing (zero);
 ``dt`` (optional)
-    the control period (s); inferred from ``t`` otherwise.
+    the control period (s); inferred from ``t`` otherwise;
+``obstacle_distance (T,)`` (optional)
+    smallest vehicle-centre-to-obstacle-surface distance (m);
+``filter_active (T, N)``, ``filter_change (T, N)`` (optional)
+    whether the safety filter changed each vehicle's force, and by how much (N, N m).
 
 Time integrals use the left rectangle rule ``sum_k f(t_k) dt_k``, which is exact for the
 zero-order-hold force the plant receives. All metrics are floats (``nan`` where
@@ -44,6 +48,12 @@ Metrics (units in brackets):
 * ``min_separation`` [m]: the smallest pairwise centre distance in the episode;
 * ``collision_steps`` [count]: samples with some pair closer than ``safety_distance``;
   ``collided`` [bool]: whether there is any;
+* ``obstacle_collision_steps`` [count]: samples with some vehicle closer to an obstacle's
+  surface than the hull radius ``safety_distance / 2``; ``min_obstacle_distance`` [m]:
+  the smallest vehicle-to-surface distance (both ``nan`` without obstacles);
+* ``filter_active_fraction`` [1]: fraction of vehicle-samples where the safety filter
+  changed the force; ``filter_change_mean``, ``filter_change_max`` [N]: mean over all
+  vehicle-samples and largest ``|tau - tau_demanded|`` (all ``nan`` without a filter);
 * ``max_lyapunov_increase`` [J-like units of V]: ``max_k (V_{k+1} - V_k)``; ``<= 0`` up to
   round-off when ``V`` is non-increasing; ``nan`` without ``V``;
 * ``max_attitude_error`` [rad]: largest wrapped Euler-angle error ``|phi|, |theta|, |psi|``
@@ -79,6 +89,11 @@ METRICS: dict[str, str] = {
     "min_separation": "m",
     "collision_steps": "count",
     "collided": "bool",
+    "obstacle_collision_steps": "count",
+    "min_obstacle_distance": "m",
+    "filter_active_fraction": "1",
+    "filter_change_mean": "N",
+    "filter_change_max": "N",
     "max_lyapunov_increase": "V",
     "max_attitude_error": "rad",
 }
@@ -172,8 +187,31 @@ def episode_metrics(record: Mapping[str, Any], settle_tolerance: float, safety_d
         "min_separation": float(np.min(sep)),
         "collision_steps": collisions,
         "collided": collisions > 0,
+        **safety_metrics(record, safety_distance / 2),
         "max_lyapunov_increase": max_increase(record.get("V")),
         "max_attitude_error": att,
+    }
+
+
+def safety_metrics(record: Mapping[str, Any], hull_radius: float) -> dict[str, float]:
+    """Obstacle and safety-filter metrics of one record (``nan`` where the record has no
+    obstacles or no filter; see the module docstring)."""
+    nan = math.nan
+    out = {k: nan for k in ("obstacle_collision_steps", "min_obstacle_distance")}
+    dist = record.get("obstacle_distance")
+    if dist is not None:
+        dist = np.asarray(dist, dtype=float)
+        out = {"obstacle_collision_steps": int(np.count_nonzero(dist < hull_radius)),
+               "min_obstacle_distance": float(np.min(dist))}  # fmt: skip
+    active, change = record.get("filter_active"), record.get("filter_change")
+    if active is None or change is None:
+        return {**out, "filter_active_fraction": nan, "filter_change_mean": nan, "filter_change_max": nan}
+    change = np.asarray(change, dtype=float)
+    return {
+        **out,
+        "filter_active_fraction": float(np.mean(np.asarray(active, dtype=float))),
+        "filter_change_mean": float(np.mean(change)),
+        "filter_change_max": float(np.max(change)),
     }
 
 

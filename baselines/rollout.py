@@ -107,7 +107,12 @@ def rollout(
     ``t (T,)``, ``union (T, N)`` (raw ``P_T``), ``potential (T, N)`` (``P``),
     ``position (T, N, 3)``, ``euler (T, N, 3)``, ``tau (T, N, 6)`` (applied),
     ``min_separation (T,)``, ``V (T,)`` or ``None`` (the adaptive law's [A 27], true
-    model), and with ``record=True`` also ``tau_demanded (T, N, 6)``,
+    model), ``obstacle_distance (T,)`` (smallest vehicle-to-obstacle-surface distance, m)
+    or ``None`` without obstacles, ``filter_active (T, N)``, ``filter_change (T, N)``
+    (``|tau - tau_demanded|`` of the safety filter, N) and ``filter_infeasible (T, N)``
+    or ``None`` without a filter (the world filters the policy's force, on the measured
+    state the policy saw, when the scenario has ``safety_filter="cbf"``); and with
+    ``record=True`` also ``tau_demanded (T, N, 6)``,
     ``reference_position (T, 3)``, ``theta_hat (T, N, k)`` or ``None``,
     ``final_position (N, 3)`` and ``final_reference (3,)`` (after the last step).
     """
@@ -121,6 +126,7 @@ def rollout(
     ctrl, name = make_policy(policy, scenario, world, seed)
 
     keys = ["t", "union", "potential", "position", "euler", "tau", "min_separation", "V"]
+    keys += ["obstacle_distance", "filter_active", "filter_change", "filter_infeasible"]
     if record:
         keys += ["tau_demanded", "reference_position", "theta_hat"]
     series: dict[str, list] = {k: [] for k in keys}
@@ -139,7 +145,11 @@ def rollout(
         series["position"].append(world.state.position[0].copy())
         series["euler"].append(world.state.euler[0].copy())
         series["min_separation"].append(float(np.min(world.separations()[0])))
-        tau = np.asarray(ctrl(world.measure(), ref, world.time), dtype=float)
+        geometry = world.obstacle_geometry()
+        if geometry is not None:
+            series["obstacle_distance"].append(float(np.min(geometry.distance[0])))
+        measured = world.measure()
+        tau = np.asarray(ctrl(measured, ref, world.time), dtype=float)
         if _has_lyapunov(ctrl):
             d = ctrl.diagnostics
             v = lyapunov_value(
@@ -153,8 +163,12 @@ def rollout(
             th = getattr(ctrl, "diagnostics", {}).get("theta_hat")
             if th is not None:
                 series["theta_hat"].append(np.asarray(th)[0].copy())
-        result = world.step(tau)
+        result = world.step(tau, measured)
         series["tau"].append(result.tau_applied[0])
+        if result.filtered is not None:
+            series["filter_active"].append(result.filtered.active[0])
+            series["filter_change"].append(result.filtered.change[0])
+            series["filter_infeasible"].append(result.filtered.infeasible[0])
 
     out: dict[str, Any] = {
         "scenario": scenario.name,
@@ -163,6 +177,7 @@ def rollout(
         "dt": scenario.dt,
         "settle_tolerance": scenario.settle_tolerance,
         "safety_distance": scenario.safety_distance,
+        "hull_radius": scenario.safety_distance / 2,
         "n_steps": len(series["t"]),
         "diverged": diverged,
     }

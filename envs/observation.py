@@ -27,6 +27,9 @@ field                 size  meaning
                             divided by ``tau_max`` per axis
 ``obstacle_offset``   3     (scenarios with obstacles only) offset from the vehicle centre
                             to the nearest point of the nearest obstacle's surface (m, NED)
+``neighbour_age``     k     (imperfect acoustic links only) age of what is known of each
+                            neighbour shown (s); the neighbours are then the last received
+                            values (:mod:`.links`), nearest by that estimate
 ====================  ====  ==============================================================
 
 Every field is clipped to the finite bounds of the observation space: ``slot_offset`` to
@@ -55,6 +58,8 @@ BIG_POTENTIAL = 1e12
 #: controller force; observations beyond the bounds are clipped.
 VELOCITY_LIMIT = 20.0
 CONTROLLER_LIMIT = 100.0
+#: Observation bound of the age of neighbour information (s).
+AGE_LIMIT = 1000.0
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,7 @@ class ObservationLayout:
         obstacles: include ``obstacle_offset``.
         max_offset: bound of ``slot_offset`` (m).
         max_slot: largest ``|slot|`` component (m), for the relative-position bound.
+        links: include ``neighbour_age`` (imperfect links).
     """
 
     n_boundaries: int
@@ -76,6 +82,7 @@ class ObservationLayout:
     obstacles: bool
     max_offset: float
     max_slot: float
+    links: bool = False
 
     @property
     def fields(self) -> tuple[tuple[str, int], ...]:
@@ -95,6 +102,8 @@ class ObservationLayout:
             out.append(("controller_force", 6))
         if self.obstacles:
             out.append(("obstacle_offset", 3))
+        if self.links:
+            out.append(("neighbour_age", self.n_neighbours))
         return tuple(out)
 
     @property
@@ -131,6 +140,7 @@ class ObservationLayout:
             "time_fraction": (0.0, 1.0),
             "controller_force": (-CONTROLLER_LIMIT, CONTROLLER_LIMIT),
             "obstacle_offset": (-rel_pos, rel_pos),
+            "neighbour_age": (0.0, AGE_LIMIT),
         }
         slices = self.slices
         low = np.zeros(self.dim, dtype=np.float32)
@@ -165,6 +175,37 @@ def nearest_neighbours(state: VehicleState, k: int) -> Array:
     return np.take(pv.reshape(-1, 6), flat, axis=0) - pv[:, :, None, :]
 
 
+def estimated_neighbours(state: VehicleState, estimate, k: int) -> tuple[Array, Array]:
+    """Relative ``[position, NED velocity]`` ``(B, N, k, 6)`` of the ``k`` nearest others
+    as the links report them (:class:`~shoal.controllers.safety_filter.NeighbourEstimate`:
+    last received values), nearest first by that estimate, and their ages ``(B, N, k)``."""
+    pv = position_velocity(state)
+    rel = np.concatenate([estimate.position, estimate.velocity], axis=-1) - pv[:, :, None, :]
+    dist = np.sqrt(np.einsum("...i,...i->...", rel[..., :3], rel[..., :3]))
+    dist = np.where(estimate.known, dist, np.inf)
+    order = np.argsort(dist, axis=-1, kind="stable")[..., :k]
+    neigh = np.take_along_axis(rel, order[..., None], axis=2)
+    return neigh, np.take_along_axis(np.asarray(estimate.age), order, axis=2)
+
+
+def neighbour_view(state: VehicleState, estimate, k: int) -> tuple[Array | None, Array | None]:
+    """``(neighbours, ages)`` shown to each vehicle: :func:`nearest_neighbours` (ages
+    ``None``) with exact knowledge (``estimate is None``), :func:`estimated_neighbours`
+    through the links; ``(None, None)`` for ``k = 0``."""
+    if k <= 0:
+        return None, None
+    if estimate is None:
+        return nearest_neighbours(state, k), None
+    return estimated_neighbours(state, estimate, k)
+
+
+def nearest_obstacle_offset(geometry) -> Array:
+    """Offset ``(B, N, 3)`` (m, NED) from each vehicle to the nearest point of the nearest
+    obstacle's surface (:class:`~shoal.envs.tasks.obstacles.ObstacleGeometry`)."""
+    nearest = np.argmin(geometry.distance, axis=-1)[..., None, None]
+    return np.take_along_axis(geometry.offset, nearest, axis=2)[:, :, 0]
+
+
 @dataclass(frozen=True)
 class ObservationInputs:
     """What a vehicle's observation is built from, batched ``(B, N, ...)``.
@@ -181,6 +222,7 @@ class ObservationInputs:
     target_velocity: Array
     time_fraction: Array
     neighbours: Array | None = None
+    neighbour_age: Array | None = None
     controller_force: Array | None = None
     obstacle_offset: Array | None = None
 
@@ -224,6 +266,10 @@ class ObservationBuilder:
             out[..., s["controller_force"]] = x.controller_force
         if "obstacle_offset" in s and x.obstacle_offset is not None:
             out[..., s["obstacle_offset"]] = x.obstacle_offset
+        if "neighbour_age" in s and x.neighbour_age is not None:
+            k = x.neighbour_age.shape[-1]
+            start = s["neighbour_age"].start
+            out[..., start : start + k] = x.neighbour_age
         if not x.finite.all():
             out[~x.finite] = 0.0
         out[np.isnan(out)] = 0.0

@@ -37,7 +37,13 @@ from numpy.typing import NDArray
 from .episode_end import EpisodeEnd
 from .frontend import CORE_KWARGS, split_kwargs, world_seed
 from .infos import StepOutput, numeric_keys, numeric_reset_info
-from .observation import ObservationBuilder, ObservationInputs, ObservationLayout, nearest_neighbours
+from .observation import (
+    ObservationBuilder,
+    ObservationInputs,
+    ObservationLayout,
+    nearest_obstacle_offset,
+    neighbour_view,
+)
 from .physics.state import VehicleState
 from .rewards import REWARDS, RewardTerms
 from .task_terms import finite_envs, sanitise, union_terms
@@ -127,8 +133,8 @@ class UnionBoundaryCore:
             self.controller = make_controller(residual_controller, self.scenario, self.world.plant)
 
         layout = ObservationLayout(
-            len(self.scenario.boundaries), self.n_neighbours, self.residual, False,
-            self.episode_end.max_offset, float(np.max(np.abs(self.slots))),
+            len(self.scenario.boundaries), self.n_neighbours, self.residual, self.world.obstacles is not None,
+            self.episode_end.max_offset, float(np.max(np.abs(self.slots))), self.world.links is not None,
         )  # fmt: skip
         self.observations = ObservationBuilder(layout)
         self.obs_fields = layout.fields
@@ -136,7 +142,7 @@ class UnionBoundaryCore:
         self.obs_dim = self.observations.dim
         self.obs_low, self.obs_high = self.observations.low, self.observations.high
 
-        self._extra_keys: tuple[str, ...] = ()
+        self._extra_keys: tuple[str, ...] = ("filter_active", "filter_change") if self.world.safety else ()
         self._started = False
         self._done = np.ones(self.n_envs, dtype=bool)
         self._phi = np.zeros(self.batch_shape)
@@ -145,13 +151,8 @@ class UnionBoundaryCore:
         self._obs = np.zeros((*self.batch_shape, self.obs_dim), dtype=np.float32)
 
     # ------------------------------------------------------------------ properties
-    @property
-    def reward_kind(self) -> str:
-        return self.rewards.kind
-
-    @property
-    def team_reward(self) -> bool:
-        return self.rewards.team
+    reward_kind = property(lambda self: self.rewards.kind)
+    team_reward = property(lambda self: self.rewards.team)
 
     @property
     def max_offset(self) -> float:
@@ -280,6 +281,9 @@ class UnionBoundaryCore:
         st = sanitise(measured)
         ref = self.world.reference()
         k = min(self.n_neighbours, self.n_vehicles - 1)
+        estimate = self.world.links.estimate(self.world.time) if self.world.links is not None else None
+        neighbours, age = neighbour_view(st, estimate, k)
+        geometry = self.world.obstacle_geometry(st)
         return self.observations.build(
             ObservationInputs(
                 state=st,
@@ -288,8 +292,10 @@ class UnionBoundaryCore:
                 union=self._union(measured) if union is None else union,
                 target_velocity=ref.velocity,
                 time_fraction=np.minimum(self.world.steps / self.horizon, 1.0),
-                neighbours=nearest_neighbours(st, k) if k > 0 else None,
+                neighbours=neighbours,
+                neighbour_age=age,
                 controller_force=self._tau_c / self.tau_max if self.residual else None,
+                obstacle_offset=None if geometry is None else nearest_obstacle_offset(geometry),
             )
         )
 
@@ -332,7 +338,8 @@ class UnionBoundaryCore:
         if outside.any():
             a = np.clip(a, -1.0, 1.0)
         w = self.world
-        w.step(self.force_for(a))
+        tau = self.force_for(a)
+        result = w.step(tau) if w.safety is None else w.step(tau, sanitise(VehicleState(self._measured)))
 
         state = w.state
         nonfinite = ~finite_envs(state)
@@ -367,6 +374,9 @@ class UnionBoundaryCore:
             clipped_actions=clipped.astype(np.int64),
             termination_reason=reasons,
             steps=w.steps.copy(),
+            extra={}
+            if result.filtered is None
+            else {"filter_active": result.filtered.active.astype(float), "filter_change": result.filtered.change},
         )
 
     @property

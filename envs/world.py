@@ -8,7 +8,17 @@ the same way (the VecEnv and the evaluation rely on it). Per environment and epi
 * initial positions (the scenario's, plus ``initial_position_noise`` Gaussian jitter);
 * the nominal model given to controllers (``model_mismatch``: each parameter group
   scaled by ``U[1 - m, 1 + m]``, one draw per environment and episode);
-* the Gauss-Markov part of the current; sensor noise on the measurement.
+* the Gauss-Markov part of the current; sensor noise on the measurement;
+* with ``slot_assignment="optimal"``, the vehicles relabelled so that vehicle ``i``
+  starts at the initial position assigned to slot ``i`` by
+  ``scipy.optimize.linear_sum_assignment`` on the squared start-to-slot distances (the
+  vehicles are identical, so this is the optimal vehicle-to-slot assignment);
+* the acoustic links' packet draws (:mod:`.links`).
+
+With ``safety_filter="cbf"`` every force passes the safety filter
+(:mod:`shoal.controllers.safety_filter`) before the thrusters: :meth:`MultiAUVWorld.step`
+filters whatever policy demanded it, on the measured state it is given, with the
+neighbour knowledge of the links and the scenario's obstacles.
 
 The RL envs and the evaluation both step this class; there is no other simulation loop.
 """
@@ -19,7 +29,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
 
+from shoal.controllers.safety_filter import CBFSafetyFilter, FilterResult, NeighbourEstimate, SafetyConfig
+
+from .links import AcousticLinks, perfect
 from .physics.current import (
     ConstantCurrent,
     Current,
@@ -31,6 +45,7 @@ from .physics.integrator import advance, check_force
 from .physics.params import VehicleParams, get_vehicle
 from .physics.state import VehicleState
 from .physics.thrusters import ThrusterFault, ThrusterLayout
+from .tasks.obstacles import ObstacleGeometry, Obstacles
 from .tasks.scenarios import Scenario, get_scenario
 from .tasks.task import PoseReference, TaskEvaluation
 
@@ -73,13 +88,28 @@ def plant_for(scenario: Scenario) -> VehicleParams:
     return plant
 
 
+def safety_filter_for(scenario: Scenario, plant: VehicleParams) -> CBFSafetyFilter | None:
+    """The scenario's safety filter (``None`` with ``safety_filter="none"``)."""
+    if scenario.safety_filter == "none":
+        return None
+    accel = scenario.link_accel_bound
+    if accel is None:
+        accel = float(np.max(plant.thrusters.tau_max[:3] / np.diag(plant.mass_matrix)[:3]))
+    config = SafetyConfig(
+        scenario.safety_distance, scenario.safety_margin, scenario.cbf_k1, scenario.cbf_k2, accel, scenario.cbf_solver
+    )
+    return CBFSafetyFilter(plant, config, thruster_limits=scenario.saturation)
+
+
 @dataclass
 class StepResult:
-    """What one world step reports: the force delivered to the plant ``(B, N, 6)`` and
-    the thrust commands after saturation (``None`` without thrusters)."""
+    """What one world step reports: the force delivered to the plant ``(B, N, 6)``, the
+    thrust commands after saturation (``None`` without thrusters) and, with a safety
+    filter, its :class:`~shoal.controllers.safety_filter.FilterResult`."""
 
     tau_applied: Array
     thrust: Array | None
+    filtered: FilterResult | None = None
 
 
 class MultiAUVWorld:
@@ -114,6 +144,10 @@ class MultiAUVWorld:
         self._initial = np.asarray(scenario.initial_positions, dtype=float)
         euler0 = scenario.initial_euler or ((0.0, 0.0, 0.0),) * self.n_vehicles
         self._initial_euler = np.asarray(euler0, dtype=float)
+        self.obstacles = Obstacles(scenario.obstacles) if scenario.obstacles else None
+        self.safety = safety_filter_for(scenario, self.plant)
+        self.links = None if perfect(scenario) else AcousticLinks(scenario, self.n_envs)
+        self._slots = np.asarray(scenario.reference_start) + np.asarray(scenario.slots, dtype=float)
         self._started = False
 
     # ------------------------------------------------------------------ episodes
@@ -138,7 +172,11 @@ class MultiAUVWorld:
             pos = self._initial.copy()
             if self.scenario.initial_position_noise > 0:
                 pos = pos + self.scenario.initial_position_noise * rng.standard_normal(pos.shape)
-            data[b] = VehicleState.from_fields(pos, euler=self._initial_euler).data
+            euler = self._initial_euler
+            if self.scenario.slot_assignment == "optimal":
+                order = self.slot_order(pos)
+                pos, euler = pos[order], euler[order]
+            data[b] = VehicleState.from_fields(pos, euler=euler).data
             self.nominal[b] = (
                 self.plant.perturbed(rng, self.scenario.model_mismatch)
                 if self.scenario.model_mismatch > 0
@@ -148,12 +186,23 @@ class MultiAUVWorld:
             self._reference_cache = None
             self.steps[b] = 0
         self.state = VehicleState(data)
+        if self.links is not None:
+            self.links.reset_envs(list(env_ids), [self.rngs[b] for b in env_ids], self.state)
         if self.current is not None:
             if _all or not self._started:
                 self.current.reset([self.rngs[b] for b in range(self.n_envs)], self.batch_shape)
             else:
                 self.current.reset_envs(env_ids, [self.rngs[b] for b in env_ids])
         self._started = True
+
+    def slot_order(self, positions: Array) -> NDArray[np.int_]:
+        """``order[i]``: which of the start ``positions (N, 3)`` vehicle ``i`` (slot ``i``)
+        takes so that the summed squared start-to-slot distance is least."""
+        cost = ((positions[:, None, :] - self._slots[None, :, :]) ** 2).sum(axis=-1)  # [start, slot]
+        starts, slots = linear_sum_assignment(cost)
+        order = np.empty(len(slots), dtype=int)
+        order[slots] = starts
+        return order
 
     # ------------------------------------------------------------------ queries
     def reference(self) -> PoseReference:
@@ -196,6 +245,19 @@ class MultiAUVWorld:
         """Pairwise centre distances ``(B, N, N)`` (m), ``inf`` on the diagonal."""
         return self.state.separations
 
+    def obstacle_geometry(self, state: VehicleState | None = None) -> ObstacleGeometry | None:
+        """Vehicle-obstacle geometry of the true (or given) state; ``None`` without obstacles."""
+        if self.obstacles is None:
+            return None
+        return self.obstacles.geometry((self.state if state is None else state).position, self.time)
+
+    def neighbours(self, measured: VehicleState | None = None) -> NeighbourEstimate:
+        """What each vehicle knows of the others now: through the links, or exactly (of the
+        ``measured`` state, else the true one) when they are perfect."""
+        if self.links is not None:
+            return self.links.estimate(self.time)
+        return NeighbourEstimate.exact(self.state if measured is None else measured)
+
     # ------------------------------------------------------------------ dynamics
     def realise(self, tau: Array) -> StepResult:
         """The force the plant receives for a demanded ``tau (B, N, 6)``: thruster
@@ -209,10 +271,19 @@ class MultiAUVWorld:
             return StepResult(self.fault.apply(u) @ thrusters.allocation.T, u)
         return StepResult(tau, None)
 
-    def step(self, tau: Array) -> StepResult:
-        """Advance every environment by one control period with ``tau`` held (N, N m)."""
+    def step(self, tau: Array, measured: VehicleState | None = None) -> StepResult:
+        """Advance every environment by one control period with ``tau`` held (N, N m).
+
+        With a safety filter, ``tau`` is filtered first, on the ``measured`` state the
+        policy acted on (the true state if not given)."""
         tau = check_force(tau, self.batch_shape)
+        filtered = None
+        if self.safety is not None:
+            seen = self.state if measured is None else measured
+            filtered = self.safety.filter(tau, seen, self.neighbours(seen), self.obstacle_geometry(seen))
+            tau = filtered.tau
         result = self.realise(tau)
+        result.filtered = filtered
         self.state = advance(  # tau checked above, dt by the scenario
             self.plant,
             self.state,
@@ -226,4 +297,6 @@ class MultiAUVWorld:
             self.current.advance(self.dt)
         self.time = self.time + self.dt
         self.steps = self.steps + 1
+        if self.links is not None:
+            self.links.update(self.time, self.steps, self.state)
         return result

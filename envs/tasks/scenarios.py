@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from .obstacles import ObstacleSpec, check_obstacles
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .task import UnionBoundaryTask
 from .trajectories import Line
@@ -77,6 +78,9 @@ class BoundarySpec:
 
 CURRENTS = ("none", "constant", "sinusoid", "gauss-markov", "sinusoid+gauss-markov")
 THRUSTER_FAULTS = ("none", "weakened", "stuck")
+SAFETY_FILTERS = ("none", "cbf")
+CBF_SOLVERS = ("projection", "qp")
+SLOT_ASSIGNMENTS = ("fixed", "optimal")
 
 
 @dataclass(frozen=True)
@@ -95,6 +99,19 @@ class Scenario:
     ``thruster_fault``. ``band_form`` is the form of the slot and attitude band
     functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
     ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
+
+    Safety (:mod:`shoal.controllers.safety_filter`, all off by default): ``safety_filter``
+    (``"none"`` or ``"cbf"``), ``safety_margin`` (m added to ``safety_distance`` and to the
+    hull radius ``safety_distance / 2`` for obstacles), ``cbf_k1``, ``cbf_k2`` (1/s, the
+    class-K gains of the exponential CBF), ``cbf_solver`` (``"projection"`` or ``"qp"``);
+    ``obstacles`` (:class:`~.obstacles.ObstacleSpec`, absolute NED); ``slot_assignment``
+    (``"fixed"`` as in the paper, ``"optimal"``: vehicles relabelled at each reset so that
+    the summed squared distance from start to slot is least). Acoustic links between the
+    vehicles (:mod:`shoal.envs.links`; defaults are perfect): ``link_rate`` (Hz; ``None``:
+    every control step), ``link_latency`` (s), ``link_drop`` (packet-drop probability),
+    ``link_range`` (m; ``None``: unlimited), ``link_accel_bound`` (m/s^2, the bound on a
+    neighbour's acceleration the filter's margin assumes; ``None``: the thrusters' reach
+    ``tau_max / m`` of the vehicle).
     """
 
     name: str
@@ -132,6 +149,18 @@ class Scenario:
     initial_position_noise: float = 0.0
     settle_tolerance: float = 1e-3
     safety_distance: float = 0.6
+    safety_filter: str = "none"
+    safety_margin: float = 0.1
+    cbf_k1: float = 1.0
+    cbf_k2: float = 1.0
+    cbf_solver: str = "projection"
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    slot_assignment: str = "fixed"
+    link_rate: float | None = None
+    link_latency: float = 0.0
+    link_drop: float = 0.0
+    link_range: float | None = None
+    link_accel_bound: float | None = None
     tags: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
@@ -176,6 +205,37 @@ class Scenario:
             raise ValueError(f"scenario.k_v: expected six positive gains, got {g['k_v']}")
         if g["adaptation_gain"] < 0 or not g["max_reference_speed"] > 0:
             raise ValueError("scenario: adaptation_gain >= 0 and max_reference_speed > 0 needed")
+        self._check_safety_fields()
+
+    def _check_safety_fields(self) -> None:
+        """Validate the safety, obstacle, slot-assignment and link fields."""
+        for name, allowed in (
+            ("safety_filter", SAFETY_FILTERS),
+            ("cbf_solver", CBF_SOLVERS),
+            ("slot_assignment", SLOT_ASSIGNMENTS),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"scenario.{name}: unknown {getattr(self, name)!r}; known: {allowed}")
+        for name, positive in (("safety_margin", False), ("cbf_k1", True), ("cbf_k2", True), ("link_latency", False)):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and (v > 0 if positive else v >= 0)):
+                raise ValueError(f"scenario.{name}: must be finite and {'> 0' if positive else '>= 0'}, got {v}")
+        for name in ("link_rate", "link_range", "link_accel_bound"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"scenario.{name}: must be None or positive and finite, got {v}")
+        if not (isinstance(self.link_drop, int | float) and 0 <= self.link_drop < 1):
+            raise ValueError(f"scenario.link_drop: must be in [0, 1), got {self.link_drop}")
+        for k, ob in enumerate(self.obstacles):
+            if not isinstance(ob, ObstacleSpec):
+                raise ValueError(f"scenario.obstacles[{k}]: expected an ObstacleSpec, got {type(ob).__name__}")
+        if self.obstacles:
+            times = np.linspace(0.0, self.duration, 241)
+            ref = np.asarray(self.reference_start) + times[:, None] * np.asarray(self.reference_velocity)
+            paths = ref[:, None, :] + np.asarray(self.slots)[None]
+            check_obstacles(
+                self.obstacles, self.safety_distance / 2, paths, times, np.asarray(self.initial_positions, dtype=float)
+            )
 
     # ------------------------------------------------------------------ derived
     @property
@@ -226,12 +286,12 @@ class Scenario:
         unknown = set(data) - {f.name for f in fields(cls)}
         if unknown:
             raise ValueError(f"Scenario: unknown fields {sorted(unknown)}")
-        if "boundaries" in data:
-            data["boundaries"] = tuple(
-                b if isinstance(b, BoundarySpec) else BoundarySpec(**_tupled(b))
-                for b in data["boundaries"]
-            )
-        return cls(**{k: (v if k == "boundaries" else _tupled(v)) for k, v in data.items()})
+        for key, spec in (("boundaries", BoundarySpec), ("obstacles", ObstacleSpec)):
+            if key in data:
+                if not isinstance(data[key], list | tuple):
+                    raise ValueError(f"scenario.{key}: expected a list, got {type(data[key]).__name__}")
+                data[key] = tuple(_spec(spec, key, k, b) for k, b in enumerate(data[key]))
+        return cls(**{k: (v if k in ("boundaries", "obstacles") else _tupled(v)) for k, v in data.items()})
 
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A validated copy with fields replaced; string values (``--set key=value``) are
@@ -245,6 +305,19 @@ class Scenario:
         data = self.to_dict()
         data.update(parsed)
         return Scenario.from_dict(data)
+
+
+def _spec(cls: type, key: str, k: int, value: Any) -> Any:
+    """``value`` as a ``cls`` (a dict of its fields, or one already); ``ValueError`` naming
+    ``scenario.key[k]`` otherwise."""
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, dict):
+        raise ValueError(f"scenario.{key}[{k}]: expected a mapping of {cls.__name__} fields, got {value!r}")
+    try:
+        return cls(**_tupled(value))
+    except TypeError as exc:
+        raise ValueError(f"scenario.{key}[{k}]: {exc}") from None
 
 
 def _tupled(v: Any) -> Any:
@@ -268,7 +341,9 @@ def _parse_value(key: str, value: Any, current: Any) -> Any:
     try:
         return json.loads(value)
     except json.JSONDecodeError:
-        if current is None or key in ("gains", "current", "thruster_fault", "vehicle", "name"):
+        if current is None or key in (
+            "gains", "current", "thruster_fault", "vehicle", "name", "safety_filter", "cbf_solver", "slot_assignment"
+        ):  # fmt: skip
             return value
         raise ValueError(f"scenario.{key}: cannot parse {value!r}") from None
 
