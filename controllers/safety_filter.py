@@ -93,7 +93,7 @@ SOLVERS = ("projection", "qp")
 #: Constraint slack (N-normalised units) below which a row counts as satisfied.
 TOLERANCE = 1e-9
 #: Largest number of Hildreth sweeps.
-MAX_SWEEPS = 500
+MAX_SWEEPS = 60
 _INACTIVE = -1e30
 
 

@@ -110,8 +110,9 @@ class Scenario:
     vehicles (:mod:`shoal.envs.links`; defaults are perfect): ``link_rate`` (Hz; ``None``:
     every control step), ``link_latency`` (s), ``link_drop`` (packet-drop probability),
     ``link_range`` (m; ``None``: unlimited), ``link_accel_bound`` (m/s^2, the bound on a
-    neighbour's acceleration the filter's margin assumes; ``None``: the thrusters' reach
-    ``tau_max / m`` of the vehicle).
+    neighbour's acceleration that the filter's margin for stale link data assumes; 0.1 by
+    default, an assumption; ``None``: the thrusters' reach ``tau_max / m``, a true bound
+    but so large that with second-old data the vehicles cannot hold adjacent slots).
     """
 
     name: str
@@ -160,7 +161,7 @@ class Scenario:
     link_latency: float = 0.0
     link_drop: float = 0.0
     link_range: float | None = None
-    link_accel_bound: float | None = None
+    link_accel_bound: float | None = 0.1
     tags: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
@@ -404,6 +405,21 @@ _PIPELINE = Scenario(
     tags=("application",),
 )
 
+# Obstacles on the transit paths of ismail2012 (absolute NED; validated against the slots):
+# a pile (vertical cylinder) that vehicles 0 and 1 pass on their way to the slot line, a
+# sphere on vehicle 0's path, and a small sphere that crosses the formation between the
+# slots at z = -0.5 and z = 0.5 (it is at the reference's north position at t = 20 s).
+_ISMAIL2012_OBSTACLES = (
+    ObstacleSpec("cylinder", 0.1, (1.45, -0.5, 0.0)),
+    ObstacleSpec("sphere", 0.12, (1.5, -0.45, -1.3)),
+    ObstacleSpec("sphere", 0.08, (1.45, -2.0, 0.0), (0.05, 0.1, 0.0)),
+)
+# Pipeline supports: pairs of piles either side of the pipe every 1.5 m along it, 1.6 m
+# from its axis (0.6 m outside the lateral slots).
+_PIPELINE_SUPPORTS = tuple(
+    ObstacleSpec("cylinder", 0.15, (x, side * 1.6, 0.0)) for x in (1.0, 2.5, 4.0, 5.5) for side in (-1.0, 1.0)
+)
+
 SCENARIOS: dict[str, Scenario] = {
     "ismail2012": _ISMAIL2012,
     "ismail2012-mismatch": _ISMAIL2012.with_overrides(
@@ -425,6 +441,12 @@ SCENARIOS: dict[str, Scenario] = {
         initial_position_noise=0.1, tags=("paper", "disturbed", "training"),
     ),
     "pipeline-inspection": _PIPELINE,
+    "ismail2012-obstacles": _ISMAIL2012.with_overrides(
+        name="ismail2012-obstacles", obstacles=_ISMAIL2012_OBSTACLES, tags=("paper", "obstacles"),
+    ),
+    "pipeline-inspection-supports": _PIPELINE.with_overrides(
+        name="pipeline-inspection-supports", obstacles=_PIPELINE_SUPPORTS, tags=("application", "obstacles"),
+    ),
 }  # fmt: skip
 
 
