@@ -1,0 +1,166 @@
+"""The CBF safety filter: the barrier condition step by step on random states (checked
+against the plant's own acceleration, not the filter's model), solvers agreeing, the
+thruster limits, a closed-loop rollout, and bit-identical results with the filter off."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from shoal.baselines.rollout import rollout
+from shoal.controllers.safety_filter import CBFSafetyFilter, NeighbourEstimate, SafetyConfig, hildreth, proxqp_solve
+from shoal.envs.physics.integrator import acceleration
+from shoal.envs.physics.state import VehicleState
+from shoal.envs.tasks.obstacles import Obstacles, ObstacleSpec
+from shoal.envs.tasks.scenarios import get_scenario
+from shoal.envs.world import MultiAUVWorld, plant_for
+
+K1, K2 = 1.0, 1.5
+
+
+def random_states(rng: np.random.Generator, b: int, n: int, spread: float = 1.2) -> VehicleState:
+    pos = rng.uniform(-spread, spread, (b, n, 3))
+    euler = rng.uniform(-0.3, 0.3, (b, n, 3))
+    lin = rng.uniform(-0.4, 0.4, (b, n, 3))
+    ang = rng.uniform(-0.2, 0.2, (b, n, 3))
+    return VehicleState.from_fields(pos, euler=euler, velocity=np.concatenate([lin, ang], axis=-1))
+
+
+def ned_acceleration(plant, state: VehicleState, tau: np.ndarray) -> np.ndarray:
+    """``pddot = R (vdot + omega x v)`` from the plant's own dynamics."""
+    nudot = acceleration(plant, state.data, tau)
+    body = nudot[..., :3] + np.cross(state.angular_velocity, state.linear_velocity)
+    return np.einsum("...ij,...j->...i", state.rotation, body)
+
+
+def pair_condition(state, pddot, d) -> np.ndarray:
+    """``hddot + (k1 + k2) hdot + k1 k2 h`` of every pair ``(B, N, N)`` (NaN on the diagonal)."""
+    p = state.position
+    v = np.einsum("bnij,bnj->bni", state.rotation, state.linear_velocity)
+    r = p[:, :, None] - p[:, None]
+    w = v[:, :, None] - v[:, None]
+    a = pddot[:, :, None] - pddot[:, None]
+    dist = np.linalg.norm(r, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = r / dist[..., None]
+        nw = (n * w).sum(-1)
+        hdd = (n * a).sum(-1) + ((w * w).sum(-1) - nw**2) / dist
+        out = hdd + (K1 + K2) * nw + K1 * K2 * (dist - d)
+    n_veh = p.shape[1]
+    out[:, np.arange(n_veh), np.arange(n_veh)] = np.nan
+    return out
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_pair_barrier_condition_holds_on_random_states(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    plant = plant_for(get_scenario("ismail2012"))
+    cfg = SafetyConfig(0.6, 0.1, K1, K2)
+    filt = CBFSafetyFilter(plant, cfg, thruster_limits=False)
+    state = random_states(rng, 64, 4)
+    tau = rng.uniform(-1, 1, (64, 4, 6)) * filt.tau_max
+    out = filt.filter(tau, state, NeighbourEstimate.exact(state), None)
+    ok = ~out.infeasible.any(axis=1)
+    assert ok.mean() > 0.9 and out.active.any()
+    cond = pair_condition(state, ned_acceleration(plant, state, out.tau), 0.7)
+    assert np.nanmin(cond[ok]) >= -1e-6
+    # a vehicle whose nominal force already satisfies its rows is passed through exactly
+    assert np.array_equal(out.tau[~out.active], tau[~out.active])
+    assert np.allclose(out.change, np.linalg.norm(out.tau - tau, axis=-1))
+
+
+def test_obstacle_barrier_condition_holds_for_moving_spheres_and_cylinders() -> None:
+    rng = np.random.default_rng(7)
+    plant = plant_for(get_scenario("ismail2012"))
+    filt = CBFSafetyFilter(plant, SafetyConfig(0.6, 0.1, K1, K2), thruster_limits=False)
+    specs = (ObstacleSpec("sphere", 0.3, (0.2, 0.1, 0.0), (0.1, -0.05, 0.02)), ObstacleSpec("cylinder", 0.2, (-0.6, 0.5, 9.0), (0.0, 0.1, 0.0)))
+    obstacles = Obstacles(specs)
+    state = random_states(rng, 64, 1, spread=1.5)
+    t = rng.uniform(0, 3, 64)
+    geo = obstacles.geometry(state.position, t)
+    tau = rng.uniform(-1, 1, (64, 1, 6)) * filt.tau_max
+    out = filt.filter(tau, state, None, geo)
+    assert out.active.any()
+    pddot = ned_acceleration(plant, state, out.tau)
+    v = np.einsum("bnij,bnj->bni", state.rotation, state.linear_velocity)
+    # independent: finite differences of the surface distance along the motion
+    eps = 1e-5
+    def dist(tt):
+        pos = state.position + v * (tt - t)[:, None, None] + 0.5 * pddot * ((tt - t) ** 2)[:, None, None]
+        return obstacles.geometry(pos, tt).distance
+    h = dist(t) - 0.4
+    hd = (dist(t + eps) - dist(t - eps)) / (2 * eps)
+    hdd = (dist(t + eps) - 2 * dist(t) + dist(t - eps)) / eps**2
+    cond = hdd + (K1 + K2) * hd + K1 * K2 * h
+    ok = ~out.infeasible[:, 0]
+    assert ok.mean() > 0.9 and cond[ok].min() >= -1e-3
+
+
+def test_projection_and_qp_solvers_agree() -> None:
+    rng = np.random.default_rng(3)
+    k, m, d = 40, 6, 6
+    g = rng.standard_normal((k, m, d))
+    x_feas = rng.standard_normal((k, d))
+    c = np.einsum("kmd,kd->km", g, x_feas) - rng.uniform(0, 0.5, (k, m))  # feasible by construction
+    u_nom = rng.standard_normal((k, d)) * 2
+    u1, ok1 = hildreth(u_nom, g, c, max_sweeps=5000)
+    u2, ok2 = proxqp_solve(u_nom, g, c)
+    assert ok1.all() and ok2.all()
+    np.testing.assert_allclose(u1, u2, atol=1e-5)
+
+
+def test_thruster_rows_keep_the_force_deliverable() -> None:
+    sc = get_scenario("ismail2012-disturbed")
+    plant = plant_for(sc)
+    filt = CBFSafetyFilter(plant, SafetyConfig(0.6, 0.1, K1, K2), thruster_limits=True)
+    rng = np.random.default_rng(1)
+    state = random_states(rng, 64, 4, spread=1.5)
+    tau = rng.uniform(-0.8, 0.8, (64, 4, 6)) * filt.tau_max
+    out = filt.filter(tau, state, NeighbourEstimate.exact(state), None)
+    act = out.active & ~out.infeasible
+    assert act.any()
+    u = np.einsum("kj,bnj->bnk", np.linalg.pinv(plant.thrusters.allocation), out.tau)
+    assert np.abs(u[act]).max() <= plant.thrusters.max_thrust.max() * (1 + 1e-6)
+
+
+def test_filtered_rollout_keeps_the_distance_where_the_plain_one_collides() -> None:
+    base = rollout("ismail2012-disturbed", "adaptive", seed=2000003, record=False, overrides={"duration": 20.0})
+    safe = rollout("ismail2012-disturbed", "adaptive", seed=2000003, record=False,
+                   overrides={"duration": 20.0, "safety_filter": "cbf"})  # fmt: skip
+    assert base["min_separation"].min() < 0.6
+    assert safe["min_separation"].min() >= 0.6
+    assert safe["filter_active"].any() and safe["filter_change"].max() > 0
+
+
+ROLLOUT_DIGEST = "9cde1ff59bbb51e39bff975fa6fb1ffe0df9c3dd447e543c66678ae3762a48f9"
+
+
+def test_rollouts_without_the_new_fields_are_bit_identical_to_before() -> None:
+    """Digest of four rollouts made by the code before the safety work (commit aacb37e)."""
+    h = hashlib.sha256()
+    for scen, pol, seed in [("ismail2012", "adaptive", 0), ("ismail2012-disturbed", "adaptive", 5),
+                            ("ismail2012-noise", "pd", 3), ("pipeline-inspection", "adaptive", 1)]:  # fmt: skip
+        r = rollout(scen, pol, seed=seed, overrides={"duration": 3.0})
+        for k in ("t", "union", "position", "tau", "min_separation", "V", "tau_demanded", "theta_hat"):
+            if r[k] is not None:
+                h.update(k.encode() + np.ascontiguousarray(r[k]).tobytes())
+        assert r["filter_active"] is None and r["obstacle_distance"] is None
+    assert h.hexdigest() == ROLLOUT_DIGEST
+
+
+def test_world_filters_any_policy_and_reports_it() -> None:
+    world = MultiAUVWorld(get_scenario("ismail2012", safety_filter="cbf"), 2)
+    world.reset([0, 1])
+    tau = np.zeros((2, 4, 6))
+    tau[:, 0, 2] = 300.0  # vehicle 0 (z = -1) dives towards vehicle 3 (z = -0.5) at full thrust
+    res = world.step(tau)
+    assert res.filtered is not None and res.filtered.active[:, 0].all()
+    assert (res.tau_applied[:, 0, 2] < 300.0).all()
+
+
+def test_safety_config_validates() -> None:
+    for bad, match in (({"margin": -0.1}, "margin"), ({"k1": 0.0}, "k1"), ({"solver": "cvx"}, "solver")):
+        with pytest.raises(ValueError, match=match):
+            SafetyConfig(0.6, **bad)
