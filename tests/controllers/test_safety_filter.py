@@ -75,7 +75,10 @@ def test_obstacle_barrier_condition_holds_for_moving_spheres_and_cylinders() -> 
     rng = np.random.default_rng(7)
     plant = plant_for(get_scenario("ismail2012"))
     filt = CBFSafetyFilter(plant, SafetyConfig(0.6, 0.1, K1, K2), thruster_limits=False)
-    specs = (ObstacleSpec("sphere", 0.3, (0.2, 0.1, 0.0), (0.1, -0.05, 0.02)), ObstacleSpec("cylinder", 0.2, (-0.6, 0.5, 9.0), (0.0, 0.1, 0.0)))
+    specs = (
+        ObstacleSpec("sphere", 0.3, (0.2, 0.1, 0.0), (0.1, -0.05, 0.02)),
+        ObstacleSpec("cylinder", 0.2, (-0.6, 0.5, 9.0), (0.0, 0.1, 0.0)),
+    )
     obstacles = Obstacles(specs)
     state = random_states(rng, 64, 1, spread=1.5)
     t = rng.uniform(0, 3, 64)
@@ -87,9 +90,11 @@ def test_obstacle_barrier_condition_holds_for_moving_spheres_and_cylinders() -> 
     v = np.einsum("bnij,bnj->bni", state.rotation, state.linear_velocity)
     # independent: finite differences of the surface distance along the motion
     eps = 1e-5
+
     def dist(tt):
         pos = state.position + v * (tt - t)[:, None, None] + 0.5 * pddot * ((tt - t) ** 2)[:, None, None]
         return obstacles.geometry(pos, tt).distance
+
     h = dist(t) - 0.4
     hd = (dist(t + eps) - dist(t - eps)) / (2 * eps)
     hdd = (dist(t + eps) - 2 * dist(t) + dist(t - eps)) / eps**2
