@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from shoal.envs.fileio import atomic_write
+from shoal.envs.tasks.obstacles import outline
 from shoal.envs.tasks.scenarios import BoundarySpec, Scenario
 
 Array = NDArray[np.float64]
@@ -88,6 +89,17 @@ def plot_trajectories_3d(record: Mapping[str, Any], scenario: Scenario, path) ->
     if record.get("reference_position") is not None:
         r = np.asarray(record["reference_position"])
         ax.plot(r[:, 0], r[:, 1], r[:, 2], color="k", linestyle=":", label="reference")
+    t_end = float(np.asarray(record["t"])[-1])
+    for ob in scenario.obstacles:  # outlines at the end of the episode
+        c = np.asarray(ob.center, dtype=float) + np.asarray(ob.velocity, dtype=float) * t_end
+        if ob.shape == "sphere":
+            ax.plot_wireframe(c[0] + ob.radius * np.cos(u) * np.sin(v), c[1] + ob.radius * np.sin(u) * np.sin(v),
+                              c[2] + ob.radius * np.cos(v), color="tab:brown", linewidth=0.5)  # fmt: skip
+        else:
+            zs = np.linspace(float(pos[..., 2].min()) - 0.5, float(pos[..., 2].max()) + 0.5, 2)
+            uu, zz = np.meshgrid(np.linspace(0, 2 * np.pi, 25), zs)
+            ax.plot_wireframe(c[0] + ob.radius * np.cos(uu), c[1] + ob.radius * np.sin(uu), zz,
+                              color="tab:brown", linewidth=0.5)  # fmt: skip
     ax.set_xlabel(_AXES[0])
     ax.set_ylabel(_AXES[1])
     ax.set_zlabel(_AXES[2])
@@ -116,6 +128,14 @@ def plot_projections(record: Mapping[str, Any], scenario: Scenario, path) -> Pat
             ax.plot(pos[:, n, i], pos[:, n, j], color=cols[n], label=f"AUV {n + 1}")
             ax.plot(pos[0, n, i], pos[0, n, j], "o", color=cols[n], ms=4)
             ax.plot(slots[n, i], slots[n, j], "*", color=cols[n], ms=10, mec="k", mew=0.5)
+        depth = (float(pos[..., 2].min()) - 0.5, float(pos[..., 2].max()) + 0.5)
+        t_end = float(np.asarray(record["t"])[-1])
+        for k_ob, ob in enumerate(scenario.obstacles):
+            for t_ob, style in ((0.0, ":"), (t_end, "-")) if any(ob.velocity) else ((t_end, "-"),):
+                pts = outline(ob, t_ob, (i, j), depth)
+                label = f"obstacle ({ob.shape})" if (k == 0 and k_ob == 0 and style == "-") else None
+                ax.fill(pts[:, 0], pts[:, 1], color="tab:brown", alpha=0.25 if style == "-" else 0.08, label=label)
+                ax.plot(pts[:, 0], pts[:, 1], style, color="tab:brown", lw=0.8)
         ax.set_xlabel(_AXES[i])
         ax.set_ylabel(_AXES[j])
         if j == 2:

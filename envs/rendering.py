@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .fileio import atomic_write
+from .tasks.obstacles import outline
 
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
@@ -96,6 +97,10 @@ class UnionBoundaryRenderer:
             else:
                 patch = Ellipse((cx, cz), 2 * spec.size[0], 2 * spec.size[2], fill=False, lw=1.5, color="0.35")
             ax.add_patch(patch)
+        t = float(w.time[b])
+        for ob in sc.obstacles:  # north-down view: spheres as discs, vertical cylinders as bands
+            pts = outline(ob, t, (0, 2), (ref[2] - 50.0, ref[2] + 50.0))
+            ax.fill(pts[:, 0], pts[:, 1], color="tab:brown", alpha=0.35, lw=0)
         slots = ref + np.asarray(sc.slots, dtype=float)
         pos = np.asarray(w.state.position[b], dtype=float)
         trail = np.asarray(self._trail) if self._trail else pos[None]

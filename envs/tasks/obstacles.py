@@ -134,3 +134,20 @@ def check_obstacles(
                 f"scenario.obstacles[{m}]: vehicle {int(bad_start[0])} starts inside the obstacle "
                 f"(or within the hull radius {clearance:g} m of it)"
             )
+
+
+def outline(spec: ObstacleSpec, t: float, axes: tuple[int, int], depth: tuple[float, float]) -> Array:
+    """Points ``(K, 2)`` of the obstacle's outline at time ``t`` (s) projected on the NED
+    ``axes`` (e.g. ``(0, 1)`` north-east): a circle for a sphere and for a cylinder seen
+    from above, a vertical band over ``depth = (z_min, z_max)`` for a cylinder seen from
+    the side (for plots and renders)."""
+    c = np.asarray(spec.center, dtype=float) + np.asarray(spec.velocity, dtype=float) * t
+    i, j = axes
+    s = np.linspace(0.0, 2.0 * np.pi, 73)
+    if spec.shape == "sphere" or 2 not in axes:
+        return np.stack([c[i] + spec.radius * np.cos(s), c[j] + spec.radius * np.sin(s)], axis=1)
+    h = i if j == 2 else j  # the horizontal axis of the side view
+    lo, hi = depth
+    xs = np.array([c[h] - spec.radius, c[h] + spec.radius, c[h] + spec.radius, c[h] - spec.radius, c[h] - spec.radius])
+    zs = np.array([lo, lo, hi, hi, lo])
+    return np.stack([xs, zs] if j == 2 else [zs, xs], axis=1)
