@@ -5,12 +5,15 @@ at B x 4 for several B), the PettingZoo parallel env (1 env x 4 vehicles, env-st
 agent-steps/s; with ``--compare-mpe N`` alternately with PettingZoo's MPE ``simple_spread``,
 4 agents, when ``mpe2`` is installed) and the SB3 VecEnv at B = 1, 64 and 1024 (agent-steps/s; with
 ``info_level="minimal"``, the training setting, and with full per-slot info dicts), each with the
-peak resident memory of the process. Numbers only; nothing here asserts a speed.
+peak resident memory of the process, and the cost of the CBF safety filter at B = 64 (VecEnv step
+without and with it, alternately; ``--safety-only``) and of one filter call by each solver.
+Numbers only; nothing here asserts a speed.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import resource
 import time
 from collections.abc import Callable
@@ -111,6 +114,50 @@ def bench_vec_env(batch_sizes: tuple[int, ...], min_time: float, info_level: str
     return lines
 
 
+def bench_safety_filter(rounds: int, min_time: float, b: int = 64) -> list[str]:
+    """Cost of ``safety_filter="cbf"``: the VecEnv step at ``B = b`` (``ismail2012-disturbed``,
+    residual actions 0, i.e. the adaptive law drives and the filter acts where it must)
+    without and with the filter, measured alternately ``rounds`` times; then one filter call
+    on a batch where every vehicle violates a row, by each solver."""
+    from shoal.controllers.safety_filter import CBFSafetyFilter, NeighbourEstimate
+    from shoal.envs.physics.state import VehicleState
+    from shoal.envs.vec_env import UnionBoundaryVecEnv
+
+    envs = {}
+    for name in ("none", "cbf"):
+        venv = UnionBoundaryVecEnv(n_envs=b, scenario="ismail2012-disturbed", residual=True, info_level="minimal",
+                                   safety_filter=name)  # fmt: skip
+        venv.seed(0)
+        venv.reset()
+        envs[name] = venv
+    actions = np.zeros((b * 4, 6), dtype=np.float32)
+    lines = []
+    for r in range(rounds):
+        sec = {k: _timeit(lambda v=v: v.step(actions), min_time) for k, v in envs.items()}
+        lines.append(
+            f"safety filter round {r}: VecEnv B={b} x 4 step {sec['none'] * 1e3:.2f} ms without, "
+            f"{sec['cbf'] * 1e3:.2f} ms with cbf: filter cost {100 * (sec['cbf'] / sec['none'] - 1):+.1f} %"
+        )
+    core = envs["cbf"].core
+    world = core.world
+    for r in range(rounds):  # the filter call alone, on the running VecEnv's own state and force
+        seen = VehicleState(core.measured)
+        tau_nom = core.force_for(np.zeros((b, 4, 6)))
+        step = _timeit(lambda: envs["none"].step(actions), min_time)
+        call = _timeit(lambda s=seen, t=tau_nom: world.safety.filter(t, s, world.neighbours(s), None), min_time)
+        lines.append(f"safety filter call alone round {r}: {call * 1e3:.2f} ms = {100 * call / step:.1f} % of the "
+                     f"{step * 1e3:.2f} ms VecEnv step without it")  # fmt: skip
+    state = world.state
+    tau = np.zeros((b, 4, 6))
+    tau[:, :, 2] = np.where(np.arange(4) % 2 == 0, 1.0, -1.0) * 60.0  # everyone pushed towards a neighbour
+    for solver in ("projection", "qp"):
+        filt = CBFSafetyFilter(world.plant, dataclasses.replace(world.safety.config, solver=solver), True)
+        sec = _timeit(lambda f=filt: f.filter(tau, state, NeighbourEstimate.exact(state), None), min_time)
+        n_act = int(filt.filter(tau, state, NeighbourEstimate.exact(state), None).active.sum())
+        lines.append(f"safety filter call, {n_act} of {b * 4} vehicles active, solver {solver:10s}: {sec * 1e3:.2f} ms")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
@@ -118,7 +165,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--compare-mpe", type=int, default=0, metavar="ROUNDS",
                         help="measure the parallel env and MPE simple_spread alternately, ROUNDS times "
                         "(needs mpe2; the machine's speed drifts, so compare within one run)")  # fmt: skip
+    parser.add_argument("--safety-rounds", type=int, default=3, help="alternating rounds of the filter cost")
+    parser.add_argument("--safety-only", action="store_true", help="only the safety-filter cost")
     args = parser.parse_args(argv)
+    if args.safety_only:
+        for line in bench_safety_filter(args.safety_rounds, args.min_time):
+            print(line, flush=True)
+        return
     for line in bench_physics((1, 64, 1024), args.min_time):
         print(line, flush=True)
     if args.physics_only:
@@ -131,6 +184,8 @@ def main(argv: list[str] | None = None) -> None:
     for level in ("minimal", "full"):
         for line in bench_vec_env((1, 64, 1024), args.min_time, level):
             print(line, flush=True)
+    for line in bench_safety_filter(args.safety_rounds, args.min_time):
+        print(line, flush=True)
 
 
 if __name__ == "__main__":
