@@ -443,9 +443,13 @@ SCENARIOS: dict[str, Scenario] = {
     "pipeline-inspection": _PIPELINE,
     "ismail2012-obstacles": _ISMAIL2012.with_overrides(
         name="ismail2012-obstacles", obstacles=_ISMAIL2012_OBSTACLES, tags=("paper", "obstacles"),
+        description="ismail2012 with a pile and a sphere on the transit paths of vehicles 0 and 1 and a "
+        "small sphere crossing the formation between the middle slots at t = 20 s (nominal otherwise)",
     ),
     "pipeline-inspection-supports": _PIPELINE.with_overrides(
         name="pipeline-inspection-supports", obstacles=_PIPELINE_SUPPORTS, tags=("application", "obstacles"),
+        description="pipeline-inspection with pairs of piles either side of the pipe every 1.5 m, "
+        "0.6 m outside the lateral slots",
     ),
 }  # fmt: skip
 
