@@ -307,23 +307,30 @@ def hildreth(u_nom: Array, g: Array, c: Array, max_sweeps: int = MAX_SWEEPS) -> 
     """``argmin |u - u_nom|^2 s.t. g u >= c`` for ``K`` problems at once by Hildreth's
     dual coordinate ascent (exact at convergence): ``u_nom (K, d)``, ``g (K, m, d)``,
     ``c (K, m)``. Returns ``u`` and whether each problem converged (all rows within
-    :data:`TOLERANCE`), i.e. was found feasible."""
+    :data:`TOLERANCE`), i.e. was found feasible. A problem stops at its own convergence,
+    so its result does not depend on the other problems of the batch (an environment of
+    a batch equals a single one)."""
     u = u_nom.copy()
-    lam = np.zeros(c.shape)
-    norm2 = np.maximum(np.einsum("kmd,kmd->km", g, g), 1e-12)
-    m = c.shape[1]
     ok = np.zeros(u.shape[0], dtype=bool)
+    todo = np.arange(u.shape[0])
+    uu, gg, cc = u, g, c
+    lam = np.zeros(c.shape)
+    norm2 = np.maximum((g * g).sum(axis=2), 1e-12)
+    m = c.shape[1]
     for _ in range(max_sweeps):
         for r in range(m):
-            gr = g[:, r]
-            step = (c[:, r] - np.einsum("kd,kd->k", gr, u)) / norm2[:, r]
+            gr = gg[:, r]
+            step = (cc[:, r] - (gr * uu).sum(axis=1)) / norm2[:, r]
             new = np.maximum(lam[:, r] + step, 0.0)
-            u += (new - lam[:, r])[:, None] * gr
+            uu += (new - lam[:, r])[:, None] * gr
             lam[:, r] = new
-        slack = np.einsum("kmd,kd->km", g, u) - c
-        ok = (slack >= -TOLERANCE).all(axis=1)
-        if ok.all():
+        done = ((gg * uu[:, None, :]).sum(axis=2) - cc >= -TOLERANCE).all(axis=1)
+        u[todo] = uu
+        ok[todo[done]] = True
+        if done.all():
             break
+        keep = ~done
+        todo, uu, gg, cc, lam, norm2 = todo[keep], uu[keep], gg[keep], cc[keep], lam[keep], norm2[keep]
     return u, ok
 
 
