@@ -306,12 +306,13 @@ class CBFSafetyFilter:
 def hildreth(u_nom: Array, g: Array, c: Array, max_sweeps: int = MAX_SWEEPS) -> tuple[Array, NDArray[np.bool_]]:
     """``argmin |u - u_nom|^2 s.t. g u >= c`` for ``K`` problems at once by Hildreth's
     dual coordinate ascent (exact at convergence): ``u_nom (K, d)``, ``g (K, m, d)``,
-    ``c (K, m)``. Returns ``u`` and whether each problem converged (all rows within
-    :data:`TOLERANCE`), i.e. was found feasible. A problem stops at its own convergence,
-    so its result does not depend on the other problems of the batch (an environment of
-    a batch equals a single one)."""
+    ``c (K, m)``. A problem stops when the KKT conditions hold within :data:`TOLERANCE`
+    (every row satisfied, complementary slackness), or after ``max_sweeps``. Returns ``u``
+    and whether it satisfies every row (the safety-relevant part: a feasible iterate
+    that is not yet optimal is accepted, one that violates a row counts as infeasible).
+    Each problem stops on its own, so its result does not depend on the other problems
+    of the batch (an environment of a batch equals a single one)."""
     u = u_nom.copy()
-    ok = np.zeros(u.shape[0], dtype=bool)
     todo = np.arange(u.shape[0])
     uu, gg, cc = u, g, c
     lam = np.zeros(c.shape)
@@ -324,13 +325,16 @@ def hildreth(u_nom: Array, g: Array, c: Array, max_sweeps: int = MAX_SWEEPS) -> 
             new = np.maximum(lam[:, r] + step, 0.0)
             uu += (new - lam[:, r])[:, None] * gr
             lam[:, r] = new
-        done = ((gg * uu[:, None, :]).sum(axis=2) - cc >= -TOLERANCE).all(axis=1)
+        slack = (gg * uu[:, None, :]).sum(axis=2) - cc
+        # KKT: u = u_nom + sum lam g and lam >= 0 hold by construction; primal feasibility
+        # and complementary slackness (lam_r slack_r = 0) make it the exact optimum
+        done = (slack >= -TOLERANCE).all(axis=1) & ((lam * np.maximum(slack, 0.0)).max(axis=1) <= TOLERANCE)
         u[todo] = uu
-        ok[todo[done]] = True
         if done.all():
             break
         keep = ~done
         todo, uu, gg, cc, lam, norm2 = todo[keep], uu[keep], gg[keep], cc[keep], lam[keep], norm2[keep]
+    ok = ((g * u[:, None, :]).sum(axis=2) - c >= -TOLERANCE).all(axis=1)
     return u, ok
 
 

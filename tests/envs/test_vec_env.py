@@ -23,8 +23,9 @@ CASES = {
         1.0,
     ),
     "partial-resets-safety-links-obstacles": (
-        {"scenario": "ismail2012-obstacles", "duration": 3.0, "max_offset": 1.45, "residual": True, "residual_scale": 1.0,
-         "safety_filter": "cbf", "link_rate": 2.0, "link_latency": 0.5, "link_drop": 0.3, "sensor_noise": 1.0},
+        {"scenario": "ismail2012-obstacles", "duration": 3.0, "max_offset": 1.45, "residual": True,
+         "residual_scale": 1.0, "safety_filter": "cbf", "link_rate": 2.0, "link_latency": 0.5, "link_drop": 0.3,
+         "sensor_noise": 1.0},
         1.0,
     ),
 }  # fmt: skip
