@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from .field_types import check_field_types, parse_bool
-from .obstacles import ObstacleSpec, check_obstacles
+from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
+from .safety_fields import check_safety_fields
 from .task import UnionBoundaryTask
 from .trajectories import Line
 
@@ -79,9 +80,6 @@ class BoundarySpec:
 
 CURRENTS = ("none", "constant", "sinusoid", "gauss-markov", "sinusoid+gauss-markov")
 THRUSTER_FAULTS = ("none", "weakened", "stuck")
-SAFETY_FILTERS = ("none", "cbf")
-CBF_SOLVERS = ("projection", "qp")
-SLOT_ASSIGNMENTS = ("fixed", "optimal")
 
 
 @dataclass(frozen=True)
@@ -101,19 +99,8 @@ class Scenario:
     functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
     ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
 
-    Safety (:mod:`shoal.controllers.safety_filter`, all off by default): ``safety_filter``
-    (``"none"`` or ``"cbf"``), ``safety_margin`` (m added to ``safety_distance`` and to the
-    hull radius ``safety_distance / 2`` for obstacles), ``cbf_k1``, ``cbf_k2`` (1/s, the
-    class-K gains of the exponential CBF), ``cbf_solver`` (``"projection"`` or ``"qp"``);
-    ``obstacles`` (:class:`~.obstacles.ObstacleSpec`, absolute NED); ``slot_assignment``
-    (``"fixed"`` as in the paper, ``"optimal"``: vehicles relabelled at each reset so that
-    the summed squared distance from start to slot is least). Acoustic links between the
-    vehicles (:mod:`shoal.envs.links`; defaults are perfect): ``link_rate`` (Hz; ``None``:
-    every control step), ``link_latency`` (s), ``link_drop`` (packet-drop probability),
-    ``link_range`` (m; ``None``: unlimited), ``link_accel_bound`` (m/s^2, the bound on a
-    neighbour's acceleration that the filter's margin for stale link data assumes; 0.1 by
-    default, an assumption; ``None``: the thrusters' reach ``tau_max / m``, a true bound
-    but so large that with second-old data the vehicles cannot hold adjacent slots).
+    Safety fields (filter, obstacles, slot assignment, acoustic links; all off by
+    default) are described and validated in :mod:`.safety_fields`.
     """
 
     name: str
@@ -210,37 +197,7 @@ class Scenario:
             raise ValueError(f"scenario.k_v: expected six positive gains, got {g['k_v']}")
         if g["adaptation_gain"] < 0 or not g["max_reference_speed"] > 0:
             raise ValueError("scenario: adaptation_gain >= 0 and max_reference_speed > 0 needed")
-        self._check_safety_fields()
-
-    def _check_safety_fields(self) -> None:
-        """Validate the safety, obstacle, slot-assignment and link fields."""
-        for name, allowed in (
-            ("safety_filter", SAFETY_FILTERS),
-            ("cbf_solver", CBF_SOLVERS),
-            ("slot_assignment", SLOT_ASSIGNMENTS),
-        ):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"scenario.{name}: unknown {getattr(self, name)!r}; known: {allowed}")
-        for name, positive in (("safety_margin", False), ("cbf_k1", True), ("cbf_k2", True), ("link_latency", False)):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and (v > 0 if positive else v >= 0)):
-                raise ValueError(f"scenario.{name}: must be finite and {'> 0' if positive else '>= 0'}, got {v}")
-        for name in ("link_rate", "link_range", "link_accel_bound"):
-            v = getattr(self, name)
-            if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ValueError(f"scenario.{name}: must be None or positive and finite, got {v}")
-        if not (isinstance(self.link_drop, int | float) and 0 <= self.link_drop < 1):
-            raise ValueError(f"scenario.link_drop: must be in [0, 1), got {self.link_drop}")
-        for k, ob in enumerate(self.obstacles):
-            if not isinstance(ob, ObstacleSpec):
-                raise ValueError(f"scenario.obstacles[{k}]: expected an ObstacleSpec, got {type(ob).__name__}")
-        if self.obstacles:
-            times = np.linspace(0.0, self.duration, 241)
-            ref = np.asarray(self.reference_start) + times[:, None] * np.asarray(self.reference_velocity)
-            paths = ref[:, None, :] + np.asarray(self.slots)[None]
-            check_obstacles(
-                self.obstacles, self.safety_distance / 2, paths, times, np.asarray(self.initial_positions, dtype=float)
-            )
+        check_safety_fields(self)
 
     # ------------------------------------------------------------------ derived
     @property

@@ -1,0 +1,64 @@
+"""Validation of a scenario's safety fields: filter, obstacles, slot assignment, links.
+
+Called by :class:`~.scenarios.Scenario` after its own checks; every error names the
+field (``scenario.safety_margin``, ``scenario.obstacles[k]``, ...). The fields:
+
+Safety (:mod:`shoal.controllers.safety_filter`, all off by default): ``safety_filter``
+(``"none"`` or ``"cbf"``), ``safety_margin`` (m added to ``safety_distance`` and to the
+hull radius ``safety_distance / 2`` for obstacles), ``cbf_k1``, ``cbf_k2`` (1/s, the
+class-K gains of the exponential CBF), ``cbf_solver`` (``"projection"`` or ``"qp"``);
+``obstacles`` (:class:`~.obstacles.ObstacleSpec`, absolute NED); ``slot_assignment``
+(``"fixed"`` as in the paper, ``"optimal"``: vehicles relabelled at each reset so that
+the summed squared distance from start to slot is least). Acoustic links between the
+vehicles (:mod:`shoal.envs.links`; defaults are perfect): ``link_rate`` (Hz; ``None``:
+every control step), ``link_latency`` (s), ``link_drop`` (packet-drop probability),
+``link_range`` (m; ``None``: unlimited), ``link_accel_bound`` (m/s^2, the bound on a
+neighbour's acceleration that the filter's margin for stale link data assumes; 0.1 by
+default, an assumption; ``None``: the thrusters' reach ``tau_max / m``, a true bound
+but so large that with second-old data the vehicles cannot hold adjacent slots).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .obstacles import ObstacleSpec, check_obstacles
+
+SAFETY_FILTERS = ("none", "cbf")
+CBF_SOLVERS = ("projection", "qp")
+SLOT_ASSIGNMENTS = ("fixed", "optimal")
+
+
+def check_safety_fields(scenario: Any) -> None:
+    """``ValueError`` naming the first invalid safety, obstacle, slot-assignment or link
+    field of ``scenario`` (unknown mode, negative margin or gain, drop probability outside
+    ``[0, 1)``, an obstacle on a slot's path or around a start position)."""
+    for name, allowed in (
+        ("safety_filter", SAFETY_FILTERS),
+        ("cbf_solver", CBF_SOLVERS),
+        ("slot_assignment", SLOT_ASSIGNMENTS),
+    ):
+        if getattr(scenario, name) not in allowed:
+            raise ValueError(f"scenario.{name}: unknown {getattr(scenario, name)!r}; known: {allowed}")
+    for name, positive in (("safety_margin", False), ("cbf_k1", True), ("cbf_k2", True), ("link_latency", False)):
+        v = getattr(scenario, name)
+        if not (isinstance(v, int | float) and math.isfinite(v) and (v > 0 if positive else v >= 0)):
+            raise ValueError(f"scenario.{name}: must be finite and {'> 0' if positive else '>= 0'}, got {v}")
+    for name in ("link_rate", "link_range", "link_accel_bound"):
+        v = getattr(scenario, name)
+        if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ValueError(f"scenario.{name}: must be None or positive and finite, got {v}")
+    if not (isinstance(scenario.link_drop, int | float) and 0 <= scenario.link_drop < 1):
+        raise ValueError(f"scenario.link_drop: must be in [0, 1), got {scenario.link_drop}")
+    for k, ob in enumerate(scenario.obstacles):
+        if not isinstance(ob, ObstacleSpec):
+            raise ValueError(f"scenario.obstacles[{k}]: expected an ObstacleSpec, got {type(ob).__name__}")
+    if scenario.obstacles:
+        times = np.linspace(0.0, scenario.duration, 241)
+        ref = np.asarray(scenario.reference_start) + times[:, None] * np.asarray(scenario.reference_velocity)
+        paths = ref[:, None, :] + np.asarray(scenario.slots)[None]
+        starts = np.asarray(scenario.initial_positions, dtype=float)
+        check_obstacles(scenario.obstacles, scenario.safety_distance / 2, paths, times, starts)
