@@ -341,7 +341,13 @@ def hildreth(u_nom: Array, g: Array, c: Array, max_sweeps: int = MAX_SWEEPS) -> 
 def proxqp_solve(u_nom: Array, g: Array, c: Array) -> tuple[Array, NDArray[np.bool_]]:
     """The same problems as :func:`hildreth`, each solved by ProxQP (``proxsuite``, an
     optional dependency of the ``dev`` extra)."""
-    from proxsuite import proxqp
+    try:
+        from proxsuite import proxqp
+    except ImportError:
+        raise ImportError(
+            "cbf_solver='qp' needs proxsuite (pip install 'proxsuite>=0.8', in the dev extra); "
+            "cbf_solver='projection' needs nothing"
+        ) from None
 
     k, m, d = g.shape
     u = u_nom.copy()
