@@ -45,6 +45,9 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("min_separation", "min_sep[m]", ".3f"),
     ("collision_steps", "coll_steps", ".3g"),
     ("collided", "coll_episodes", ".2f"),
+    ("obstacle_collision_steps", "obst_coll", ".3g"),
+    ("filter_active_fraction", "filt_on", ".3f"),
+    ("filter_change_max", "filt_dtau[N]", ".3g"),
     ("max_lyapunov_increase", "max_dV", ".2g"),
 )
 

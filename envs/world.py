@@ -12,7 +12,17 @@ the same way (the VecEnv and the evaluation rely on it). Per environment and epi
   within their bounds, after the nominal model; :attr:`MultiAUVWorld.plants`). With it,
   each environment is stepped with its own plant (one kernel call per environment),
   otherwise all ``B x N`` vehicles share one call, exactly as without the option;
-* the Gauss-Markov part of the current; sensor noise on the measurement.
+* the Gauss-Markov part of the current; sensor noise on the measurement;
+* with ``slot_assignment="optimal"``, the vehicles relabelled so that vehicle ``i``
+  starts at the initial position assigned to slot ``i`` by
+  ``scipy.optimize.linear_sum_assignment`` on the squared start-to-slot distances (the
+  vehicles are identical, so this is the optimal vehicle-to-slot assignment);
+* the acoustic links' packet draws (:mod:`.links`).
+
+With ``safety_filter="cbf"`` every force passes the safety filter
+(:mod:`shoal.controllers.safety_filter`) before the thrusters: :meth:`MultiAUVWorld.step`
+filters whatever policy demanded it, on the measured state it is given, with the
+neighbour knowledge of the links and the scenario's obstacles.
 
 The RL envs and the evaluation both step this class; there is no other simulation loop.
 """
@@ -23,7 +33,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
 
+from shoal.controllers.safety_filter import CBFSafetyFilter, FilterResult, NeighbourEstimate, SafetyConfig
+
+from .links import AcousticLinks, perfect
 from .physics.current import (
     ConstantCurrent,
     Current,
@@ -35,6 +49,7 @@ from .physics.integrator import advance, check_force
 from .physics.params import VehicleParams, get_vehicle
 from .physics.state import VehicleState
 from .physics.thrusters import ThrusterFault, ThrusterLayout
+from .tasks.obstacles import ObstacleGeometry, Obstacles
 from .tasks.scenarios import Scenario, get_scenario
 from .tasks.task import PoseReference, TaskEvaluation
 
@@ -90,13 +105,28 @@ class _EnvCurrent:
         return v[self.b : self.b + 1] if v.ndim == 3 and v.shape[0] == self.n_envs else v
 
 
+def safety_filter_for(scenario: Scenario, plant: VehicleParams) -> CBFSafetyFilter | None:
+    """The scenario's safety filter (``None`` with ``safety_filter="none"``)."""
+    if scenario.safety_filter == "none":
+        return None
+    accel = scenario.link_accel_bound
+    if accel is None:
+        accel = float(np.max(plant.thrusters.tau_max[:3] / np.diag(plant.mass_matrix)[:3]))
+    config = SafetyConfig(
+        scenario.safety_distance, scenario.safety_margin, scenario.cbf_k1, scenario.cbf_k2, accel, scenario.cbf_solver
+    )
+    return CBFSafetyFilter(plant, config, thruster_limits=scenario.saturation)
+
+
 @dataclass
 class StepResult:
-    """What one world step reports: the force delivered to the plant ``(B, N, 6)`` and
-    the thrust commands after saturation (``None`` without thrusters)."""
+    """What one world step reports: the force delivered to the plant ``(B, N, 6)``, the
+    thrust commands after saturation (``None`` without thrusters) and, with a safety
+    filter, its :class:`~shoal.controllers.safety_filter.FilterResult`."""
 
     tau_applied: Array
     thrust: Array | None
+    filtered: FilterResult | None = None
 
 
 class MultiAUVWorld:
@@ -133,6 +163,10 @@ class MultiAUVWorld:
         self._initial = np.asarray(scenario.initial_positions, dtype=float)
         euler0 = scenario.initial_euler or ((0.0, 0.0, 0.0),) * self.n_vehicles
         self._initial_euler = np.asarray(euler0, dtype=float)
+        self.obstacles = Obstacles(scenario.obstacles) if scenario.obstacles else None
+        self.safety = safety_filter_for(scenario, self.plant)
+        self.links = None if perfect(scenario) else AcousticLinks(scenario, self.n_envs)
+        self._slots = np.asarray(scenario.reference_start) + np.asarray(scenario.slots, dtype=float)
         self._started = False
         randomization = scenario.plant_randomization
         self._randomized = randomization is not None and randomization != type(randomization)()
@@ -159,7 +193,11 @@ class MultiAUVWorld:
             pos = self._initial.copy()
             if self.scenario.initial_position_noise > 0:
                 pos = pos + self.scenario.initial_position_noise * rng.standard_normal(pos.shape)
-            data[b] = VehicleState.from_fields(pos, euler=self._initial_euler).data
+            euler = self._initial_euler
+            if self.scenario.slot_assignment == "optimal":
+                order = self.slot_order(pos)
+                pos, euler = pos[order], euler[order]
+            data[b] = VehicleState.from_fields(pos, euler=euler).data
             self.nominal[b] = (
                 self.plant.perturbed(rng, self.scenario.model_mismatch)
                 if self.scenario.model_mismatch > 0
@@ -171,12 +209,23 @@ class MultiAUVWorld:
             self._reference_cache = None
             self.steps[b] = 0
         self.state = VehicleState(data)
+        if self.links is not None:
+            self.links.reset_envs(list(env_ids), [self.rngs[b] for b in env_ids], self.state)
         if self.current is not None:
             if _all or not self._started:
                 self.current.reset([self.rngs[b] for b in range(self.n_envs)], self.batch_shape)
             else:
                 self.current.reset_envs(env_ids, [self.rngs[b] for b in env_ids])
         self._started = True
+
+    def slot_order(self, positions: Array) -> NDArray[np.int_]:
+        """``order[i]``: which of the start ``positions (N, 3)`` vehicle ``i`` (slot ``i``)
+        takes so that the summed squared start-to-slot distance is least."""
+        cost = ((positions[:, None, :] - self._slots[None, :, :]) ** 2).sum(axis=-1)  # [start, slot]
+        starts, slots = linear_sum_assignment(cost)
+        order = np.empty(len(slots), dtype=int)
+        order[slots] = starts
+        return order
 
     # ------------------------------------------------------------------ queries
     def reference(self) -> PoseReference:
@@ -195,13 +244,16 @@ class MultiAUVWorld:
         ref = self.reference()
         return self.task.evaluate(state.position, state.euler, ref.position, ref.euler, self.time)
 
-    def measure(self) -> VehicleState:
-        """The state as the controller sees it (with sensor noise if the scenario has it)."""
+    def measure(self, env_ids: list[int] | None = None) -> VehicleState:
+        """The state as the controller sees it (with sensor noise if the scenario has it).
+
+        With ``env_ids`` only those environments are measured (their generators advance);
+        the other rows hold the true state and their generators are untouched."""
         if self.scenario.sensor_noise <= 0:
             return self.state
         s = self.scenario.sensor_noise
         data = self.state.data.copy()
-        for b in range(self.n_envs):
+        for b in range(self.n_envs) if env_ids is None else env_ids:
             rng = self.rngs[b]
             noise = rng.standard_normal((self.n_vehicles, 13))
             data[b, :, 0:3] += s * SENSOR_NOISE_STD["position"] * noise[:, 0:3]
@@ -216,6 +268,19 @@ class MultiAUVWorld:
         """Pairwise centre distances ``(B, N, N)`` (m), ``inf`` on the diagonal."""
         return self.state.separations
 
+    def obstacle_geometry(self, state: VehicleState | None = None) -> ObstacleGeometry | None:
+        """Vehicle-obstacle geometry of the true (or given) state; ``None`` without obstacles."""
+        if self.obstacles is None:
+            return None
+        return self.obstacles.geometry((self.state if state is None else state).position, self.time)
+
+    def neighbours(self, measured: VehicleState | None = None) -> NeighbourEstimate:
+        """What each vehicle knows of the others now: through the links, or exactly (of the
+        ``measured`` state, else the true one) when they are perfect."""
+        if self.links is not None:
+            return self.links.estimate(self.time)
+        return NeighbourEstimate.exact(self.state if measured is None else measured)
+
     # ------------------------------------------------------------------ dynamics
     def realise(self, tau: Array) -> StepResult:
         """The force the plant receives for a demanded ``tau (B, N, 6)``: thruster
@@ -229,10 +294,19 @@ class MultiAUVWorld:
             return StepResult(self.fault.apply(u) @ thrusters.allocation.T, u)
         return StepResult(tau, None)
 
-    def step(self, tau: Array) -> StepResult:
-        """Advance every environment by one control period with ``tau`` held (N, N m)."""
+    def step(self, tau: Array, measured: VehicleState | None = None) -> StepResult:
+        """Advance every environment by one control period with ``tau`` held (N, N m).
+
+        With a safety filter, ``tau`` is filtered first, on the ``measured`` state the
+        policy acted on (the true state if not given)."""
         tau = check_force(tau, self.batch_shape)
+        filtered = None
+        if self.safety is not None:
+            seen = self.state if measured is None else measured
+            filtered = self.safety.filter(tau, seen, self.neighbours(seen), self.obstacle_geometry(seen))
+            tau = filtered.tau
         result = self.realise(tau)
+        result.filtered = filtered
         time, n_sub = self.time[:, None, None], self.scenario.n_substeps
         if not self._randomized:  # tau checked above, dt by the scenario
             self.state = advance(self.plant, self.state, result.tau_applied, self.dt, self.current, time, n_sub)
@@ -247,4 +321,6 @@ class MultiAUVWorld:
             self.current.advance(self.dt)
         self.time = self.time + self.dt
         self.steps = self.steps + 1
+        if self.links is not None:
+            self.links.update(self.time, self.steps, self.state)
         return result
