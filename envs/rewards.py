@@ -17,11 +17,12 @@ signed so that they sum to the reward.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .physics.validation import non_negative_numbers, positive_number
 
 Array = NDArray[np.float64]
 
@@ -43,14 +44,11 @@ class RewardTerms:
     def __post_init__(self) -> None:
         if self.kind not in REWARDS:
             raise ValueError(f"reward: expected one of {REWARDS}, got {self.kind!r}")
-        for name in ("on_boundary_bonus", "effort_weight", "collision_penalty"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {value}")
+        terms = ("on_boundary_bonus", "effort_weight", "collision_penalty")
+        non_negative_numbers("", {k: getattr(self, k) for k in terms})
         if not 0 < self.gamma <= 1:
             raise ValueError(f"gamma: must be in (0, 1], got {self.gamma}")
-        if not (math.isfinite(self.p0) and self.p0 > 0):
-            raise ValueError(f"p0: must be positive and finite, got {self.p0}")
+        positive_number("", "p0", self.p0)
 
     @property
     def names(self) -> tuple[str, ...]:
