@@ -42,26 +42,27 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
-import datetime as _dt
-import io
-import json
-import math
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
-from .metrics import summarise
+from .results import (  # noqa: F401 - re-exported: the results document callers know from here
+    SCHEMA_VERSION,
+    assemble_results,
+    format_rows,
+    format_table,
+    results_document,
+    summary_row,
+    write_result_files,
+)
 from .results_io import (
     FolderLocked,
     ResultsNotWritten,
     output_folder,
-    publish_result_set,
 )
 from .rollout import POLICIES, rollout  # noqa: F401 - rollout re-exported (the AUV episode is in .systems)
 from .systems import (  # noqa: F401 - re-exported: the grid pieces callers know from here
@@ -82,38 +83,8 @@ from .systems import (  # noqa: F401 - re-exported: the grid pieces callers know
 from .trust import KINDS as TRUST_KINDS
 from .trust import trusting
 
-#: Version of the ``results.json`` layout.
-SCHEMA_VERSION = 1
-
 #: Evaluation backends of ``shoal-eval --backend`` (``ray``: :mod:`shoal.baselines.ray_backend`).
 BACKENDS: tuple[str, ...] = ("local", "ray")
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, bool) or x is None or isinstance(x, str | int):
-        return x
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if hasattr(x, "item"):  # numpy scalar
-        return _jsonable(x.item())
-    return str(x)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
-def _csv_text(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    return buf.getvalue()
 
 
 def run(
@@ -166,137 +137,6 @@ def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progres
     return assemble_results(
         scenarios, policies, episodes, seed, overrides, out_dir, plots, per_episode, files, system
     )  # fmt: skip
-
-
-def assemble_results(
-    scenarios: list[Scenario],
-    policies: list[Any],
-    episodes: int,
-    seed: int,
-    overrides: dict[str, Any] | None,
-    out_dir: Path | None,
-    plots: bool,
-    per_episode: list[dict[str, Any]],
-    files: list[str],
-    system: System | None = None,
-) -> dict[str, Any]:
-    """Rows, config and files of a finished grid (``per_episode`` in scenario, policy,
-    episode order); writes ``results.json``, ``results.csv`` and ``episodes.csv`` into
-    ``out_dir`` unless it is ``None``. Shared by the local and the Ray backend, for both systems."""
-    system = SYSTEMS["auv"] if system is None else system
-    rows: list[dict[str, Any]] = []
-    for sc in scenarios:
-        for pol in policies:
-            pname = _policy_name(pol)
-            metrics_list = [{k: v for k, v in ep.items() if k in system.metrics} for ep in per_episode
-                            if ep["scenario"] == sc.name and ep["policy"] == pname]  # fmt: skip
-            rows.append(summary_row(sc.name, pname, episodes, metrics_list, system.metrics))
-    extra = {} if system.name == "auv" else {"system": system.name}
-    return results_document(
-        [sc.name for sc in scenarios], [_policy_name(p) for p in policies], episodes, seed, overrides, out_dir,
-        plots, system.metrics, {sc.name: sc.to_dict() for sc in scenarios}, rows, per_episode, files, **extra,
-    )  # fmt: skip
-
-
-def summary_row(
-    scenario: str, policy: str, episodes: int, metrics_list: list[dict[str, Any]], metrics: dict[str, str]
-) -> dict[str, Any]:
-    """One results row: ``<metric>_mean`` and ``<metric>_ci95`` over the episodes of a pair."""
-    summary = summarise(metrics_list)
-    row: dict[str, Any] = {"scenario": scenario, "policy": policy, "n_episodes": episodes}
-    for k in metrics:
-        row[f"{k}_mean"] = summary[k]["mean"]
-        row[f"{k}_ci95"] = summary[k]["ci95"]
-    return row
-
-
-def results_document(
-    scenarios: list[str],
-    policies: list[str],
-    episodes: int,
-    seed: int,
-    overrides: dict[str, Any] | None,
-    out_dir: Path | None,
-    plots: bool,
-    metrics: dict[str, str],
-    scenario_configs: dict[str, Any],
-    rows: list[dict[str, Any]],
-    per_episode: list[dict[str, Any]],
-    files: list[str],
-    **config_extra: Any,
-) -> dict[str, Any]:
-    """The results mapping of the module docstring (``schema_version``, ``config``, ``rows``,
-    ``episodes``, ``files``), written by :func:`write_result_files` unless ``out_dir`` is
-    ``None``; ``config_extra`` goes first into ``config`` (e.g. ``system="uvms"``)."""
-    config = {
-        **config_extra,
-        "scenarios": scenarios,
-        "policies": policies,
-        "episodes": episodes,
-        "seed": seed,
-        "seeds": list(range(seed, seed + episodes)),
-        "overrides": dict(overrides or {}),
-        "out": None if out_dir is None else str(out_dir),
-        "plots": bool(plots),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "metric_units": dict(metrics),
-        "scenario_configs": scenario_configs,
-    }
-    results: dict[str, Any] = {
-        "schema_version": SCHEMA_VERSION,
-        "config": config,
-        "rows": rows,
-        "episodes": per_episode,
-        "files": files,
-    }
-    if out_dir is not None:
-        write_result_files(results, out_dir)
-    return results
-
-
-def write_result_files(results: dict[str, Any], out_dir: Path) -> None:
-    """Publish ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``
-    as one set (:func:`~.results_io.publish_result_set`: ``results.json`` last, with the
-    SHA-256 of the CSVs under ``sha256``), and list them first in ``results["files"]``
-    (before the plots). On an ``OSError`` the previous set is left intact and
-    :class:`~.results_io.ResultsNotWritten` says where the computed episodes were saved."""
-    names = ("results.json", "results.csv", "episodes.csv")
-    results["files"] = [str(out_dir / n) for n in names] + list(results["files"])
-    csvs = {"results.csv": _csv_text(_jsonable(results["rows"])),
-            "episodes.csv": _csv_text(_jsonable(results["episodes"]))}  # fmt: skip
-    publish_result_set(out_dir, results, csvs, lambda r: json.dumps(_jsonable(r), indent=2, allow_nan=False) + "\n")
-
-
-def format_rows(
-    rows: Sequence[dict[str, Any]], columns: Sequence[tuple[str, str, str]], hide_zero_ci: bool = False
-) -> str:
-    """A fixed-width table, one line per row: scenario, policy, episodes and, for each
-    ``(key, header, format)`` column, ``mean±ci95`` (the mean alone without an interval,
-    or with a zero one when ``hide_zero_ci``)."""
-    header = ["scenario", "policy", "n", *[h for _, h, _ in columns]]
-    lines = []
-    for row in rows:
-        cells = [row["scenario"], row["policy"], str(row["n_episodes"])]
-        for key, _, fmt in columns:
-            m, ci = row[f"{key}_mean"], row[f"{key}_ci95"]
-            if m is None or (isinstance(m, float) and math.isnan(m)):
-                cells.append("n/a")  # undefined for this row (e.g. max_dV of a policy without a Lyapunov function)
-            elif ci is None or (isinstance(ci, float) and math.isnan(ci)) or (hide_zero_ci and ci == 0):
-                cells.append(format(m, fmt))
-            else:
-                cells.append(f"{format(m, fmt)}±{format(ci, fmt)}")
-        lines.append(cells)
-    widths = [max(len(header[i]), *(len(c[i]) for c in lines)) for i in range(len(header))]
-    fmt_line = "  ".join(f"{{:<{w}}}" for w in widths)
-    out = [fmt_line.format(*header), fmt_line.format(*("-" * w for w in widths))]
-    out += [fmt_line.format(*c) for c in lines]
-    return "\n".join(out)
-
-
-def format_table(results: dict[str, Any]) -> str:
-    """One line per (policy, scenario): ``mean +- ci95`` (``mean`` alone with one episode)."""
-    system = SYSTEMS[results.get("config", {}).get("system", "auv")]
-    return format_rows(results["rows"], system.columns, hide_zero_ci=system.name != "auv")
 
 
 def _listing() -> str:

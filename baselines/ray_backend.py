@@ -13,7 +13,7 @@ current task exactly: the whole resolved scenario, the policy name, the SHA-256 
 trained policy's files (``sb3:``, ``rllib:``, shipped; so a retrained folder is
 recomputed), episode, seed and plots. ``OUT`` is checked and locked for the run
 (:func:`~.results_io.output_folder`). At the end the grid is merged by
-:func:`~shoal.baselines.evaluate.assemble_results` into the same ``results.json``,
+:func:`~shoal.baselines.results.assemble_results` into the same ``results.json``,
 ``results.csv``, ``episodes.csv`` and plots as a local run::
 
     from shoal.baselines.ray_backend import run
@@ -43,7 +43,7 @@ from typing import Any
 from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
-from .evaluate import _jsonable, assemble_results
+from .results import assemble_results, jsonable
 from .results_io import output_folder, safe_name
 from .rollout import policy_fingerprint
 from .systems import SYSTEMS, _policy_name, check_grid_arguments, system_of
@@ -143,7 +143,7 @@ class Task:
         """What identifies the task's result (compared with the key stored in its file)."""
         key = {"scenario": self.scenario.to_dict(), "policy": self.policy_name, "episode": self.episode,
                "seed": self.seed, "plots": self.record, "policy_sha256": self.policy_sha256}  # fmt: skip
-        return json.loads(json.dumps(_jsonable(key)))
+        return json.loads(json.dumps(jsonable(key)))
 
 
 def _episode_task(task: Task) -> tuple[dict[str, Any], dict[str, Any] | None]:

@@ -27,8 +27,6 @@ list every trial (its overrides and summary); Tune's own files are under ``OUT/t
 
 from __future__ import annotations
 
-import csv
-import io
 import itertools
 import json
 import re
@@ -37,6 +35,7 @@ from typing import Any
 
 import yaml
 
+from shoal.baselines.results import csv_text
 from shoal.baselines.results_io import output_folder
 from shoal.envs.fileio import atomic_write_text
 
@@ -125,16 +124,6 @@ def _trainable(params: dict[str, Any]) -> None:
     tune.report({k: v for k, v in summary.items() if isinstance(v, int | float | bool)})
 
 
-def _csv_text(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    fields = list(dict.fromkeys(k for r in rows for k in r))
-    writer = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
-    writer.writeheader()
-    for r in rows:
-        writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    return buf.getvalue()
-
-
 def run_sweep(
     sweep_file: str | Path,
     out: str | Path,
@@ -150,7 +139,7 @@ def run_sweep(
         rows = _run_tune(sweep, out, address, num_cpus)
         result = {"sweep_file": str(sweep_file), "backend": sweep["backend"], "trials": rows}
         atomic_write_text(out / "sweep.json", json.dumps(result, indent=2) + "\n")
-        atomic_write_text(out / "sweep.csv", _csv_text(rows))
+        atomic_write_text(out / "sweep.csv", csv_text(rows))
     failed = [r["name"] for r in rows if r["error"]]
     if failed:
         raise RuntimeError(f"{len(failed)} of {len(rows)} trials failed ({failed}); finished trials are kept in "
