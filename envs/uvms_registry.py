@@ -24,7 +24,7 @@ from dataclasses import replace
 from typing import Any
 
 from .physics.validation import real_number, reject_unknown
-from .tasks.scenarios import parse_bool
+from .tasks.field_types import parse_bool
 from .uvms_scenarios import UVMSScenario, make_uvms_scenario
 
 __all__ = ["UVMS_EVAL_SCENARIOS", "UVMS_OVERRIDES", "build_scenario", "list_uvms_scenarios", "owns", "scenario_config"]
