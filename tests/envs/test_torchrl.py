@@ -2,7 +2,9 @@
 
 Registry-driven: every registered Gymnasium id through TorchRL's ``GymWrapper`` with
 ``check_env_specs`` (the union-boundary ids with ``info_level="numeric"`` and TorchRL's
-info reader, so the infos are part of the specs), and the PettingZoo env through
+info reader, so the infos are part of the specs) and through TorchRL's own
+``GymEnv(env_id)`` (which probes ``gym.make`` with unknown keywords such as ``frameskip``
+and needs them to raise ``TypeError``), and the PettingZoo env through
 ``PettingZooWrapper`` with ``check_env_specs``.
 """
 
@@ -17,7 +19,7 @@ from shoal.envs import union_boundary_v0
 from shoal.envs.registration import ENV_IDS
 
 torchrl = pytest.importorskip("torchrl")
-from torchrl.envs import GymWrapper, PettingZooWrapper  # noqa: E402
+from torchrl.envs import GymEnv, GymWrapper, PettingZooWrapper  # noqa: E402
 from torchrl.envs.libs.gym import default_info_dict_reader  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
@@ -50,6 +52,15 @@ def test_torchrl_gym_wrapper_on_every_id(env_id: str) -> None:
     assert rollout["next", "reward"].shape[0] == 12
     if env_id in ENV_IDS:
         assert ("next", "union_potential") in rollout.keys(include_nested=True)
+
+
+@pytest.mark.parametrize("env_id", shoal.envs.register_envs())
+def test_torchrl_gym_env_by_id(env_id: str) -> None:
+    kwargs = {"info_level": "numeric", **SHORT} if env_id in ENV_IDS else {}
+    env = GymEnv(env_id, **kwargs)
+    check_env_specs(env, seed=0)
+    rollout = env.rollout(6, break_when_any_done=False)
+    assert rollout["next", "reward"].shape[0] == 6
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"residual": True, "scenario": "ismail2012-disturbed"}])
