@@ -20,23 +20,25 @@ into ``A^T - A`` and each ``C_b`` is skew). Ocean current: the hydrodynamic term
 every body act on its relative velocity ``V_h,b = V_b - [R_wb^T v_c; 0]`` [B 95] (``R_wb``
 body -> NED); the controller never sees it.
 
-:func:`lhs` and :func:`regressor` both call the single kernel
-:func:`shoal.envs.physics.dynamics.lhs_cf` (through :func:`_body_forces`), the regressor at
-the unit parameter vectors of each body, so ``regressor(...) @ theta == lhs(...)`` by
-construction (tested). Units: SI (N, N m). Every function is batched over leading axes.
+Compiled: the model is the numba kernels of :mod:`.uvms_kernels` (one environment at a time,
+looped over the batch, so an environment of a batch is bit-identical to a lone one); this
+module validates and converts the inputs (float64, C-contiguous, batch flattened), builds the
+per-body parameter arrays from the layout of :mod:`.dynamics` and reshapes the outputs.
+:func:`lhs` and :func:`regressor` both call the single body kernel
+:func:`.uvms_kernels.body_wrench`, the regressor at the unit parameter vectors of each body, so
+``regressor(...) @ theta == lhs(...)`` by construction (tested). Units: SI (N, N m). Every
+function is batched over leading axes.
 """
 
 from __future__ import annotations
-
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import dynamics as dyn
-from .rotations import rot_cf
-from .uvms_jacobians import body_jacobians, link_jacobians
-from .uvms_params import UVMSParams, UVMSState, _body_theta_full, state_size, theta_from_params
+from . import uvms_kernels as K
+from .uvms_params import UVMSParams, _body_theta_full, state_size, theta_from_params
+from .uvms_state import STATE_LAYOUT, UVMSState
 
 Array = NDArray[np.float64]
 
@@ -47,171 +49,109 @@ __all__ = [
     "mass_matrix",
     "regressor",
     "regressor_blockdiag",
-    "rotate_cf",
 ]
 
-
-def _terms_true(params: UVMSParams, structure: str = "full") -> dyn.ModelTerms:
-    """Per-body :class:`ModelTerms` with parameter axes ``(1 + n, 1)`` (cached on ``params``)."""
-    cache = params.__dict__.setdefault("_terms_cache", {})
-    if structure not in cache:
-        full = _body_theta_full(theta_from_params(params, structure), params.n_bodies, structure)
-        cache[structure] = dyn.unpack_theta(full[:, None, :])
-    return cache[structure]
+#: Per-body parameter arrays for the kernels: ``(m_rb, m_a (nb, P, 6, 6), d_lin, d_quad (nb, P, 6),
+#: restoring (nb, P, 6, 3))``.
+Terms = tuple[Array, Array, Array, Array, Array]
 
 
-def _terms_theta(params: UVMSParams, theta: Array, structure: str) -> dyn.ModelTerms:
-    full = _body_theta_full(theta, params.n_bodies, structure)
-    if full.ndim != 2:
-        raise ValueError("theta: lhs takes one parameter vector (use regressor for batches)")
-    return dyn.unpack_theta(full[:, None, :])
+def _terms(full: Array) -> Terms:
+    """Full per-body parameter vectors ``(nb, P, 58)`` -> the kernels' arrays (layout of :func:`dyn.unpack_theta`)."""
+    t = dyn.unpack_theta(full)
+    return (
+        np.ascontiguousarray(t.m_rb[:, :, 0].transpose(2, 3, 0, 1)),
+        np.ascontiguousarray(t.m_a[:, :, 0].transpose(2, 3, 0, 1)),
+        np.ascontiguousarray(t.d_lin[:, 0].transpose(1, 2, 0)),
+        np.ascontiguousarray(t.d_quad[:, 0].transpose(1, 2, 0)),
+        np.ascontiguousarray(t.restoring[:, :, 0].transpose(2, 3, 0, 1)),
+    )
 
 
-_UNIT_TERMS: dict[str, dyn.ModelTerms] = {}
+def _cache(params: UVMSParams) -> dict:
+    return params.__dict__.setdefault("_kernel_cache", {})
 
 
-def _terms_unit(structure: str) -> dyn.ModelTerms:
-    """Unit parameter vectors of one body, parameter axes ``(1, K)`` (broadcast over bodies)."""
-    if structure not in _UNIT_TERMS:
+def geometry(params: UVMSParams) -> Array:
+    """``[L, base_x, base_y, base_z]`` of the arm (the kernels' ``geom``)."""
+    cache = _cache(params)
+    if "geom" not in cache:
+        cache["geom"] = np.array([params.link_length, *params.base_position], dtype=np.float64)
+    return cache["geom"]
+
+
+def layout(params: UVMSParams) -> Array:
+    """Starts of position, quaternion, velocity, ``q``, ``q_dot`` in the state (the kernels' ``lay``)."""
+    cache = _cache(params)
+    if "layout" not in cache:
+        lay = STATE_LAYOUT(params.n_links)
+        cache["layout"] = np.array([lay[k].start for k in ("position", "quaternion", "velocity", "q", "q_dot")])
+    return cache["layout"]
+
+
+def true_terms(params: UVMSParams) -> Terms:
+    """The model's own parameters per body, ``P = 1`` (cached on ``params``)."""
+    cache = _cache(params)
+    if "terms" not in cache:
+        full = _body_theta_full(theta_from_params(params, "full"), params.n_bodies, "full")
+        cache["terms"] = _terms(full[:, None, :])
+    return cache["terms"]
+
+
+def body_mass(params: UVMSParams) -> Array:
+    """``(nb, 6, 6)``: ``M_RB + M_A`` of every body (C-contiguous copy of ``params.body_mass_matrices``)."""
+    cache = _cache(params)
+    if "mass" not in cache:
+        cache["mass"] = np.ascontiguousarray(params.body_mass_matrices, dtype=np.float64)
+    return cache["mass"]
+
+
+_UNIT: dict[tuple[str, int], Terms] = {}
+
+
+def unit_terms(structure: str, n_bodies: int) -> Terms:
+    """Unit parameter vectors of the ``structure`` for every body, ``P = K``."""
+    key = (structure, n_bodies)
+    if key not in _UNIT:
         p = dyn.structure_map(structure)
         eye = np.eye(dyn.THETA_SIZE) if p is None else p.T
-        _UNIT_TERMS[structure] = dyn.unpack_theta(eye[None])
-    return _UNIT_TERMS[structure]
+        _UNIT[key] = _terms(np.broadcast_to(eye, (n_bodies, *eye.shape)))
+    return _UNIT[key]
 
 
-class _Geometry(NamedTuple):
-    """Flattened state pieces and the kinematics shared by one model evaluation."""
-
-    batch: tuple[int, ...]
-    e: Array  # (B, 4)
-    zeta: Array  # (B, 6 + n)
-    cos: Array  # (B, n) cos theta_i
-    sin: Array  # (B, n) sin theta_i
-    rot: Array  # (3, 3, B) R(e), vehicle -> NED, component-first
-    jac: Array  # (B, nb, 6, 6 + n)
-    jdot: Array
-    vel: Array  # (B, nb, 6) body velocities
-    k: Array  # (B, nb, 3) inertial down axis in body frames
+def flat_states(params: UVMSParams, state: ArrayLike) -> tuple[Array, tuple[int, ...]]:
+    """``(..., 13 + 2 n)`` -> C-contiguous float64 ``(B, 13 + 2 n)`` and the batch shape."""
+    x = np.asarray(state)
+    size = state_size(params.n_links)
+    if x.ndim < 1 or x.shape[-1] != size:
+        raise ValueError(f"state: expected last axis {size}, got shape {x.shape}")
+    batch = x.shape[:-1]
+    return np.ascontiguousarray(x, dtype=np.float64).reshape(-1, size), batch
 
 
-def _to_bodies(jac: Array, vec: Array) -> Array:
-    """A vehicle-frame vector ``(B, 3)`` in every body frame ``(B, nb, 3)``: ``[vec, R_i^T vec]``.
-
-    ``R_b^T`` is the angular block ``J_b[3:6, 3:6]`` of the body Jacobians (identity for the vehicle).
-    """
-    return (jac[:, :, 3:6, 3:6] @ vec[:, None, :, None])[..., 0]
-
-
-#: One-entry cache of the last geometry: ``(params, still, shape, state bytes, geometry)``.
-_GEO_CACHE: list = [None]
-
-
-def _geometry(params: UVMSParams, state: Array, still: bool = False) -> _Geometry:
-    """Shared kinematics; ``still=True`` evaluates it with the vehicle velocity ``nu`` set to 0.
-
-    The last result is kept (keyed on ``params`` identity and the exact state bytes), so a
-    controller and the plant's first RK4 stage evaluated at the same state share one
-    Jacobian computation. Callers must not modify the returned arrays.
-    """
-    state = np.asarray(state, dtype=float)
-    key = state.tobytes()
-    hit = _GEO_CACHE[0]
-    if hit is not None and hit[0] is params and hit[1] == still and hit[2] == state.shape and hit[3] == key:
-        return hit[4]
-    n = params.n_links
-    if state.shape[-1] != state_size(n):
-        raise ValueError(f"state: expected last axis {state_size(n)}, got shape {state.shape}")
-    batch = state.shape[:-1]
+def flat_vectors(x: ArrayLike | None, batch: tuple[int, ...], size: int, name: str) -> Array:
+    """``x`` broadcast to ``batch + (size,)`` as C-contiguous float64 ``(B, size)`` (zeros for ``None``)."""
     flat = int(np.prod(batch, dtype=int))
-    xs = state.reshape(flat, -1)
-    view = UVMSState(xs, n)
-    e, q = view.quaternion, view.q
-    zeta = view.zeta
-    if still:
-        zeta[:, :6] = 0.0
-    jac, jdot, c, s = link_jacobians(params, q, zeta[:, 6:])
-    vel = (jac @ zeta[:, None, :, None])[..., 0]
-    rot = rot_cf(e.T)  # (3, 3, B)
-    k = _to_bodies(jac, rot[2].T)  # R^T e_z in every body frame
-    geo = _Geometry(batch, e, zeta, c, s, rot, jac, jdot, vel, k)
-    _GEO_CACHE[0] = (params, still, state.shape, key, geo)
-    return geo
+    if x is None:
+        return np.zeros((flat, size))
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim < 1 or a.shape[-1] != size:
+        raise ValueError(f"{name}: expected last axis {size}, got shape {a.shape}")
+    if a.size != flat * size:
+        try:
+            a = np.broadcast_to(a, (*batch, size))
+        except ValueError as exc:
+            raise ValueError(f"{name}: shape {a.shape} does not broadcast to {(*batch, size)}") from exc
+    return np.ascontiguousarray(a).reshape(flat, size)
 
 
-def rotate_cf(rot: Array, v: Array, transpose: bool = False) -> Array:
-    """``R v`` (or ``R^T v``) ``(B, 3)`` for a component-first ``rot (3, 3, B)`` and ``v (B, 3)``.
-
-    Summed element by element (not ``matmul``, whose BLAS path depends on the strides and hence on
-    the batch size), so an environment of a batch follows a lone one bit for bit.
-    """
-    if transpose:
-        return np.add.reduce(rot * v.T[:, None, :], axis=0).T
-    return np.add.reduce(rot * v.T[None, :, :], axis=1).T
-
-
-def _flat_vec(x: ArrayLike, batch: tuple[int, ...], flat: int, size: int) -> Array:
-    x = np.asarray(x, dtype=float)
-    if x.size == flat * size:
-        return x.reshape(flat, size)
-    return np.broadcast_to(x, (*batch, size)).reshape(flat, size)
-
-
-def _cf(x: Array) -> Array:
-    """``(B, nb, c)`` batch-last -> component-first ``(c, B, nb, 1)``."""
-    return x.transpose(2, 0, 1)[..., None]
-
-
-def _body_forces(
-    params: UVMSParams,
-    terms: dyn.ModelTerms,
-    geo: _Geometry,
-    vv: Array,
-    acc: Array,
-    current: tuple[ArrayLike, ArrayLike] | None,
-    vel: Array | None = None,
-    current_bodies: Array | None = None,
-) -> Array:
-    """Per-body wrenches ``f_b`` component-first ``(6, B, nb, P)`` in the bodies' frames.
-
-    The one place where the UVMS model is written: :func:`shoal.envs.physics.dynamics.lhs_cf`
-    per body at the body velocities ``vel`` (default the state's, ``J_b zeta``), the
-    velocities ``vv = J_b v`` it multiplies and the accelerations ``acc = J_b a + J_b_dot v``
-    (all ``(B, nb, 6)``). ``current_bodies`` (``(nb,)`` of 0/1, default all ones) masks the
-    bodies whose hydrodynamic terms see the current.
-    """
-    flat = geo.zeta.shape[0]
-    vel = geo.vel if vel is None else vel
-    nu_cf, v_cf, a_cf, k_cf = _cf(vel), _cf(vv), _cf(acc), _cf(geo.k)
+def flat_current(current: tuple[ArrayLike, ArrayLike] | None, batch: tuple[int, ...]) -> tuple[Array, Array, bool]:
+    """``(v_c, v_c_dot)`` (NED) as two ``(B, 3)`` arrays and whether there is a current."""
     if current is None:
-        f = dyn.lhs_cf(terms, k_cf, nu_cf, v_cf, a_cf, nu_cf, v_cf, a_cf)
-    else:
-        v_c = _flat_vec(current[0], geo.batch, flat, 3)
-        v_c_dot = _flat_vec(current[1], geo.batch, flat, 3)
-        cb = _to_bodies(geo.jac, rotate_cf(geo.rot, v_c, transpose=True))  # R_wb^T v_c
-        cb_dot = _to_bodies(geo.jac, rotate_cf(geo.rot, v_c_dot, transpose=True)) - np.cross(vel[..., 3:], cb)
-        if current_bodies is not None:
-            mask = np.asarray(current_bodies, dtype=float)[None, :, None]
-            cb, cb_dot = cb * mask, cb_dot * mask
-        zeros = np.zeros_like(cb)
-        c6 = np.concatenate((cb, zeros), axis=-1)
-        nu_h, v_h = vel - c6, vv - c6
-        a_h = acc - np.concatenate((cb_dot, zeros), axis=-1)
-        f = dyn.lhs_cf(terms, k_cf, nu_cf, v_cf, a_cf, _cf(nu_h), _cf(v_h), _cf(a_h))
-    shape = (6, flat, params.n_bodies, f.shape[-1])
-    return f if f.shape == shape else np.broadcast_to(f, shape)
-
-
-def _body_motion(geo: _Geometry, v: Array, a: Array) -> tuple[Array, Array]:
-    """``(J_b v, J_b a + J_b_dot v)`` ``(B, nb, 6)`` for flat ``v, a (B, 6 + n)``."""
-    vc = v[:, None, :, None]
-    return (geo.jac @ vc)[..., 0], (geo.jac @ a[:, None, :, None] + geo.jdot @ vc)[..., 0]
-
-
-def _project(geo: _Geometry, f: Array) -> Array:
-    """``sum_b J_b^T f_b`` for one parameter column: ``f (6, B, nb, 1)`` -> ``(B, 6 + n)``."""
-    flat, nb, _, nd = geo.jac.shape
-    fb = f[..., 0].transpose(1, 2, 0).reshape(flat, 1, nb * 6)
-    return (fb @ geo.jac.reshape(flat, nb * 6, nd))[:, 0]
+        z = flat_vectors(None, batch, 3, "current")
+        return z, z, False
+    v_c = flat_vectors(current[0], batch, 3, "current v_c")
+    return v_c, flat_vectors(current[1], batch, 3, "current v_c_dot"), True
 
 
 def lhs(
@@ -222,7 +162,6 @@ def lhs(
     current: tuple[ArrayLike, ArrayLike] | None = None,
     theta: Array | None = None,
     structure: str = "full",
-    _geo: _Geometry | None = None,
 ) -> Array:
     """Inverse dynamics ``M(q) a + C(q, zeta) v + D v + g`` ``(..., 6 + n)`` (N, N m).
 
@@ -231,18 +170,32 @@ def lhs(
     ``theta`` (``theta_size(params, structure)``) replaces the true parameters; the
     result is linear in it: ``lhs(theta) == regressor(...) @ theta``.
     """
-    geo = _geometry(params, state) if _geo is None else _geo
-    nd = params.n_dof
-    flat = geo.zeta.shape[0]
-    v = geo.zeta if v is None else _flat_vec(v, geo.batch, flat, nd)
-    terms = _terms_true(params, "full") if theta is None else _terms_theta(params, theta, structure)
-    if a is None:  # forward dynamics: acc = J_dot v only
-        vv = (geo.jac @ v[:, None, :, None])[..., 0]
-        acc = (geo.jdot @ v[:, None, :, None])[..., 0]
+    xs, batch = flat_states(params, state)
+    nd, n = params.n_dof, params.n_links
+    vs = np.ascontiguousarray(UVMSState(xs, n).zeta) if v is None else flat_vectors(v, batch, nd, "v")
+    acc = flat_vectors(a, batch, nd, "a")
+    if theta is None:
+        terms = true_terms(params)
     else:
-        vv, acc = _body_motion(geo, v, _flat_vec(a, geo.batch, flat, nd))
-    f = _body_forces(params, terms, geo, vv, acc, current)
-    return _project(geo, f).reshape(*geo.batch, nd)
+        full = _body_theta_full(theta, params.n_bodies, structure)
+        if full.ndim != 2:
+            raise ValueError("theta: lhs takes one parameter vector (use regressor for batches)")
+        terms = _terms(full[:, None, :])
+    vc, vcd, has_c = flat_current(current, batch)
+    out = np.empty((xs.shape[0], nd))
+    K.lhs_batch(xs, n, layout(params), geometry(params), vs, acc, a is not None, vc, vcd, has_c, terms, out)
+    return out.reshape(*batch, nd)
+
+
+def _regressor(params, state, v, a, structure, current, still, blockdiag) -> Array:
+    xs, batch = flat_states(params, state)
+    nd, n = params.n_dof, params.n_links
+    vs, acc = flat_vectors(v, batch, nd, "v"), flat_vectors(a, batch, nd, "a")
+    vc, vcd, has_c = flat_current(current, batch)
+    unit = unit_terms(structure, params.n_bodies)
+    out = np.empty((xs.shape[0], nd, params.n_bodies * unit[0].shape[1]))
+    K.regressor_batch(xs, n, layout(params), geometry(params), vs, acc, still, blockdiag, vc, vcd, has_c, unit, out)
+    return out.reshape(*batch, nd, out.shape[-1])
 
 
 def regressor(
@@ -262,14 +215,7 @@ def regressor(
     current ([B 29]). ``still=True`` evaluates it as if the vehicle velocity in ``state``
     were zero (used for the paper's block-diagonal arm regressor).
     """
-    geo = _geometry(params, state, still)
-    nd = params.n_dof
-    flat = geo.zeta.shape[0]
-    v, a = (_flat_vec(x, geo.batch, flat, nd) for x in (v, a))
-    vv, acc = _body_motion(geo, v, a)
-    f = _body_forces(params, _terms_unit(structure), geo, vv, acc, current)  # (6, B, nb, K)
-    y = np.swapaxes(geo.jac, -1, -2) @ f.transpose(1, 2, 0, 3)  # (B, nb, N, K)
-    return y.transpose(0, 2, 1, 3).reshape(*geo.batch, nd, -1)
+    return _regressor(params, state, v, a, structure, current, bool(still), False)
 
 
 def regressor_blockdiag(
@@ -286,42 +232,24 @@ def regressor_blockdiag(
     vehicle parts of ``(v, a)``; ``Y_m`` (rows ``6:``, link columns) is the arm's
     joint-torque regressor with the vehicle held still (``nu = 0`` and the vehicle parts of
     ``v, a`` zero), gravity still seen through the vehicle attitude. Equal to assembling
-    those blocks from :func:`regressor` (``still=False`` and ``still=True``), but one kernel
-    call: every body gets its own inputs in the same batch. ``current = (v_c, v_c_dot)``
-    (NED) puts the vehicle block's hydrodynamic terms on relative velocities ([B 95]-[B 96],
-    "only the vehicle motion is largely affected"); the arm block never sees it.
+    those blocks from :func:`regressor` (``still=False`` and ``still=True``), in one kernel
+    call. ``current = (v_c, v_c_dot)`` (NED) puts the vehicle block's hydrodynamic terms on
+    relative velocities ([B 95]-[B 96], "only the vehicle motion is largely affected"); the arm
+    block never sees it.
     """
-    geo = _geometry(params, state)
-    nd, n = params.n_dof, params.n_links
-    flat = geo.zeta.shape[0]
-    v, a = (_flat_vec(x, geo.batch, flat, nd) for x in (v, a))
-    jm = geo.jac[:, 1:, :, 6:]  # (B, n, 6, n) joint columns of the link Jacobians
-    vm = v[:, None, 6:, None]
-    vel = np.concatenate((geo.zeta[:, None, :6], (jm @ geo.zeta[:, None, 6:, None])[..., 0]), axis=1)
-    vv = np.concatenate((v[:, None, :6], (jm @ vm)[..., 0]), axis=1)
-    acc = np.concatenate((a[:, None, :6], (jm @ a[:, None, 6:, None] + geo.jdot[:, 1:, :, 6:] @ vm)[..., 0]), axis=1)
-    mask = None if current is None else np.eye(1 + n)[0]
-    f = _body_forces(params, _terms_unit(structure), geo, vv, acc, current, vel=vel, current_bodies=mask)
-    kk = f.shape[-1]
-    out = np.zeros((flat, nd, 1 + n, kk))
-    out[:, :6, 0, :] = f[:, :, 0, :].transpose(1, 0, 2)  # J_vehicle = [I6 0]
-    out[:, 6:, 1:, :] = (np.swapaxes(jm, -1, -2) @ f[:, :, 1:, :].transpose(1, 2, 0, 3)).transpose(0, 2, 1, 3)
-    return out.reshape(*geo.batch, nd, -1)
-
-
-def _mass(params: UVMSParams, jac: Array) -> Array:
-    """``sum_b J_b^T M_b J_b`` for flat ``jac (B, nb, 6, N)`` -> ``(B, N, N)``."""
-    flat, nb, _, nd = jac.shape
-    mj = params.body_mass_matrices @ jac
-    return np.swapaxes(jac.reshape(flat, nb * 6, nd), -1, -2) @ mj.reshape(flat, nb * 6, nd)
+    return _regressor(params, state, v, a, structure, current, False, True)
 
 
 def mass_matrix(params: UVMSParams, q: ArrayLike) -> Array:
     """``M(q) = sum_b J_b^T (M_RB,b + M_A,b) J_b`` ``(..., 6 + n, 6 + n)``, symmetric positive definite."""
-    q = np.asarray(q, dtype=float)
-    jac, _ = body_jacobians(params, q)
-    nd = params.n_dof
-    return _mass(params, jac.reshape(-1, params.n_bodies, 6, nd)).reshape(*q.shape[:-1], nd, nd)
+    q = np.asarray(q)
+    n, nd = params.n_links, params.n_dof
+    if q.ndim < 1 or q.shape[-1] != n:
+        raise ValueError(f"q: expected last axis {n}, got shape {q.shape}")
+    qs = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, n)
+    out = np.empty((qs.shape[0], nd, nd))
+    K.mass_batch(qs, geometry(params), body_mass(params), out)
+    return out.reshape(*q.shape[:-1], nd, nd)
 
 
 def coriolis_matrix(params: UVMSParams, state: Array) -> Array:
@@ -339,23 +267,25 @@ def coriolis_matrix(params: UVMSParams, state: Array) -> Array:
     return np.stack(cols, axis=-1)
 
 
-def _forward(params: UVMSParams, geo: _Geometry, tau: ArrayLike, current: tuple[ArrayLike, ArrayLike] | None) -> Array:
-    """Flat ``zeta_dot (B, 6 + n)`` on a computed geometry."""
-    flat, nd = geo.zeta.shape
-    h = lhs(params, None, current=current, _geo=geo).reshape(flat, nd)
-    rhs = _flat_vec(tau, geo.batch, flat, nd) - h
-    m = _mass(params, geo.jac)
-    # one solver for every batch size (scipy's and numpy's LAPACK builds differ in the last bit), so an
-    # environment of a batch follows the trajectory of a lone one bit for bit
-    return np.linalg.solve(m, rhs[..., None])[..., 0]
-
-
 def forward_dynamics(
     params: UVMSParams,
     state: Array,
     tau: ArrayLike,
     current: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Array:
-    """``zeta_dot = M(q)^-1 (tau - lhs(zeta, a=0))`` ``(..., 6 + n)``."""
-    geo = _geometry(params, state)
-    return _forward(params, geo, tau, current).reshape(*geo.batch, params.n_dof)
+    """``zeta_dot = M(q)^-1 (tau - lhs(zeta, a=0))`` ``(..., 6 + n)`` (Cholesky solve in the kernel)."""
+    deriv, batch = state_rates(params, state, tau, current)
+    return UVMSState(deriv, params.n_links).zeta.reshape(*batch, params.n_dof)
+
+
+def state_rates(
+    params: UVMSParams, state: ArrayLike, tau: ArrayLike, current: tuple[ArrayLike, ArrayLike] | None
+) -> tuple[Array, tuple[int, ...]]:
+    """Flat ``d state/dt (B, 13 + 2 n)`` (forward dynamics plus kinematics) and the batch shape."""
+    xs, batch = flat_states(params, state)
+    taus = flat_vectors(tau, batch, params.n_dof, "tau")
+    vc, vcd, has_c = flat_current(current, batch)
+    out = np.empty_like(xs)
+    K.derivative_batch(xs, params.n_links, layout(params), geometry(params), taus, vc, vcd, has_c,
+                       true_terms(params), body_mass(params), out)  # fmt: skip
+    return out, batch

@@ -1,7 +1,9 @@
 """The UVMS plant: state derivative and the RK4 step that every UVMS simulation takes.
 
-``d state/dt = [R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` with ``zeta_dot`` from
-:func:`.uvms_dynamics.forward_dynamics` (the coupled model written once). Units: SI.
+``d state/dt = [R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` with ``zeta_dot`` the forward
+dynamics of the coupled model (written once, compiled: :mod:`.uvms_kernels`). The RK4 step runs
+entirely in the kernel (four model evaluations per environment, the quaternion renormalised);
+this module validates the inputs and samples the current at the stage times. Units: SI.
 """
 
 from __future__ import annotations
@@ -9,30 +11,24 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .rotations import quat_derivative_cf, quat_normalize
-from .uvms_dynamics import _forward, _geometry, mass_matrix, rotate_cf
+from . import uvms_kernels as K
+from .uvms_dynamics import (
+    body_mass,
+    flat_current,
+    flat_states,
+    flat_vectors,
+    geometry,
+    layout,
+    mass_matrix,
+    state_rates,
+    true_terms,
+)
 from .uvms_params import UVMSParams
 from .uvms_state import UVMSState, state_size
 
 Array = NDArray[np.float64]
 
 __all__ = ["kinetic_energy", "rk4_step", "state_derivative"]
-
-
-def _quat_rate_tensor() -> Array:
-    """``T (3, 16)`` with ``(omega @ T).reshape(4, 4) @ e == quat_derivative_cf(e, omega)``.
-
-    Built once from :func:`.rotations.quat_derivative_cf` at unit vectors (bilinear in ``e, omega``),
-    so the quaternion kinematics stay written once.
-    """
-    eye4, eye3 = np.eye(4), np.eye(3)
-    t = np.empty((3, 4, 4))
-    for k in range(3):
-        t[k] = quat_derivative_cf(eye4, np.repeat(eye3[:, k : k + 1], 4, axis=1))  # column j: E(e_j) omega_k
-    return t.reshape(3, 16)
-
-
-_QUAT_RATE = _quat_rate_tensor()
 
 
 def state_derivative(
@@ -42,15 +38,8 @@ def state_derivative(
     current: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Array:
     """``d state/dt``: ``[R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]``."""
-    geo = _geometry(params, state)
-    n = params.n_links
-    zd = _forward(params, geo, tau, current)
-    flat = zd.shape[0]
-    nu = geo.zeta[:, :6]
-    p_dot = rotate_cf(geo.rot, nu[:, :3])  # R(e) v
-    e_dot = ((nu[:, 3:] @ _QUAT_RATE).reshape(flat, 4, 4) @ geo.e[..., None])[..., 0]  # 1/2 E(e) omega
-    out = np.concatenate((p_dot, e_dot, zd[:, :6], geo.zeta[:, 6:], zd[:, 6:]), axis=-1)
-    return out.reshape(*geo.batch, state_size(n))
+    out, batch = state_rates(params, state, tau, current)
+    return out.reshape(*batch, state_size(params.n_links))
 
 
 def rk4_step(
@@ -61,25 +50,28 @@ def rk4_step(
     t: float = 0.0,
     current=None,
 ) -> Array:
-    """One RK4 step of length ``dt`` with ``tau`` held; quaternion renormalised.
+    """One RK4 step of length ``dt`` (s, finite; negative steps backwards) with ``tau`` held; quaternion renormalised.
 
     ``current`` is ``None`` or a callable ``current(t) -> (v_c, v_c_dot)`` (e.g.
-    :class:`~shoal.envs.physics.current.SinusoidalCurrent`), sampled at the RK4 stages.
+    :class:`~shoal.envs.physics.current.SinusoidalCurrent`), sampled at the RK4 stage times
+    ``t, t + dt/2, t + dt`` (``t`` a float or one time per environment).
     """
-    state = np.asarray(state, dtype=float)
-
-    def f(x: Array, tt: float) -> Array:
-        return state_derivative(params, x, tau, None if current is None else current(tt))
-
-    h = 0.5 * dt
-    k1 = f(state, t)
-    k2 = f(state + h * k1, t + h)
-    k3 = f(state + h * k2, t + h)
-    k4 = f(state + dt * k3, t + dt)
-    out = state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    view = UVMSState.of(params, out)
-    view.quaternion = quat_normalize(view.quaternion)
-    return out
+    xs, batch = flat_states(params, state)
+    taus = flat_vectors(tau, batch, params.n_dof, "tau")
+    dt = float(dt)
+    if not np.isfinite(dt):
+        raise ValueError(f"dt: must be finite, got {dt}")
+    flat = xs.shape[0]
+    vcs = np.zeros((3, flat, 3))
+    vcds = np.zeros((3, flat, 3))
+    if current is not None:
+        t = np.asarray(t, dtype=float)
+        for i, tt in enumerate((t, t + 0.5 * dt, t + dt)):
+            vcs[i], vcds[i], _ = flat_current(current(tt), batch)
+    out = np.empty_like(xs)
+    K.rk4_batch(xs, params.n_links, layout(params), geometry(params), taus, dt, vcs, vcds, current is not None,
+                true_terms(params), body_mass(params), out)  # fmt: skip
+    return out.reshape(*batch, state_size(params.n_links))
 
 
 def kinetic_energy(params: UVMSParams, state: Array) -> Array:

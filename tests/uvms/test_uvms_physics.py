@@ -296,8 +296,8 @@ def test_blockdiag_regressor_is_the_two_blocks_of_the_model_regressor(params):
     np.testing.assert_array_equal(yc[:, 6:], y[:, 6:])
 
 
-def test_shared_geometry_follows_the_state(params):
-    """The one-entry geometry cache never serves a stale state (in-place edits included)."""
+def test_model_follows_the_state(params):
+    """The compiled model reads the state it is given each call (in-place edits and other parameters included)."""
     rng = np.random.default_rng(12)
     x = random_states(params, rng, 1)[0]
     tau = rng.normal(size=params.n_dof)

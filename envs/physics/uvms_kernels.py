@@ -1,0 +1,518 @@
+"""Compiled (numba) kernels of the coupled UVMS model: the model written once, per environment.
+
+Every function here works on one environment with fixed-size small arrays (``n`` links,
+``nb = 1 + n`` bodies, ``nd = 6 + n`` generalised coordinates); the ``*_batch`` kernels loop over
+the environments of a batch, so environment ``b`` of a batch runs exactly the arithmetic of a
+lone environment (bit for bit). The numpy-facing wrappers with validation are in
+:mod:`.uvms_dynamics` and :mod:`.uvms_plant`; nothing else calls these kernels.
+
+Model (``MATH.md`` section 6, frames as in :mod:`.arm`): body ``b`` has the body-frame spatial
+velocity ``V_b = J_b(q) zeta`` (:func:`link_kinematics`) and obeys Kirchhoff's equations in its
+own frame (:func:`body_wrench`: rigid body plus added mass, the Coriolis parametrisation
+``C(M, nu)``, linear plus quadratic damping, restoring forces, hydrodynamic terms on the velocity
+relative to the current [B 95]); the generalised force is ``sum_b J_b^T f_b`` (Kane). The
+regressor is the same :func:`body_wrench` at the unit parameter vectors (:func:`env_regressor`).
+Per-body parameters are given as arrays ``(nb, P, ...)`` (``P`` parameter sets: 1 for a model,
+``K`` unit vectors for the regressor) built by :mod:`.uvms_dynamics` from the parameter layout of
+:mod:`.dynamics`. Units: SI. ``cache=True``: compiled once per machine into ``__pycache__``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+
+@njit(**_JIT)
+def quat_rotation(e, rot):
+    """``R(e)`` (vehicle -> NED) of a unit quaternion ``e (4,)`` (scalar first) into ``rot (3, 3)``.
+
+    ``R = I3 + 2 e0 S(e_v) + 2 S(e_v)^2``, the entries of :func:`.rotations.rot_cf` (tested equal).
+    """
+    w, x, y, z = e[0], e[1], e[2], e[3]
+    x2, y2, z2 = x + x, y + y, z + z
+    xx, yy, zz = x * x2, y * y2, z * z2
+    xy, xz, yz = x * y2, x * z2, y * z2
+    wx, wy, wz = w * x2, w * y2, w * z2
+    rot[0, 0] = 1.0 - (yy + zz)
+    rot[0, 1] = xy - wz
+    rot[0, 2] = xz + wy
+    rot[1, 0] = xy + wz
+    rot[1, 1] = 1.0 - (xx + zz)
+    rot[1, 2] = yz - wx
+    rot[2, 0] = xz - wy
+    rot[2, 1] = yz + wx
+    rot[2, 2] = 1.0 - (xx + yy)
+
+
+@njit(**_JIT)
+def link_kinematics(q, qd, geom, jac, jdot):
+    """Body Jacobians ``J (nb, 6, nd)`` and ``J_dot = sum_k dJ/dq_k q_dot_k`` of one arm state.
+
+    ``geom = [L, base_x, base_y, base_z]``. Body 0 is the vehicle (``[I6 0]``); body ``1 + i`` is
+    link ``i`` at its centre ``c_i = o_i + L/2 u_i`` in its own frame (rows of ``R_i^T``:
+    ``u_i, e_y, w_i``)::
+
+        v_i = R_i^T (v + omega x c_i + sum_j dc_i/dq_j q_dot_j),  omega_i = R_i^T omega - theta_dot_i e_y,
+        dc_i/dq_j = L (sum_{j <= k < i} w_k + w_i / 2)   (j <= i),
+
+    with ``du_k/dt = theta_dot_k w_k``, ``dw_k/dt = -theta_dot_k u_k`` for the rates.
+    """
+    n = q.shape[0]
+    length = geom[0]
+    jac[:] = 0.0
+    jdot[:] = 0.0
+    for r in range(6):
+        jac[0, r, r] = 1.0
+    cs = np.empty(n)
+    sn = np.empty(n)
+    td = np.empty(n)
+    th = 0.0
+    thd = 0.0
+    for i in range(n):
+        th += q[i]
+        thd += qd[i]
+        cs[i] = math.cos(th)
+        sn[i] = math.sin(th)
+        td[i] = thd
+    ox, oz = geom[1], geom[3]
+    cy = geom[2]
+    oxd, ozd = 0.0, 0.0  # joint origin o_i and its rate
+    rt = np.empty((3, 3))
+    rtd = np.empty((3, 3))
+    dc = np.empty((n, 3))  # dc_i/dq_j
+    ddc = np.empty((n, 3))  # d/dt dc_i/dq_j
+    for i in range(n):
+        c, s, w = cs[i], sn[i], td[i]
+        half = 0.5 * length
+        cx = ox + half * c
+        cz = oz + half * s
+        cxd = oxd - half * w * s
+        czd = ozd + half * w * c
+        # R_i^T rows u, e_y, w and their rate theta_dot [w; 0; -u]
+        rt[0, 0], rt[0, 1], rt[0, 2] = c, 0.0, s
+        rt[1, 0], rt[1, 1], rt[1, 2] = 0.0, 1.0, 0.0
+        rt[2, 0], rt[2, 1], rt[2, 2] = -s, 0.0, c
+        rtd[0, 0], rtd[0, 1], rtd[0, 2] = -w * s, 0.0, w * c
+        rtd[1, 0], rtd[1, 1], rtd[1, 2] = 0.0, 0.0, 0.0
+        rtd[2, 0], rtd[2, 1], rtd[2, 2] = -w * c, 0.0, -w * s
+        for j in range(i + 1):
+            ax = half * (-s)
+            az = half * c
+            bx = half * (-w * c)
+            bz = half * (-w * s)
+            for k in range(j, i):
+                ax += length * (-sn[k])
+                az += length * cs[k]
+                bx += length * (-td[k] * cs[k])
+                bz += length * (-td[k] * sn[k])
+            dc[j, 0], dc[j, 1], dc[j, 2] = ax, 0.0, az
+            ddc[j, 0], ddc[j, 1], ddc[j, 2] = bx, 0.0, bz
+        body = 1 + i
+        cen = (cx, cy, cz)
+        cend = (cxd, 0.0, czd)
+        for r in range(3):
+            for m in range(3):
+                jac[body, r, m] = rt[r, m]
+                jac[body, 3 + r, 3 + m] = rt[r, m]
+                jdot[body, r, m] = rtd[r, m]
+                jdot[body, 3 + r, 3 + m] = rtd[r, m]
+            # -R^T S(c): column m is -R^T (c x e_m); S(c) = [[0, -cz, cy], [cz, 0, -cx], [-cy, cx, 0]]
+            for m in range(3):
+                sc0 = (0.0, -cen[2], cen[1])[m]
+                sc1 = (cen[2], 0.0, -cen[0])[m]
+                sc2 = (-cen[1], cen[0], 0.0)[m]
+                sd0 = (0.0, -cend[2], cend[1])[m]
+                sd1 = (cend[2], 0.0, -cend[0])[m]
+                sd2 = (-cend[1], cend[0], 0.0)[m]
+                jac[body, r, 3 + m] = -(rt[r, 0] * sc0 + rt[r, 1] * sc1 + rt[r, 2] * sc2)
+                jdot[body, r, 3 + m] = -(
+                    rtd[r, 0] * sc0 + rtd[r, 1] * sc1 + rtd[r, 2] * sc2
+                    + rt[r, 0] * sd0 + rt[r, 1] * sd1 + rt[r, 2] * sd2
+                )  # fmt: skip
+            for j in range(i + 1):
+                jac[body, r, 6 + j] = rt[r, 0] * dc[j, 0] + rt[r, 2] * dc[j, 2]
+                jdot[body, r, 6 + j] = (
+                    rtd[r, 0] * dc[j, 0] + rtd[r, 2] * dc[j, 2] + rt[r, 0] * ddc[j, 0] + rt[r, 2] * ddc[j, 2]
+                )
+        for j in range(i + 1):
+            jac[body, 4, 6 + j] = -1.0
+        ox += length * c
+        oz += length * s
+        oxd += -length * w * s
+        ozd += length * w * c
+
+
+@njit(**_JIT)
+def _mv6(m, x, out, acc):
+    """``out (+)= m x`` for ``m (6, 6)``, ``x (6,)`` (``acc``: accumulate)."""
+    for r in range(6):
+        s = 0.0
+        for c in range(6):
+            s += m[r, c] * x[c]
+        out[r] = out[r] + s if acc else s
+
+
+@njit(**_JIT)
+def _spatial_cross_add(v, h, out):
+    """``out += [v2 x h1; v1 x h1 + v2 x h2]``: with ``h = M nu`` this is ``C(M, nu) v``."""
+    out[0] += v[4] * h[2] - v[5] * h[1]
+    out[1] += v[5] * h[0] - v[3] * h[2]
+    out[2] += v[3] * h[1] - v[4] * h[0]
+    out[3] += v[1] * h[2] - v[2] * h[1] + v[4] * h[5] - v[5] * h[4]
+    out[4] += v[2] * h[0] - v[0] * h[2] + v[5] * h[3] - v[3] * h[5]
+    out[5] += v[0] * h[1] - v[1] * h[0] + v[3] * h[4] - v[4] * h[3]
+
+
+@njit(**_JIT)
+def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h, out):
+    """One body's Kirchhoff wrench ``(6,)`` in its frame (N, N m) [A 2], [B 14], [B 95]::
+
+        M_RB a + C_RB(nu) v + M_A a_h + C_A(nu_h) v_h + D(nu_h) v_h + g,
+        D(nu_h) = diag(d_lin) + diag(d_quad) diag(|nu_h|),   g = restoring k,
+
+    ``k = R_b^T e_z`` (inertial down axis in the body frame), ``restoring (6, 3)``
+    ``-[(W - B) I3; S(W r_g - B r_b)]``; ``*_h`` the velocities relative to the current.
+    """
+    h = np.empty(6)
+    for r in range(6):
+        out[r] = 0.0
+    _mv6(m_rb, nu, h, False)
+    _spatial_cross_add(v, h, out)
+    _mv6(m_a, nu_h, h, False)
+    _spatial_cross_add(v_h, h, out)
+    for r in range(6):
+        out[r] += (d_lin[r] + d_quad[r] * abs(nu_h[r])) * v_h[r]
+        out[r] += restoring[r, 0] * k[0] + restoring[r, 1] * k[1] + restoring[r, 2] * k[2]
+    _mv6(m_rb, a, out, True)
+    _mv6(m_a, a_h, out, True)
+
+
+@njit(**_JIT)
+def env_setup(x, n, lay, geom, still, jac, jdot, zeta, rot, kb):
+    """Kinematics of one state ``x (13 + 2 n,)``: ``J``, ``J_dot``, ``zeta`` (vehicle part 0 with
+    ``still``), ``R(e)`` and the down axis ``kb (nb, 3)`` in every body frame.
+
+    ``lay``: start of position, quaternion, velocity, ``q``, ``q_dot`` in ``x`` (from
+    :func:`.uvms_state.STATE_LAYOUT`, the one place that knows the layout)."""
+    for r in range(6):
+        zeta[r] = 0.0 if still else x[lay[2] + r]
+    for j in range(n):
+        zeta[6 + j] = x[lay[4] + j]
+    link_kinematics(x[lay[3] : lay[3] + n], x[lay[4] : lay[4] + n], geom, jac, jdot)
+    quat_rotation(x[lay[1] : lay[1] + 4], rot)
+    for b in range(n + 1):
+        for r in range(3):
+            kb[b, r] = jac[b, 3 + r, 3] * rot[2, 0] + jac[b, 3 + r, 4] * rot[2, 1] + jac[b, 3 + r, 5] * rot[2, 2]
+
+
+@njit(**_JIT)
+def _apply(jac, b, cols0, vec, out):
+    """``out (6,) = J_b[:, cols0:] vec`` (``vec`` indexed from ``cols0``)."""
+    nd = jac.shape[2]
+    for r in range(6):
+        s = 0.0
+        for c in range(cols0, nd):
+            s += jac[b, r, c] * vec[c]
+        out[r] = s
+
+
+@njit(**_JIT)
+def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
+    """``[R_b^T R^T v_c; 0]`` and its rate ``R_b^T R^T v_c_dot - omega_b x (R_b^T R^T v_c)`` in body ``b``."""
+    u = np.empty(3)
+    ud = np.empty(3)
+    for r in range(3):
+        u[r] = rot[0, r] * vc[0] + rot[1, r] * vc[1] + rot[2, r] * vc[2]
+        ud[r] = rot[0, r] * vcd[0] + rot[1, r] * vcd[1] + rot[2, r] * vcd[2]
+    for r in range(3):
+        cb[r] = jac[b, 3 + r, 3] * u[0] + jac[b, 3 + r, 4] * u[1] + jac[b, 3 + r, 5] * u[2]
+        cbd[r] = jac[b, 3 + r, 3] * ud[0] + jac[b, 3 + r, 4] * ud[1] + jac[b, 3 + r, 5] * ud[2]
+        cb[3 + r] = 0.0
+        cbd[3 + r] = 0.0
+    w0, w1, w2 = vel_b[3], vel_b[4], vel_b[5]
+    c0, c1, c2 = cb[0], cb[1], cb[2]
+    cbd[0] -= w1 * c2 - w2 * c1
+    cbd[1] -= w2 * c0 - w0 * c2
+    cbd[2] -= w0 * c1 - w1 * c0
+
+
+@njit(**_JIT)
+def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joints_only, vel, vv, acc, nuh, vh, ah):
+    """The velocities and accelerations of body ``b`` for :func:`body_wrench`::
+
+        vel = J_b zeta,  vv = J_b v,  acc = J_b a + J_b_dot v,  (nu_h, v_h, a_h) = (vel, vv, acc) - current,
+
+    ``joints_only``: only the joint columns of ``J_b`` (the arm with the vehicle held still).
+    """
+    c0 = 6 if joints_only else 0
+    _apply(jac, b, c0, zeta, vel)
+    _apply(jac, b, c0, v, vv)
+    _apply(jdot, b, c0, v, acc)
+    if has_a:
+        tmp = np.empty(6)
+        _apply(jac, b, c0, a, tmp)
+        for r in range(6):
+            acc[r] = tmp[r] + acc[r]
+    if with_current:
+        cb = np.empty(6)
+        cbd = np.empty(6)
+        _current_in_body(jac, b, rot, vel, vc, vcd, cb, cbd)
+        for r in range(6):
+            nuh[r] = vel[r] - cb[r]
+            vh[r] = vv[r] - cb[r]
+            ah[r] = acc[r] - cbd[r]
+    else:
+        nuh[:] = vel
+        vh[:] = vv
+        ah[:] = acc
+
+
+@njit(**_JIT)
+def env_lhs(jac, jdot, zeta, v, a, has_a, rot, kb, vc, vcd, with_current, terms, out):
+    """``M(q) a + C(q, zeta) v + D v + g = sum_b J_b^T f_b`` ``(nd,)`` for parameter set 0 of ``terms``."""
+    m_rb, m_a, d_lin, d_quad, restoring = terms
+    nb, _, nd = jac.shape
+    work = np.empty((7, 6))
+    vel, vv, acc, nuh, vh, ah, f = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    out[:] = 0.0
+    for b in range(nb):
+        body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, False, vel, vv, acc, nuh, vh, ah)
+        body_wrench(m_rb[b, 0], m_a[b, 0], d_lin[b, 0], d_quad[b, 0], restoring[b, 0], kb[b],
+                    vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
+        for c in range(nd):
+            s = 0.0
+            for r in range(6):
+                s += jac[b, r, c] * f[r]
+            out[c] += s
+
+
+@njit(**_JIT)
+def env_regressor(jac, jdot, zeta, v, a, rot, kb, vc, vcd, with_current, blockdiag, unit, out):
+    """``Y (nd, nb K)``: column ``b K + p`` is body ``b``'s unit parameter vector ``p`` pushed through
+    :func:`body_wrench` and projected by ``J_b^T`` (the model's own kernel, so ``Y theta == lhs``).
+
+    ``blockdiag`` (the paper's [B 89]): the vehicle alone (rows 0-5, current seen) and the links
+    through their joint columns with the vehicle held still (rows ``6:``, no current).
+    """
+    m_rb, m_a, d_lin, d_quad, restoring = unit
+    nb, _, nd = jac.shape
+    kk = m_rb.shape[1]
+    work = np.empty((7, 6))
+    vel, vv, acc, nuh, vh, ah, f = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    out[:] = 0.0
+    for b in range(nb):
+        still_arm = blockdiag and b > 0
+        if blockdiag and b == 0:
+            for r in range(6):
+                vel[r] = zeta[r]
+                vv[r] = v[r]
+                acc[r] = a[r]
+            if with_current:
+                cb = np.empty(6)
+                cbd = np.empty(6)
+                _current_in_body(jac, 0, rot, vel, vc, vcd, cb, cbd)
+                for r in range(6):
+                    nuh[r] = vel[r] - cb[r]
+                    vh[r] = vv[r] - cb[r]
+                    ah[r] = acc[r] - cbd[r]
+            else:
+                nuh[:] = vel
+                vh[:] = vv
+                ah[:] = acc
+        else:
+            cur = with_current and not still_arm
+            body_inputs(jac, jdot, b, zeta, v, a, True, rot, vc, vcd, cur, still_arm, vel, vv, acc, nuh, vh, ah)
+        c0 = 6 if still_arm else 0
+        r0 = 6 if still_arm else 0
+        for p in range(kk):
+            body_wrench(m_rb[b, p], m_a[b, p], d_lin[b, p], d_quad[b, p], restoring[b, p], kb[b],
+                        vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
+            col = b * kk + p
+            if blockdiag and b == 0:
+                for r in range(6):
+                    out[r, col] = f[r]
+            else:
+                for c in range(max(c0, r0), nd):
+                    s = 0.0
+                    for r in range(6):
+                        s += jac[b, r, c] * f[r]
+                    out[c, col] = s
+
+
+@njit(**_JIT)
+def env_mass(jac, mass_b, out):
+    """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body)."""
+    nb, _, nd = jac.shape
+    mj = np.empty((6, nd))
+    out[:] = 0.0
+    for b in range(nb):
+        for r in range(6):
+            for c in range(nd):
+                s = 0.0
+                for m in range(6):
+                    s += mass_b[b, r, m] * jac[b, m, c]
+                mj[r, c] = s
+        for i in range(nd):
+            for c in range(nd):
+                s = 0.0
+                for r in range(6):
+                    s += jac[b, r, i] * mj[r, c]
+                out[i, c] += s
+
+
+@njit(**_JIT)
+def solve_spd(m, rhs, out):
+    """``out = m^-1 rhs`` for a symmetric positive-definite ``m (N, N)`` (Cholesky, in place on a copy)."""
+    nd = m.shape[0]
+    lo = np.zeros((nd, nd))
+    for j in range(nd):
+        s = m[j, j]
+        for k in range(j):
+            s -= lo[j, k] * lo[j, k]
+        if not s > 0.0:  # not positive definite (or NaN): propagate NaN, the caller flags divergence
+            out[:] = np.nan
+            return
+        d = math.sqrt(s)
+        lo[j, j] = d
+        for i in range(j + 1, nd):
+            t = m[i, j]
+            for k in range(j):
+                t -= lo[i, k] * lo[j, k]
+            lo[i, j] = t / d
+    y = np.empty(nd)
+    for i in range(nd):
+        t = rhs[i]
+        for k in range(i):
+            t -= lo[i, k] * y[k]
+        y[i] = t / lo[i, i]
+    for i in range(nd - 1, -1, -1):
+        t = y[i]
+        for k in range(i + 1, nd):
+            t -= lo[k, i] * out[k]
+        out[i] = t / lo[i, i]
+
+
+@njit(**_JIT)
+def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, out):
+    """``d state/dt = [R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` ``(13 + 2 n,)`` of one
+    environment, ``zeta_dot = M(q)^-1 (tau - lhs(zeta, a = 0))`` (forward dynamics)."""
+    nb, nd = n + 1, n + 6
+    jac = np.empty((nb, 6, nd))
+    jdot = np.empty((nb, 6, nd))
+    zeta = np.empty(nd)
+    rot = np.empty((3, 3))
+    kb = np.empty((nb, 3))
+    env_setup(x, n, lay, geom, False, jac, jdot, zeta, rot, kb)
+    h = np.empty(nd)
+    env_lhs(jac, jdot, zeta, zeta, zeta, False, rot, kb, vc, vcd, with_current, terms, h)
+    mass = np.empty((nd, nd))
+    env_mass(jac, mass_b, mass)
+    rhs = np.empty(nd)
+    for i in range(nd):
+        rhs[i] = tau[i] - h[i]
+    zd = np.empty(nd)
+    solve_spd(mass, rhs, zd)
+    p0, e0 = lay[0], lay[1]
+    for r in range(3):
+        out[p0 + r] = rot[r, 0] * zeta[0] + rot[r, 1] * zeta[1] + rot[r, 2] * zeta[2]
+    w, ex, ey, ez = x[e0], x[e0 + 1], x[e0 + 2], x[e0 + 3]
+    p, qq, r_ = 0.5 * zeta[3], 0.5 * zeta[4], 0.5 * zeta[5]
+    out[e0] = -(ex * p + ey * qq + ez * r_)
+    out[e0 + 1] = w * p + ey * r_ - ez * qq
+    out[e0 + 2] = w * qq + ez * p - ex * r_
+    out[e0 + 3] = w * r_ + ex * qq - ey * p
+    for r in range(6):
+        out[lay[2] + r] = zd[r]
+    for j in range(n):
+        out[lay[3] + j] = zeta[6 + j]
+        out[lay[4] + j] = zd[6 + j]
+
+
+@njit(**_JIT)
+def rk4_batch(xs, n, lay, geom, taus, dt, vcs, vcds, with_current, terms, mass_b, out):
+    """One RK4 step of ``dt`` for every environment of ``xs (B, S)`` with ``taus (B, nd)`` held; the
+    current ``vcs, vcds (3, B, 3)`` at the stage times ``t, t + dt/2, t + dt``; quaternion renormalised."""
+    nbatch, size = xs.shape
+    h = 0.5 * dt
+    work = np.empty((5, size))
+    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    for b in range(nbatch):
+        x = xs[b]
+        tau = taus[b]
+        env_derivative(x, n, lay, geom, tau, vcs[0, b], vcds[0, b], with_current, terms, mass_b, k1)
+        for i in range(size):
+            xt[i] = x[i] + h * k1[i]
+        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, k2)
+        for i in range(size):
+            xt[i] = x[i] + h * k2[i]
+        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, k3)
+        for i in range(size):
+            xt[i] = x[i] + dt * k3[i]
+        env_derivative(xt, n, lay, geom, tau, vcs[2, b], vcds[2, b], with_current, terms, mass_b, k4)
+        o = out[b]
+        for i in range(size):
+            o[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        e0 = lay[1]
+        norm = math.sqrt(o[e0] * o[e0] + o[e0 + 1] * o[e0 + 1] + o[e0 + 2] * o[e0 + 2] + o[e0 + 3] * o[e0 + 3])
+        for i in range(e0, e0 + 4):
+            o[i] = o[i] / norm
+
+
+@njit(**_JIT)
+def derivative_batch(xs, n, lay, geom, taus, vcs, vcds, with_current, terms, mass_b, out):
+    """:func:`env_derivative` for every environment of ``xs (B, S)``."""
+    for b in range(xs.shape[0]):
+        env_derivative(xs[b], n, lay, geom, taus[b], vcs[b], vcds[b], with_current, terms, mass_b, out[b])
+
+
+@njit(**_JIT)
+def lhs_batch(xs, n, lay, geom, vs, as_, has_a, vcs, vcds, with_current, terms, out):
+    """:func:`env_lhs` for every environment (``vs, as_ (B, nd)``)."""
+    nb, nd = n + 1, n + 6
+    jac = np.empty((nb, 6, nd))
+    jdot = np.empty((nb, 6, nd))
+    zeta = np.empty(nd)
+    rot = np.empty((3, 3))
+    kb = np.empty((nb, 3))
+    for b in range(xs.shape[0]):
+        env_setup(xs[b], n, lay, geom, False, jac, jdot, zeta, rot, kb)
+        env_lhs(jac, jdot, zeta, vs[b], as_[b], has_a, rot, kb, vcs[b], vcds[b], with_current, terms, out[b])
+
+
+@njit(**_JIT)
+def regressor_batch(xs, n, lay, geom, vs, as_, still, blockdiag, vcs, vcds, with_current, unit, out):
+    """:func:`env_regressor` for every environment (``still``: the vehicle velocity taken as zero)."""
+    nb, nd = n + 1, n + 6
+    jac = np.empty((nb, 6, nd))
+    jdot = np.empty((nb, 6, nd))
+    zeta = np.empty(nd)
+    rot = np.empty((3, 3))
+    kb = np.empty((nb, 3))
+    for b in range(xs.shape[0]):
+        env_setup(xs[b], n, lay, geom, still, jac, jdot, zeta, rot, kb)
+        env_regressor(jac, jdot, zeta, vs[b], as_[b], rot, kb, vcs[b], vcds[b], with_current, blockdiag, unit, out[b])
+
+
+@njit(**_JIT)
+def jacobians_batch(qs, qds, geom, jac, jdot):
+    """:func:`link_kinematics` for every environment (``jac, jdot (B, nb, 6, nd)``)."""
+    for b in range(qs.shape[0]):
+        link_kinematics(qs[b], qds[b], geom, jac[b], jdot[b])
+
+
+@njit(**_JIT)
+def mass_batch(qs, geom, mass_b, out):
+    """``M(q)`` for every environment ``(B, nd, nd)``."""
+    n = qs.shape[1]
+    nb, nd = n + 1, n + 6
+    jac = np.empty((nb, 6, nd))
+    jdot = np.empty((nb, 6, nd))
+    zero = np.zeros(n)
+    for b in range(qs.shape[0]):
+        link_kinematics(qs[b], zero, geom, jac, jdot)
+        env_mass(jac, mass_b, out[b])
