@@ -7,7 +7,8 @@ agent-steps/s; with ``--compare-mpe N`` alternately with PettingZoo's MPE ``simp
 ``info_level="minimal"``, the training setting, and with full per-slot info dicts), each with the
 peak resident memory of the process; then the UVMS (``--uvms``, or ``--uvms-only``): one control
 period of the UVMSWorld (controller + RK4 plant) at B = 1 and 256 and the UVMS VecEnv, as simulated
-seconds per wall second against the targets of issue 11 (>= 20 for one env, >= 100 at B = 256).
+seconds per wall second against the targets of issue 11 (>= 20 for one env, >= 100 at B = 256), after
+the time of the first control step (loading the compiled numba kernels, or compiling them once).
 Numbers only; nothing here asserts a speed.
 """
 
@@ -120,6 +121,14 @@ def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
     from shoal.envs.uvms_world import UVMSWorld
 
     lines = []
+    start = time.perf_counter()
+    first = UVMSWorld("uvms-sim1", 1)
+    first.reset()
+    first.step(substeps=1)
+    lines.append(
+        f"UVMS first control step (numba kernels loaded from the on-disk cache, or compiled on a fresh "
+        f"install): {time.perf_counter() - start:.2f} s"
+    )
     for b in batch_sizes:
         world = UVMSWorld("uvms-sim1", b)
         world.reset()

@@ -50,7 +50,7 @@ def quat_rotation(e, rot):
 
 
 @njit(**_JIT)
-def link_kinematics(q, qd, geom, jac, jdot):
+def link_kinematics(q, qd, geom, jac, jdot, kin_v, kin_m, kin_r):
     """Body Jacobians ``J (nb, 6, nd)`` and ``J_dot = sum_k dJ/dq_k q_dot_k`` of one arm state.
 
     ``geom = [L, base_x, base_y, base_z]``. Body 0 is the vehicle (``[I6 0]``); body ``1 + i`` is
@@ -60,7 +60,8 @@ def link_kinematics(q, qd, geom, jac, jdot):
         v_i = R_i^T (v + omega x c_i + sum_j dc_i/dq_j q_dot_j),  omega_i = R_i^T omega - theta_dot_i e_y,
         dc_i/dq_j = L (sum_{j <= k < i} w_k + w_i / 2)   (j <= i),
 
-    with ``du_k/dt = theta_dot_k w_k``, ``dw_k/dt = -theta_dot_k u_k`` for the rates.
+    with ``du_k/dt = theta_dot_k w_k``, ``dw_k/dt = -theta_dot_k u_k`` for the rates. Work space:
+    ``kin_v (3, n)``, ``kin_m (2, n, 3)``, ``kin_r (2, 3, 3)`` (:func:`workspace`).
     """
     n = q.shape[0]
     length = geom[0]
@@ -68,9 +69,7 @@ def link_kinematics(q, qd, geom, jac, jdot):
     jdot[:] = 0.0
     for r in range(6):
         jac[0, r, r] = 1.0
-    cs = np.empty(n)
-    sn = np.empty(n)
-    td = np.empty(n)
+    cs, sn, td = kin_v[0], kin_v[1], kin_v[2]
     th = 0.0
     thd = 0.0
     for i in range(n):
@@ -82,10 +81,8 @@ def link_kinematics(q, qd, geom, jac, jdot):
     ox, oz = geom[1], geom[3]
     cy = geom[2]
     oxd, ozd = 0.0, 0.0  # joint origin o_i and its rate
-    rt = np.empty((3, 3))
-    rtd = np.empty((3, 3))
-    dc = np.empty((n, 3))  # dc_i/dq_j
-    ddc = np.empty((n, 3))  # d/dt dc_i/dq_j
+    rt, rtd = kin_r[0], kin_r[1]
+    dc, ddc = kin_m[0], kin_m[1]  # dc_i/dq_j and d/dt dc_i/dq_j
     for i in range(n):
         c, s, w = cs[i], sn[i], td[i]
         half = 0.5 * length
@@ -149,11 +146,14 @@ def link_kinematics(q, qd, geom, jac, jdot):
 
 @njit(**_JIT)
 def _mv6(m, x, out, acc):
-    """``out (+)= m x`` for ``m (6, 6)``, ``x (6,)`` (``acc``: accumulate)."""
+    """``out (+)= m x`` for ``m (6, 6)``, ``x (6,)`` (``acc``: accumulate; zero entries of ``m`` skipped:
+    the mass matrices are sparse and the regressor's unit parameter vectors have one entry)."""
     for r in range(6):
         s = 0.0
         for c in range(6):
-            s += m[r, c] * x[c]
+            mc = m[r, c]
+            if mc != 0.0:
+                s += mc * x[c]
         out[r] = out[r] + s if acc else s
 
 
@@ -176,9 +176,10 @@ def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h
         D(nu_h) = diag(d_lin) + diag(d_quad) diag(|nu_h|),   g = restoring k,
 
     ``k = R_b^T e_z`` (inertial down axis in the body frame), ``restoring (6, 3)``
-    ``-[(W - B) I3; S(W r_g - B r_b)]``; ``*_h`` the velocities relative to the current.
+    ``-[(W - B) I3; S(W r_g - B r_b)]``; ``*_h`` the velocities relative to the current. The wrench
+    is ``out[:6]``; ``out[6:12]`` is work space (``out`` has 12 entries).
     """
-    h = np.empty(6)
+    h = out[6:12]  # work space after the result
     for r in range(6):
         out[r] = 0.0
     _mv6(m_rb, nu, h, False)
@@ -193,17 +194,18 @@ def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h
 
 
 @njit(**_JIT)
-def env_setup(x, n, lay, geom, still, jac, jdot, zeta, rot, kb):
+def env_setup(x, n, lay, geom, still, ws):
     """Kinematics of one state ``x (13 + 2 n,)``: ``J``, ``J_dot``, ``zeta`` (vehicle part 0 with
     ``still``), ``R(e)`` and the down axis ``kb (nb, 3)`` in every body frame.
 
     ``lay``: start of position, quaternion, velocity, ``q``, ``q_dot`` in ``x`` (from
-    :func:`.uvms_state.STATE_LAYOUT`, the one place that knows the layout)."""
+    :func:`.uvms_state.STATE_LAYOUT`, the one place that knows the layout); ``ws``: :func:`workspace`."""
+    jac, jdot, zeta, rot, kb = ws[0], ws[1], ws[2], ws[3], ws[4]
     for r in range(6):
         zeta[r] = 0.0 if still else x[lay[2] + r]
     for j in range(n):
         zeta[6 + j] = x[lay[4] + j]
-    link_kinematics(x[lay[3] : lay[3] + n], x[lay[4] : lay[4] + n], geom, jac, jdot)
+    link_kinematics(x[lay[3] : lay[3] + n], x[lay[4] : lay[4] + n], geom, jac, jdot, ws[9], ws[10], ws[11])
     quat_rotation(x[lay[1] : lay[1] + 4], rot)
     for b in range(n + 1):
         for r in range(3):
@@ -224,14 +226,15 @@ def _apply(jac, b, cols0, vec, out):
 @njit(**_JIT)
 def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
     """``[R_b^T R^T v_c; 0]`` and its rate ``R_b^T R^T v_c_dot - omega_b x (R_b^T R^T v_c)`` in body ``b``."""
-    u = np.empty(3)
-    ud = np.empty(3)
+    u0 = rot[0, 0] * vc[0] + rot[1, 0] * vc[1] + rot[2, 0] * vc[2]
+    u1 = rot[0, 1] * vc[0] + rot[1, 1] * vc[1] + rot[2, 1] * vc[2]
+    u2 = rot[0, 2] * vc[0] + rot[1, 2] * vc[1] + rot[2, 2] * vc[2]
+    d0 = rot[0, 0] * vcd[0] + rot[1, 0] * vcd[1] + rot[2, 0] * vcd[2]
+    d1 = rot[0, 1] * vcd[0] + rot[1, 1] * vcd[1] + rot[2, 1] * vcd[2]
+    d2 = rot[0, 2] * vcd[0] + rot[1, 2] * vcd[1] + rot[2, 2] * vcd[2]
     for r in range(3):
-        u[r] = rot[0, r] * vc[0] + rot[1, r] * vc[1] + rot[2, r] * vc[2]
-        ud[r] = rot[0, r] * vcd[0] + rot[1, r] * vcd[1] + rot[2, r] * vcd[2]
-    for r in range(3):
-        cb[r] = jac[b, 3 + r, 3] * u[0] + jac[b, 3 + r, 4] * u[1] + jac[b, 3 + r, 5] * u[2]
-        cbd[r] = jac[b, 3 + r, 3] * ud[0] + jac[b, 3 + r, 4] * ud[1] + jac[b, 3 + r, 5] * ud[2]
+        cb[r] = jac[b, 3 + r, 3] * u0 + jac[b, 3 + r, 4] * u1 + jac[b, 3 + r, 5] * u2
+        cbd[r] = jac[b, 3 + r, 3] * d0 + jac[b, 3 + r, 4] * d1 + jac[b, 3 + r, 5] * d2
         cb[3 + r] = 0.0
         cbd[3 + r] = 0.0
     w0, w1, w2 = vel_b[3], vel_b[4], vel_b[5]
@@ -242,46 +245,47 @@ def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
 
 
 @njit(**_JIT)
-def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joints_only, vel, vv, acc, nuh, vh, ah):
+def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joints_only, bw):
     """The velocities and accelerations of body ``b`` for :func:`body_wrench`::
 
         vel = J_b zeta,  vv = J_b v,  acc = J_b a + J_b_dot v,  (nu_h, v_h, a_h) = (vel, vv, acc) - current,
 
     ``joints_only``: only the joint columns of ``J_b`` (the arm with the vehicle held still).
+    ``bw (9, 12)``: rows ``vel, vv, acc, nu_h, v_h, a_h`` (written), then work space.
     """
+    vel, vv, acc, nuh, vh, ah, tmp, cb, cbd = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[6], bw[7], bw[8]
     c0 = 6 if joints_only else 0
     _apply(jac, b, c0, zeta, vel)
     _apply(jac, b, c0, v, vv)
     _apply(jdot, b, c0, v, acc)
     if has_a:
-        tmp = np.empty(6)
         _apply(jac, b, c0, a, tmp)
         for r in range(6):
             acc[r] = tmp[r] + acc[r]
     if with_current:
-        cb = np.empty(6)
-        cbd = np.empty(6)
         _current_in_body(jac, b, rot, vel, vc, vcd, cb, cbd)
         for r in range(6):
             nuh[r] = vel[r] - cb[r]
             vh[r] = vv[r] - cb[r]
             ah[r] = acc[r] - cbd[r]
     else:
-        nuh[:] = vel
-        vh[:] = vv
-        ah[:] = acc
+        for r in range(6):
+            nuh[r] = vel[r]
+            vh[r] = vv[r]
+            ah[r] = acc[r]
 
 
 @njit(**_JIT)
-def env_lhs(jac, jdot, zeta, v, a, has_a, rot, kb, vc, vcd, with_current, terms, out):
-    """``M(q) a + C(q, zeta) v + D v + g = sum_b J_b^T f_b`` ``(nd,)`` for parameter set 0 of ``terms``."""
+def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
+    """``M(q) a + C(q, zeta) v + D v + g = sum_b J_b^T f_b`` ``(nd,)`` for parameter set 0 of ``terms``
+    (kinematics in ``ws`` from :func:`env_setup`)."""
+    jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
     m_rb, m_a, d_lin, d_quad, restoring = terms
     nb, _, nd = jac.shape
-    work = np.empty((7, 6))
-    vel, vv, acc, nuh, vh, ah, f = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
     out[:] = 0.0
     for b in range(nb):
-        body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, False, vel, vv, acc, nuh, vh, ah)
+        body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, False, bw)
         body_wrench(m_rb[b, 0], m_a[b, 0], d_lin[b, 0], d_quad[b, 0], restoring[b, 0], kb[b],
                     vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
         for c in range(nd):
@@ -292,63 +296,39 @@ def env_lhs(jac, jdot, zeta, v, a, has_a, rot, kb, vc, vcd, with_current, terms,
 
 
 @njit(**_JIT)
-def env_regressor(jac, jdot, zeta, v, a, rot, kb, vc, vcd, with_current, blockdiag, unit, out):
+def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, out):
     """``Y (nd, nb K)``: column ``b K + p`` is body ``b``'s unit parameter vector ``p`` pushed through
     :func:`body_wrench` and projected by ``J_b^T`` (the model's own kernel, so ``Y theta == lhs``).
 
-    ``blockdiag`` (the paper's [B 89]): the vehicle alone (rows 0-5, current seen) and the links
-    through their joint columns with the vehicle held still (rows ``6:``, no current).
+    ``blockdiag`` (the paper's [B 89]): the vehicle alone (rows 0-5, current seen; ``J_0 = [I6 0]``)
+    and the links through their joint columns with the vehicle held still (rows ``6:``, no current).
     """
+    jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
     m_rb, m_a, d_lin, d_quad, restoring = unit
     nb, _, nd = jac.shape
     kk = m_rb.shape[1]
-    work = np.empty((7, 6))
-    vel, vv, acc, nuh, vh, ah, f = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
     out[:] = 0.0
     for b in range(nb):
         still_arm = blockdiag and b > 0
-        if blockdiag and b == 0:
-            for r in range(6):
-                vel[r] = zeta[r]
-                vv[r] = v[r]
-                acc[r] = a[r]
-            if with_current:
-                cb = np.empty(6)
-                cbd = np.empty(6)
-                _current_in_body(jac, 0, rot, vel, vc, vcd, cb, cbd)
-                for r in range(6):
-                    nuh[r] = vel[r] - cb[r]
-                    vh[r] = vv[r] - cb[r]
-                    ah[r] = acc[r] - cbd[r]
-            else:
-                nuh[:] = vel
-                vh[:] = vv
-                ah[:] = acc
-        else:
-            cur = with_current and not still_arm
-            body_inputs(jac, jdot, b, zeta, v, a, True, rot, vc, vcd, cur, still_arm, vel, vv, acc, nuh, vh, ah)
+        body_inputs(jac, jdot, b, zeta, v, a, True, rot, vc, vcd, with_current and not still_arm, still_arm, bw)
         c0 = 6 if still_arm else 0
-        r0 = 6 if still_arm else 0
         for p in range(kk):
             body_wrench(m_rb[b, p], m_a[b, p], d_lin[b, p], d_quad[b, p], restoring[b, p], kb[b],
                         vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
             col = b * kk + p
-            if blockdiag and b == 0:
+            for c in range(c0, nd):
+                s = 0.0
                 for r in range(6):
-                    out[r, col] = f[r]
-            else:
-                for c in range(max(c0, r0), nd):
-                    s = 0.0
-                    for r in range(6):
-                        s += jac[b, r, c] * f[r]
-                    out[c, col] = s
+                    s += jac[b, r, c] * f[r]
+                out[c, col] = s
 
 
 @njit(**_JIT)
 def env_mass(jac, mass_b, out):
     """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body)."""
     nb, _, nd = jac.shape
-    mj = np.empty((6, nd))
+    mj = np.empty((6, nd))  # once per call, outside the body loop
     out[:] = 0.0
     for b in range(nb):
         for r in range(6):
@@ -366,10 +346,10 @@ def env_mass(jac, mass_b, out):
 
 
 @njit(**_JIT)
-def solve_spd(m, rhs, out):
-    """``out = m^-1 rhs`` for a symmetric positive-definite ``m (N, N)`` (Cholesky, in place on a copy)."""
+def solve_spd(m, rhs, out, lo, y):
+    """``out = m^-1 rhs`` for a symmetric positive-definite ``m (N, N)`` (Cholesky ``m = lo lo^T``;
+    work space ``lo (N, N)``, ``y (N,)``)."""
     nd = m.shape[0]
-    lo = np.zeros((nd, nd))
     for j in range(nd):
         s = m[j, j]
         for k in range(j):
@@ -384,7 +364,6 @@ def solve_spd(m, rhs, out):
             for k in range(j):
                 t -= lo[i, k] * lo[j, k]
             lo[i, j] = t / d
-    y = np.empty(nd)
     for i in range(nd):
         t = rhs[i]
         for k in range(i):
@@ -398,25 +377,28 @@ def solve_spd(m, rhs, out):
 
 
 @njit(**_JIT)
-def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, out):
-    """``d state/dt = [R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` ``(13 + 2 n,)`` of one
-    environment, ``zeta_dot = M(q)^-1 (tau - lhs(zeta, a = 0))`` (forward dynamics)."""
+def workspace(n):
+    """Work arrays of one environment's model evaluation for an ``n``-link arm (allocated once per batch
+    call): ``J, J_dot (nb, 6, nd)``, ``zeta``, ``R (3, 3)``, ``k_b (nb, 3)``, ``lhs``, ``M (nd, nd)``,
+    ``rhs``, ``zeta_dot``, link-kinematics work, body vectors ``(10, 12)``, Cholesky factor and vector."""
     nb, nd = n + 1, n + 6
-    jac = np.empty((nb, 6, nd))
-    jdot = np.empty((nb, 6, nd))
-    zeta = np.empty(nd)
-    rot = np.empty((3, 3))
-    kb = np.empty((nb, 3))
-    env_setup(x, n, lay, geom, False, jac, jdot, zeta, rot, kb)
-    h = np.empty(nd)
-    env_lhs(jac, jdot, zeta, zeta, zeta, False, rot, kb, vc, vcd, with_current, terms, h)
-    mass = np.empty((nd, nd))
+    return (np.zeros((nb, 6, nd)), np.zeros((nb, 6, nd)), np.zeros(nd), np.zeros((3, 3)), np.zeros((nb, 3)),
+            np.zeros(nd), np.zeros((nd, nd)), np.zeros(nd), np.zeros(nd),
+            np.zeros((3, n)), np.zeros((2, n, 3)), np.zeros((2, 3, 3)), np.zeros((10, 12)),
+            np.zeros((nd, nd)), np.zeros(nd))  # fmt: skip
+
+
+@njit(**_JIT)
+def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, ws, out):
+    """``d state/dt = [R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` ``(13 + 2 n,)`` of one
+    environment, ``zeta_dot = M(q)^-1 (tau - lhs(zeta, a = 0))`` (forward dynamics); ``ws``: :func:`workspace`."""
+    jac, zeta, rot, h, mass, rhs, zd = ws[0], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
+    env_setup(x, n, lay, geom, False, ws)
+    env_lhs(ws, zeta, zeta, False, vc, vcd, with_current, terms, h)
     env_mass(jac, mass_b, mass)
-    rhs = np.empty(nd)
-    for i in range(nd):
+    for i in range(zeta.shape[0]):
         rhs[i] = tau[i] - h[i]
-    zd = np.empty(nd)
-    solve_spd(mass, rhs, zd)
+    solve_spd(mass, rhs, zd, ws[13], ws[14])
     p0, e0 = lay[0], lay[1]
     for r in range(3):
         out[p0 + r] = rot[r, 0] * zeta[0] + rot[r, 1] * zeta[1] + rot[r, 2] * zeta[2]
@@ -441,19 +423,20 @@ def rk4_batch(xs, n, lay, geom, taus, dt, vcs, vcds, with_current, terms, mass_b
     h = 0.5 * dt
     work = np.empty((5, size))
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    ws = workspace(n)
     for b in range(nbatch):
         x = xs[b]
         tau = taus[b]
-        env_derivative(x, n, lay, geom, tau, vcs[0, b], vcds[0, b], with_current, terms, mass_b, k1)
+        env_derivative(x, n, lay, geom, tau, vcs[0, b], vcds[0, b], with_current, terms, mass_b, ws, k1)
         for i in range(size):
             xt[i] = x[i] + h * k1[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, k2)
+        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k2)
         for i in range(size):
             xt[i] = x[i] + h * k2[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, k3)
+        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k3)
         for i in range(size):
             xt[i] = x[i] + dt * k3[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[2, b], vcds[2, b], with_current, terms, mass_b, k4)
+        env_derivative(xt, n, lay, geom, tau, vcs[2, b], vcds[2, b], with_current, terms, mass_b, ws, k4)
         o = out[b]
         for i in range(size):
             o[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -466,53 +449,43 @@ def rk4_batch(xs, n, lay, geom, taus, dt, vcs, vcds, with_current, terms, mass_b
 @njit(**_JIT)
 def derivative_batch(xs, n, lay, geom, taus, vcs, vcds, with_current, terms, mass_b, out):
     """:func:`env_derivative` for every environment of ``xs (B, S)``."""
+    ws = workspace(n)
     for b in range(xs.shape[0]):
-        env_derivative(xs[b], n, lay, geom, taus[b], vcs[b], vcds[b], with_current, terms, mass_b, out[b])
+        env_derivative(xs[b], n, lay, geom, taus[b], vcs[b], vcds[b], with_current, terms, mass_b, ws, out[b])
 
 
 @njit(**_JIT)
 def lhs_batch(xs, n, lay, geom, vs, as_, has_a, vcs, vcds, with_current, terms, out):
     """:func:`env_lhs` for every environment (``vs, as_ (B, nd)``)."""
-    nb, nd = n + 1, n + 6
-    jac = np.empty((nb, 6, nd))
-    jdot = np.empty((nb, 6, nd))
-    zeta = np.empty(nd)
-    rot = np.empty((3, 3))
-    kb = np.empty((nb, 3))
+    ws = workspace(n)
     for b in range(xs.shape[0]):
-        env_setup(xs[b], n, lay, geom, False, jac, jdot, zeta, rot, kb)
-        env_lhs(jac, jdot, zeta, vs[b], as_[b], has_a, rot, kb, vcs[b], vcds[b], with_current, terms, out[b])
+        env_setup(xs[b], n, lay, geom, False, ws)
+        env_lhs(ws, vs[b], as_[b], has_a, vcs[b], vcds[b], with_current, terms, out[b])
 
 
 @njit(**_JIT)
 def regressor_batch(xs, n, lay, geom, vs, as_, still, blockdiag, vcs, vcds, with_current, unit, out):
     """:func:`env_regressor` for every environment (``still``: the vehicle velocity taken as zero)."""
-    nb, nd = n + 1, n + 6
-    jac = np.empty((nb, 6, nd))
-    jdot = np.empty((nb, 6, nd))
-    zeta = np.empty(nd)
-    rot = np.empty((3, 3))
-    kb = np.empty((nb, 3))
+    ws = workspace(n)
     for b in range(xs.shape[0]):
-        env_setup(xs[b], n, lay, geom, still, jac, jdot, zeta, rot, kb)
-        env_regressor(jac, jdot, zeta, vs[b], as_[b], rot, kb, vcs[b], vcds[b], with_current, blockdiag, unit, out[b])
+        env_setup(xs[b], n, lay, geom, still, ws)
+        env_regressor(ws, vs[b], as_[b], vcs[b], vcds[b], with_current, blockdiag, unit, out[b])
 
 
 @njit(**_JIT)
 def jacobians_batch(qs, qds, geom, jac, jdot):
     """:func:`link_kinematics` for every environment (``jac, jdot (B, nb, 6, nd)``)."""
+    ws = workspace(qs.shape[1])
     for b in range(qs.shape[0]):
-        link_kinematics(qs[b], qds[b], geom, jac[b], jdot[b])
+        link_kinematics(qs[b], qds[b], geom, jac[b], jdot[b], ws[9], ws[10], ws[11])
 
 
 @njit(**_JIT)
 def mass_batch(qs, geom, mass_b, out):
     """``M(q)`` for every environment ``(B, nd, nd)``."""
     n = qs.shape[1]
-    nb, nd = n + 1, n + 6
-    jac = np.empty((nb, 6, nd))
-    jdot = np.empty((nb, 6, nd))
+    ws = workspace(n)
     zero = np.zeros(n)
     for b in range(qs.shape[0]):
-        link_kinematics(qs[b], zero, geom, jac, jdot)
-        env_mass(jac, mass_b, out[b])
+        link_kinematics(qs[b], zero, geom, ws[0], ws[1], ws[9], ws[10], ws[11])
+        env_mass(ws[0], mass_b, out[b])
