@@ -25,6 +25,10 @@ import numpy as np
 from numba import njit
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+#: Small helpers called per body and parameter set are inlined at numba's level: a call that passes
+#: array views costs reference-count updates, more than the arithmetic of a 6-vector (inlining the
+#: per-environment functions too made the first compile 4x longer for no measurable gain).
+_INLINE = {**_JIT, "inline": "always"}
 
 
 @njit(**_JIT)
@@ -144,7 +148,7 @@ def link_kinematics(q, qd, geom, jac, jdot, kin_v, kin_m, kin_r):
         ozd += length * w * c
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _mv6(m, x, out, acc):
     """``out (+)= m x`` for ``m (6, 6)``, ``x (6,)`` (``acc``: accumulate; zero entries of ``m`` skipped:
     the mass matrices are sparse and the regressor's unit parameter vectors have one entry)."""
@@ -157,7 +161,7 @@ def _mv6(m, x, out, acc):
         out[r] = out[r] + s if acc else s
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _spatial_cross_add(v, h, out):
     """``out += [v2 x h1; v1 x h1 + v2 x h2]``: with ``h = M nu`` this is ``C(M, nu) v``."""
     out[0] += v[4] * h[2] - v[5] * h[1]
@@ -168,7 +172,7 @@ def _spatial_cross_add(v, h, out):
     out[5] += v[0] * h[1] - v[1] * h[0] + v[3] * h[4] - v[4] * h[3]
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h, out):
     """One body's Kirchhoff wrench ``(6,)`` in its frame (N, N m) [A 2], [B 14], [B 95]::
 
@@ -212,7 +216,7 @@ def env_setup(x, n, lay, geom, still, ws):
             kb[b, r] = jac[b, 3 + r, 3] * rot[2, 0] + jac[b, 3 + r, 4] * rot[2, 1] + jac[b, 3 + r, 5] * rot[2, 2]
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _apply(jac, b, cols0, vec, out):
     """``out (6,) = J_b[:, cols0:] vec`` (``vec`` indexed from ``cols0``)."""
     nd = jac.shape[2]
@@ -223,7 +227,7 @@ def _apply(jac, b, cols0, vec, out):
         out[r] = s
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
     """``[R_b^T R^T v_c; 0]`` and its rate ``R_b^T R^T v_c_dot - omega_b x (R_b^T R^T v_c)`` in body ``b``."""
     u0 = rot[0, 0] * vc[0] + rot[1, 0] * vc[1] + rot[2, 0] * vc[2]
@@ -244,7 +248,7 @@ def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
     cbd[2] -= w0 * c1 - w1 * c0
 
 
-@njit(**_JIT)
+@njit(**_INLINE)
 def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joints_only, bw):
     """The velocities and accelerations of body ``b`` for :func:`body_wrench`::
 
