@@ -23,12 +23,13 @@ from shoal.envs.uvms_registry import owns as _uvms_owns
 
 from . import uvms_rollout
 from .metrics import METRICS, episode_metrics
+from .results_io import safe_name
 from .rollout import POLICIES, check_policy, rollout
 from .uvms_eval import TABLE_COLUMNS as UVMS_TABLE_COLUMNS
 from .uvms_eval import UVMS_METRICS
 
-__all__ = ["EPISODE_KEYS", "SYSTEMS", "TABLE_COLUMNS", "System", "evaluate_episode", "plot_files", "resolve",
-           "system_of"]  # fmt: skip
+__all__ = ["EPISODE_KEYS", "SYSTEMS", "TABLE_COLUMNS", "System", "auv_listing", "check_grid_arguments",
+           "evaluate_episode", "plot_files", "resolve", "system_of"]  # fmt: skip
 
 #: Columns of the printed table: (metric, header, format).
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -41,9 +42,13 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("control_energy", "energy", ".4g"),
     ("peak_force", "peak_tau", ".3g"),
     ("min_separation", "min_sep[m]", ".3f"),
-    ("collision_steps", "collisions", ".3g"),
+    ("collision_steps", "coll_steps", ".3g"),
+    ("collided", "coll_episodes", ".2f"),
     ("max_lyapunov_increase", "max_dV", ".2g"),
 )
+
+#: Scenario fields that ``--set`` may not change (the name keys results and file names).
+FIXED_FIELDS: tuple[str, ...] = ("name",)
 
 
 def _names(value: str | Scenario | Sequence[str | Scenario] | None, default: str) -> list:
@@ -68,6 +73,9 @@ def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None)
 
     Raises ``ValueError`` listing the valid scenario names, policy names or scenario fields.
     """
+    fixed = sorted(set(overrides or {}) & set(FIXED_FIELDS))
+    if fixed:
+        raise ValueError(f"--set {fixed[0]}: the scenario's {fixed[0]} cannot be overridden (it names the results)")
     scen_names = _names(scenario, "ismail2012")
     unknown = [s for s in scen_names if isinstance(s, str) and s not in SCENARIOS]
     if unknown:
@@ -86,13 +94,29 @@ def _policy_name(policy: Any) -> str:
     return policy if isinstance(policy, str) else str(getattr(policy, "name", type(policy).__name__))
 
 
+
 def _fmt_episode(m: dict[str, Any]) -> str:
     t = m["time_to_slot"]
     return (
         f"success={m['success']} t_slot={'-' if math.isnan(t) else f'{t:.2f}s'} "
         f"P_final={m['final_potential']:.3g} min_sep={m['min_separation']:.3f}m "
-        f"max_dV={m['max_lyapunov_increase']:.2g}"
+        f"max_dV={_or_na(m['max_lyapunov_increase'], '.2g')}"
     )
+
+
+def _or_na(value: Any, fmt: str) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, fmt)
+
+
+
+def check_grid_arguments(episodes: Any, seed: Any) -> None:
+    """``ValueError`` unless ``episodes`` is a positive and ``seed`` a non-negative integer."""
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
+        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0 or seed + episodes > 2**32:
+        raise ValueError(f"seed: must be an integer in [0, 2**32 - episodes], got {seed!r}")
+
+
 
 
 #: Keys of an episode entry that are not metrics.
@@ -120,7 +144,38 @@ def plot_files(rec: dict[str, Any], sc: Scenario, pname: str, out_dir: Path) -> 
     """The three PNGs of a pair's first episode (paths as strings)."""
     from .plots import plot_episode
 
-    return [str(p) for p in plot_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")]
+    return [str(p) for p in plot_episode(rec, sc, out_dir, prefix=f"{safe_name(sc.name)}__{safe_name(pname)}__")]
+
+
+
+#: Disturbance fields of a scenario and their nominal values (shown by ``--list``).
+_DISTURBANCES: dict[str, Any] = {
+    "model_mismatch": 0.0,
+    "current": "none",
+    "saturation": False,
+    "sensor_noise": 0.0,
+    "thruster_fault": "none",
+    "initial_position_noise": 0.0,
+}
+
+
+
+def auv_listing() -> list[str]:
+    """Lines of ``shoal-eval --list`` for the multi-AUV scenarios and policies."""
+    lines = ["scenarios:"]
+    for name in list_scenarios():
+        sc = SCENARIOS[name]
+        dist = {k: getattr(sc, k) for k in _DISTURBANCES if getattr(sc, k) != _DISTURBANCES[k]}
+        extra = f" [disturbances: {', '.join(f'{k}={v}' for k, v in dist.items())}]" if dist else ""
+        lines.append(f"  {name}: {sc.description}{extra}")
+    lines.append("policies:")
+    lines.append("  adaptive: adaptive union-of-boundaries law of Ismail 2012 [A 19]-[A 25]")
+    lines.append("  pd: PD toward the slot with nominal restoring-force compensation")
+    lines.append("  oracle: computed-torque slot tracking with the plant's true parameters")
+    lines.append("  zero: no force")
+    lines.append("  residual-ppo, sb3:RUN_DIR: trained SB3 policies (train extra)")
+    lines.append("  rllib:CHECKPOINT: an RLlib shoal-train run folder or checkpoint (ray extra)")
+    return lines
 
 
 @dataclass(frozen=True)
@@ -136,14 +191,15 @@ class System:
     describe: Callable[[dict[str, Any]], str]
     metrics: dict[str, str]
     columns: tuple[tuple[str, str, str], ...]
+    listing: Callable[[], list[str]]
 
 
 #: The systems ``shoal-eval`` evaluates (:func:`system_of` picks one per grid).
 SYSTEMS: dict[str, System] = {
     "auv": System("auv", lambda s: isinstance(s, Scenario) or s in SCENARIOS, resolve, evaluate_episode,
-                  plot_files, _fmt_episode, METRICS, TABLE_COLUMNS),
+                  plot_files, _fmt_episode, METRICS, TABLE_COLUMNS, auv_listing),
     "uvms": System("uvms", _uvms_owns, uvms_rollout.resolve, uvms_rollout.evaluate_episode, uvms_rollout.plot_files,
-                   uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS),
+                   uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS, uvms_rollout.listing),
 }  # fmt: skip
 
 

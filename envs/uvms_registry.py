@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any
 
+from .tasks.scenarios import parse_bool
 from .uvms_scenarios import UVMSScenario, make_uvms_scenario
 
 __all__ = ["UVMS_EVAL_SCENARIOS", "UVMS_OVERRIDES", "build_scenario", "list_uvms_scenarios", "owns", "scenario_config"]
@@ -62,14 +63,7 @@ def owns(name: Any) -> bool:
 
 def _parse_value(key: str, value: Any) -> Any:
     if key in _BOOL_KEYS:
-        if isinstance(value, bool):
-            return value
-        text = str(value).strip().lower()
-        if text in ("1", "true", "yes", "on"):
-            return True
-        if text in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"--set {key}: expected true/false, got {value!r}")
+        return parse_bool(value, f"--set {key}")
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:

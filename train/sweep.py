@@ -17,8 +17,11 @@ grid of dotted keys; the trials are the cartesian product of the grid::
 Every trial's config is built and validated before Ray starts. Trial ``k`` trains into
 ``OUT/trials/<k>-<key=value,...>`` (a normal run folder: ``shoal-eval --policy
 sb3:...`` or ``rllib:...`` evaluates it) and reports its ``summary.json``; a trial
-whose folder already has a ``summary.json`` is not trained again, so rerunning a sweep
-after a failure only runs the missing trials. ``OUT/sweep.json`` and ``OUT/sweep.csv``
+whose folder already has a ``summary.json`` of the same resolved config (its
+``config_sha256``, the SHA-256 of the whole config) is not trained again, so rerunning a
+sweep after a failure only runs the missing trials, and a trial whose config changed
+(say ``n_timesteps``) is trained again from scratch in its folder. ``OUT`` is locked for
+the sweep (a second sweep on it fails), each trial folder for its trial. ``OUT/sweep.json`` and ``OUT/sweep.csv``
 list every trial (its overrides and summary); Tune's own files are under ``OUT/tune``.
 """
 
@@ -34,7 +37,12 @@ from typing import Any
 
 import yaml
 
+from shoal.baselines.results_io import output_folder
 from shoal.envs.fileio import atomic_write_text
+
+from . import rllib_backend, sb3_trainer
+from .backends import apply_any_overrides, backend_of, load_any_config
+from .checkpoints import config_sha256
 
 SWEEP_KEYS = ("config", "set", "grid", "cpus_per_trial", "max_concurrent_trials")
 
@@ -47,8 +55,6 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
     """Read and validate a sweep file: returns ``base`` (the loaded base config),
     ``backend``, ``trials`` (list of ``{"name", "overrides", "config"}``),
     ``cpus_per_trial`` and ``max_concurrent_trials``. Raises ``ValueError``."""
-    from .cli import backend_of, load_any_config
-
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"sweep file {path} does not exist")
@@ -93,32 +99,21 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
             "max_concurrent_trials": concurrent}  # fmt: skip
 
 
-def apply_any_overrides(config: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    from .cli import backend_of
-
-    if backend_of(config) == "rllib":
-        from .rllib_backend import apply_overrides
-    else:
-        from .config import apply_overrides
-    return apply_overrides(config, overrides)
-
-
 def run_trial(trial: dict[str, Any], run_dir: str) -> dict[str, Any]:
-    """Train one trial into ``run_dir`` (or read its ``summary.json`` when it is done)."""
-    from .cli import backend_of
-
-    summary_file = Path(run_dir) / "summary.json"
-    if summary_file.is_file():
-        return dict(json.loads(summary_file.read_text()), skipped=True)
+    """Train one trial into ``run_dir``, or read its ``summary.json`` when it is done with
+    the same config (else the folder's old run is replaced)."""
     config = trial["config"]
+    summary_file = Path(run_dir) / "summary.json"
+    try:
+        done = json.loads(summary_file.read_text())
+    except (OSError, ValueError):
+        done = None
+    if isinstance(done, dict) and done.get("config_sha256") == config_sha256(config):
+        return dict(done, skipped=True)
     if backend_of(config) == "rllib":
-        from .rllib_backend import train
-
-        summary = train(config, run_dir)
+        summary = rllib_backend.train(config, run_dir, overwrite=True)
     else:
-        from .cli import train
-
-        summary = train(config, run_dir, progress_bar=False)
+        summary = sb3_trainer.train(config, run_dir, progress_bar=False, overwrite=True)
     return dict(summary, skipped=False)
 
 
@@ -150,10 +145,23 @@ def run_sweep(
     ``OUT/sweep.json``) ``{"sweep_file", "backend", "trials": [{name, overrides,
     run_dir, error, <summary>}]}``. Raises ``RuntimeError`` after all trials if any failed."""
     sweep = load_sweep(sweep_file)
+    out = Path(out).resolve()
+    with output_folder(out, "shoal-train --sweep"):
+        rows = _run_tune(sweep, out, address, num_cpus)
+        result = {"sweep_file": str(sweep_file), "backend": sweep["backend"], "trials": rows}
+        atomic_write_text(out / "sweep.json", json.dumps(result, indent=2) + "\n")
+        atomic_write_text(out / "sweep.csv", _csv_text(rows))
+    failed = [r["name"] for r in rows if r["error"]]
+    if failed:
+        raise RuntimeError(f"{len(failed)} of {len(rows)} trials failed ({failed}); finished trials are kept in "
+                           f"{out / 'trials'}, rerun the sweep to run only the rest")  # fmt: skip
+    return result
+
+
+def _run_tune(sweep: dict[str, Any], out: Path, address: str | None, num_cpus: int | None) -> list[dict[str, Any]]:
+    """The trials of ``sweep`` as a Ray Tune grid; one row per trial (its summary or error)."""
     from shoal.baselines.ray_backend import ray_session
 
-    out = Path(out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
     with ray_session(address, num_cpus):
         from ray import tune
 
@@ -177,11 +185,4 @@ def run_sweep(
         rows.append({"name": trial["name"], "overrides": " ".join(trial["overrides"]),
                      "run_dir": str(out / "trials" / trial["name"]), "error": got.get("error"),
                      **{k: got[k] for k in keep if k in got}})  # fmt: skip
-    result = {"sweep_file": str(sweep_file), "backend": sweep["backend"], "trials": rows}
-    atomic_write_text(out / "sweep.json", json.dumps(result, indent=2) + "\n")
-    atomic_write_text(out / "sweep.csv", _csv_text(rows))
-    failed = [r["name"] for r in rows if r["error"]]
-    if failed:
-        raise RuntimeError(f"{len(failed)} of {len(rows)} trials failed ({failed}); finished trials are kept in "
-                           f"{out / 'trials'}, rerun the sweep to run only the rest")  # fmt: skip
-    return result
+    return rows
