@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import dynamics as dyn
-from . import uvms_kernels as K
+from . import uvms_batch_kernels as K
 from .uvms_params import UVMSParams, _body_theta_full, state_size, theta_from_params
 from .uvms_state import STATE_LAYOUT, UVMSState
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import uvms_kernels as K
+from . import uvms_batch_kernels as K
 from .uvms_dynamics import geometry
 from .uvms_params import UVMSParams
 

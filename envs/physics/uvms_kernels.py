@@ -1,10 +1,10 @@
 """Compiled (numba) kernels of the coupled UVMS model: the model written once, per environment.
 
 Every function here works on one environment with fixed-size small arrays (``n`` links,
-``nb = 1 + n`` bodies, ``nd = 6 + n`` generalised coordinates); the ``*_batch`` kernels loop over
-the environments of a batch, so environment ``b`` of a batch runs exactly the arithmetic of a
-lone environment (bit for bit). The numpy-facing wrappers with validation are in
-:mod:`.uvms_dynamics` and :mod:`.uvms_plant`; nothing else calls these kernels.
+``nb = 1 + n`` bodies, ``nd = 6 + n`` generalised coordinates); the batch entry points of
+:mod:`.uvms_batch_kernels` loop over the environments of a batch, so environment ``b`` of a batch
+runs exactly the arithmetic of a lone environment (bit for bit). The numpy-facing wrappers with
+validation are in :mod:`.uvms_dynamics`, :mod:`.uvms_jacobians` and :mod:`.uvms_plant`.
 
 Model (``MATH.md`` section 6, frames as in :mod:`.arm`): body ``b`` has the body-frame spatial
 velocity ``V_b = J_b(q) zeta`` (:func:`link_kinematics`) and obeys Kirchhoff's equations in its
@@ -24,14 +24,15 @@ import math
 import numpy as np
 from numba import njit
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+#: Options of every UVMS kernel (compiled once per machine into ``__pycache__``).
+JIT_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}
 #: Small helpers called per body and parameter set are inlined at numba's level: a call that passes
 #: array views costs reference-count updates, more than the arithmetic of a 6-vector (inlining the
 #: per-environment functions too made the first compile 4x longer for no measurable gain).
-_INLINE = {**_JIT, "inline": "always"}
+_INLINE = {**JIT_OPTIONS, "inline": "always"}
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def quat_rotation(e, rot):
     """``R(e)`` (vehicle -> NED) of a unit quaternion ``e (4,)`` (scalar first) into ``rot (3, 3)``.
 
@@ -53,7 +54,7 @@ def quat_rotation(e, rot):
     rot[2, 2] = 1.0 - (xx + yy)
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def link_kinematics(q, qd, geom, jac, jdot, kin_v, kin_m, kin_r):
     """Body Jacobians ``J (nb, 6, nd)`` and ``J_dot = sum_k dJ/dq_k q_dot_k`` of one arm state.
 
@@ -65,7 +66,7 @@ def link_kinematics(q, qd, geom, jac, jdot, kin_v, kin_m, kin_r):
         dc_i/dq_j = L (sum_{j <= k < i} w_k + w_i / 2)   (j <= i),
 
     with ``du_k/dt = theta_dot_k w_k``, ``dw_k/dt = -theta_dot_k u_k`` for the rates. Work space:
-    ``kin_v (3, n)``, ``kin_m (2, n, 3)``, ``kin_r (2, 3, 3)`` (:func:`workspace`).
+    ``kin_v (3, n)``, ``kin_m (2, n, 3)``, ``kin_r (2, 3, 3)`` (:func:`.uvms_batch_kernels.workspace`).
     """
     n = q.shape[0]
     length = geom[0]
@@ -197,13 +198,14 @@ def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h
     _mv6(m_a, a_h, out, True)
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def env_setup(x, n, lay, geom, still, ws):
     """Kinematics of one state ``x (13 + 2 n,)``: ``J``, ``J_dot``, ``zeta`` (vehicle part 0 with
     ``still``), ``R(e)`` and the down axis ``kb (nb, 3)`` in every body frame.
 
     ``lay``: start of position, quaternion, velocity, ``q``, ``q_dot`` in ``x`` (from
-    :func:`.uvms_state.STATE_LAYOUT`, the one place that knows the layout); ``ws``: :func:`workspace`."""
+    :func:`.uvms_state.STATE_LAYOUT`, the one place that knows the layout); ``ws``: the work arrays
+    of :func:`.uvms_batch_kernels.workspace`."""
     jac, jdot, zeta, rot, kb = ws[0], ws[1], ws[2], ws[3], ws[4]
     for r in range(6):
         zeta[r] = 0.0 if still else x[lay[2] + r]
@@ -279,7 +281,7 @@ def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joi
             ah[r] = acc[r]
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
     """``M(q) a + C(q, zeta) v + D v + g = sum_b J_b^T f_b`` ``(nd,)`` for parameter set 0 of ``terms``
     (kinematics in ``ws`` from :func:`env_setup`)."""
@@ -299,7 +301,7 @@ def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
             out[c] += s
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, out):
     """``Y (nd, nb K)``: column ``b K + p`` is body ``b``'s unit parameter vector ``p`` pushed through
     :func:`body_wrench` and projected by ``J_b^T`` (the model's own kernel, so ``Y theta == lhs``).
@@ -328,7 +330,7 @@ def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, out):
                 out[c, col] = s
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def env_mass(jac, mass_b, out):
     """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body)."""
     nb, _, nd = jac.shape
@@ -349,7 +351,7 @@ def env_mass(jac, mass_b, out):
                 out[i, c] += s
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def solve_spd(m, rhs, out, lo, y):
     """``out = m^-1 rhs`` for a symmetric positive-definite ``m (N, N)`` (Cholesky ``m = lo lo^T``;
     work space ``lo (N, N)``, ``y (N,)``)."""
@@ -378,118 +380,3 @@ def solve_spd(m, rhs, out, lo, y):
         for k in range(i + 1, nd):
             t -= lo[k, i] * out[k]
         out[i] = t / lo[i, i]
-
-
-@njit(**_JIT)
-def workspace(n):
-    """Work arrays of one environment's model evaluation for an ``n``-link arm (allocated once per batch
-    call): ``J, J_dot (nb, 6, nd)``, ``zeta``, ``R (3, 3)``, ``k_b (nb, 3)``, ``lhs``, ``M (nd, nd)``,
-    ``rhs``, ``zeta_dot``, link-kinematics work, body vectors ``(10, 12)``, Cholesky factor and vector."""
-    nb, nd = n + 1, n + 6
-    return (np.zeros((nb, 6, nd)), np.zeros((nb, 6, nd)), np.zeros(nd), np.zeros((3, 3)), np.zeros((nb, 3)),
-            np.zeros(nd), np.zeros((nd, nd)), np.zeros(nd), np.zeros(nd),
-            np.zeros((3, n)), np.zeros((2, n, 3)), np.zeros((2, 3, 3)), np.zeros((10, 12)),
-            np.zeros((nd, nd)), np.zeros(nd))  # fmt: skip
-
-
-@njit(**_JIT)
-def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, ws, out):
-    """``d state/dt = [R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` ``(13 + 2 n,)`` of one
-    environment, ``zeta_dot = M(q)^-1 (tau - lhs(zeta, a = 0))`` (forward dynamics); ``ws``: :func:`workspace`."""
-    jac, zeta, rot, h, mass, rhs, zd = ws[0], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
-    env_setup(x, n, lay, geom, False, ws)
-    env_lhs(ws, zeta, zeta, False, vc, vcd, with_current, terms, h)
-    env_mass(jac, mass_b, mass)
-    for i in range(zeta.shape[0]):
-        rhs[i] = tau[i] - h[i]
-    solve_spd(mass, rhs, zd, ws[13], ws[14])
-    p0, e0 = lay[0], lay[1]
-    for r in range(3):
-        out[p0 + r] = rot[r, 0] * zeta[0] + rot[r, 1] * zeta[1] + rot[r, 2] * zeta[2]
-    w, ex, ey, ez = x[e0], x[e0 + 1], x[e0 + 2], x[e0 + 3]
-    p, qq, r_ = 0.5 * zeta[3], 0.5 * zeta[4], 0.5 * zeta[5]
-    out[e0] = -(ex * p + ey * qq + ez * r_)
-    out[e0 + 1] = w * p + ey * r_ - ez * qq
-    out[e0 + 2] = w * qq + ez * p - ex * r_
-    out[e0 + 3] = w * r_ + ex * qq - ey * p
-    for r in range(6):
-        out[lay[2] + r] = zd[r]
-    for j in range(n):
-        out[lay[3] + j] = zeta[6 + j]
-        out[lay[4] + j] = zd[6 + j]
-
-
-@njit(**_JIT)
-def rk4_batch(xs, n, lay, geom, taus, dt, vcs, vcds, with_current, terms, mass_b, out):
-    """One RK4 step of ``dt`` for every environment of ``xs (B, S)`` with ``taus (B, nd)`` held; the
-    current ``vcs, vcds (3, B, 3)`` at the stage times ``t, t + dt/2, t + dt``; quaternion renormalised."""
-    nbatch, size = xs.shape
-    h = 0.5 * dt
-    work = np.empty((5, size))
-    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
-    ws = workspace(n)
-    for b in range(nbatch):
-        x = xs[b]
-        tau = taus[b]
-        env_derivative(x, n, lay, geom, tau, vcs[0, b], vcds[0, b], with_current, terms, mass_b, ws, k1)
-        for i in range(size):
-            xt[i] = x[i] + h * k1[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k2)
-        for i in range(size):
-            xt[i] = x[i] + h * k2[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k3)
-        for i in range(size):
-            xt[i] = x[i] + dt * k3[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[2, b], vcds[2, b], with_current, terms, mass_b, ws, k4)
-        o = out[b]
-        for i in range(size):
-            o[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        e0 = lay[1]
-        norm = math.sqrt(o[e0] * o[e0] + o[e0 + 1] * o[e0 + 1] + o[e0 + 2] * o[e0 + 2] + o[e0 + 3] * o[e0 + 3])
-        for i in range(e0, e0 + 4):
-            o[i] = o[i] / norm
-
-
-@njit(**_JIT)
-def derivative_batch(xs, n, lay, geom, taus, vcs, vcds, with_current, terms, mass_b, out):
-    """:func:`env_derivative` for every environment of ``xs (B, S)``."""
-    ws = workspace(n)
-    for b in range(xs.shape[0]):
-        env_derivative(xs[b], n, lay, geom, taus[b], vcs[b], vcds[b], with_current, terms, mass_b, ws, out[b])
-
-
-@njit(**_JIT)
-def lhs_batch(xs, n, lay, geom, vs, as_, has_a, vcs, vcds, with_current, terms, out):
-    """:func:`env_lhs` for every environment (``vs, as_ (B, nd)``)."""
-    ws = workspace(n)
-    for b in range(xs.shape[0]):
-        env_setup(xs[b], n, lay, geom, False, ws)
-        env_lhs(ws, vs[b], as_[b], has_a, vcs[b], vcds[b], with_current, terms, out[b])
-
-
-@njit(**_JIT)
-def regressor_batch(xs, n, lay, geom, vs, as_, still, blockdiag, vcs, vcds, with_current, unit, out):
-    """:func:`env_regressor` for every environment (``still``: the vehicle velocity taken as zero)."""
-    ws = workspace(n)
-    for b in range(xs.shape[0]):
-        env_setup(xs[b], n, lay, geom, still, ws)
-        env_regressor(ws, vs[b], as_[b], vcs[b], vcds[b], with_current, blockdiag, unit, out[b])
-
-
-@njit(**_JIT)
-def jacobians_batch(qs, qds, geom, jac, jdot):
-    """:func:`link_kinematics` for every environment (``jac, jdot (B, nb, 6, nd)``)."""
-    ws = workspace(qs.shape[1])
-    for b in range(qs.shape[0]):
-        link_kinematics(qs[b], qds[b], geom, jac[b], jdot[b], ws[9], ws[10], ws[11])
-
-
-@njit(**_JIT)
-def mass_batch(qs, geom, mass_b, out):
-    """``M(q)`` for every environment ``(B, nd, nd)``."""
-    n = qs.shape[1]
-    ws = workspace(n)
-    zero = np.zeros(n)
-    for b in range(qs.shape[0]):
-        link_kinematics(qs[b], zero, geom, ws[0], ws[1], ws[9], ws[10], ws[11])
-        env_mass(ws[0], mass_b, out[b])

@@ -1,0 +1,132 @@
+"""Compiled batch entry points of the UVMS model: RK4 step, state derivative, ``lhs``, regressor,
+body Jacobians and mass matrix for every environment of a batch ``(B, ...)``.
+
+Each loops over the environments with the per-environment model of :mod:`.uvms_kernels` and one
+:func:`workspace` per call (no allocation per model evaluation), so environment ``b`` of a batch is
+bit-identical to a lone environment. Inputs are float64 C-contiguous arrays prepared by the
+wrappers (:mod:`.uvms_dynamics`, :mod:`.uvms_plant`). Units: SI.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .uvms_kernels import JIT_OPTIONS, env_lhs, env_mass, env_regressor, env_setup, link_kinematics, solve_spd
+
+
+@njit(**JIT_OPTIONS)
+def workspace(n):
+    """Work arrays of one environment's model evaluation for an ``n``-link arm (allocated once per batch
+    call): ``J, J_dot (nb, 6, nd)``, ``zeta``, ``R (3, 3)``, ``k_b (nb, 3)``, ``lhs``, ``M (nd, nd)``,
+    ``rhs``, ``zeta_dot``, link-kinematics work, body vectors ``(10, 12)``, Cholesky factor and vector."""
+    nb, nd = n + 1, n + 6
+    return (np.zeros((nb, 6, nd)), np.zeros((nb, 6, nd)), np.zeros(nd), np.zeros((3, 3)), np.zeros((nb, 3)),
+            np.zeros(nd), np.zeros((nd, nd)), np.zeros(nd), np.zeros(nd),
+            np.zeros((3, n)), np.zeros((2, n, 3)), np.zeros((2, 3, 3)), np.zeros((10, 12)),
+            np.zeros((nd, nd)), np.zeros(nd))  # fmt: skip
+
+
+@njit(**JIT_OPTIONS)
+def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, ws, out):
+    """``d state/dt = [R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` ``(13 + 2 n,)`` of one
+    environment, ``zeta_dot = M(q)^-1 (tau - lhs(zeta, a = 0))`` (forward dynamics); ``ws``: :func:`workspace`."""
+    jac, zeta, rot, h, mass, rhs, zd = ws[0], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
+    env_setup(x, n, lay, geom, False, ws)
+    env_lhs(ws, zeta, zeta, False, vc, vcd, with_current, terms, h)
+    env_mass(jac, mass_b, mass)
+    for i in range(zeta.shape[0]):
+        rhs[i] = tau[i] - h[i]
+    solve_spd(mass, rhs, zd, ws[13], ws[14])
+    p0, e0 = lay[0], lay[1]
+    for r in range(3):
+        out[p0 + r] = rot[r, 0] * zeta[0] + rot[r, 1] * zeta[1] + rot[r, 2] * zeta[2]
+    w, ex, ey, ez = x[e0], x[e0 + 1], x[e0 + 2], x[e0 + 3]
+    p, qq, r_ = 0.5 * zeta[3], 0.5 * zeta[4], 0.5 * zeta[5]
+    out[e0] = -(ex * p + ey * qq + ez * r_)
+    out[e0 + 1] = w * p + ey * r_ - ez * qq
+    out[e0 + 2] = w * qq + ez * p - ex * r_
+    out[e0 + 3] = w * r_ + ex * qq - ey * p
+    for r in range(6):
+        out[lay[2] + r] = zd[r]
+    for j in range(n):
+        out[lay[3] + j] = zeta[6 + j]
+        out[lay[4] + j] = zd[6 + j]
+
+
+@njit(**JIT_OPTIONS)
+def rk4_batch(xs, n, lay, geom, taus, dt, vcs, vcds, with_current, terms, mass_b, out):
+    """One RK4 step of ``dt`` for every environment of ``xs (B, S)`` with ``taus (B, nd)`` held; the
+    current ``vcs, vcds (3, B, 3)`` at the stage times ``t, t + dt/2, t + dt``; quaternion renormalised."""
+    nbatch, size = xs.shape
+    h = 0.5 * dt
+    work = np.empty((5, size))
+    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    ws = workspace(n)
+    for b in range(nbatch):
+        x = xs[b]
+        tau = taus[b]
+        env_derivative(x, n, lay, geom, tau, vcs[0, b], vcds[0, b], with_current, terms, mass_b, ws, k1)
+        for i in range(size):
+            xt[i] = x[i] + h * k1[i]
+        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k2)
+        for i in range(size):
+            xt[i] = x[i] + h * k2[i]
+        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k3)
+        for i in range(size):
+            xt[i] = x[i] + dt * k3[i]
+        env_derivative(xt, n, lay, geom, tau, vcs[2, b], vcds[2, b], with_current, terms, mass_b, ws, k4)
+        o = out[b]
+        for i in range(size):
+            o[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        e0 = lay[1]
+        norm = math.sqrt(o[e0] * o[e0] + o[e0 + 1] * o[e0 + 1] + o[e0 + 2] * o[e0 + 2] + o[e0 + 3] * o[e0 + 3])
+        for i in range(e0, e0 + 4):
+            o[i] = o[i] / norm
+
+
+@njit(**JIT_OPTIONS)
+def derivative_batch(xs, n, lay, geom, taus, vcs, vcds, with_current, terms, mass_b, out):
+    """:func:`env_derivative` for every environment of ``xs (B, S)``."""
+    ws = workspace(n)
+    for b in range(xs.shape[0]):
+        env_derivative(xs[b], n, lay, geom, taus[b], vcs[b], vcds[b], with_current, terms, mass_b, ws, out[b])
+
+
+@njit(**JIT_OPTIONS)
+def lhs_batch(xs, n, lay, geom, vs, as_, has_a, vcs, vcds, with_current, terms, out):
+    """:func:`env_lhs` for every environment (``vs, as_ (B, nd)``)."""
+    ws = workspace(n)
+    for b in range(xs.shape[0]):
+        env_setup(xs[b], n, lay, geom, False, ws)
+        env_lhs(ws, vs[b], as_[b], has_a, vcs[b], vcds[b], with_current, terms, out[b])
+
+
+@njit(**JIT_OPTIONS)
+def regressor_batch(xs, n, lay, geom, vs, as_, still, blockdiag, vcs, vcds, with_current, unit, out):
+    """:func:`env_regressor` for every environment (``still``: the vehicle velocity taken as zero)."""
+    ws = workspace(n)
+    for b in range(xs.shape[0]):
+        env_setup(xs[b], n, lay, geom, still, ws)
+        env_regressor(ws, vs[b], as_[b], vcs[b], vcds[b], with_current, blockdiag, unit, out[b])
+
+
+@njit(**JIT_OPTIONS)
+def jacobians_batch(qs, qds, geom, jac, jdot):
+    """:func:`link_kinematics` for every environment (``jac, jdot (B, nb, 6, nd)``)."""
+    ws = workspace(qs.shape[1])
+    for b in range(qs.shape[0]):
+        link_kinematics(qs[b], qds[b], geom, jac[b], jdot[b], ws[9], ws[10], ws[11])
+
+
+@njit(**JIT_OPTIONS)
+def mass_batch(qs, geom, mass_b, out):
+    """``M(q)`` for every environment ``(B, nd, nd)``."""
+    n = qs.shape[1]
+    ws = workspace(n)
+    zero = np.zeros(n)
+    for b in range(qs.shape[0]):
+        link_kinematics(qs[b], zero, geom, ws[0], ws[1], ws[9], ws[10], ws[11])
+        env_mass(ws[0], mass_b, out[b])
