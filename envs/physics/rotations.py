@@ -62,17 +62,17 @@ def cross(a: Array, b: Array) -> Array:
     return out
 
 
-def rot_cf(e: Array) -> Array:
-    """``R(e)`` for component-first quaternions ``(4, ...)`` -> ``(3, 3, ...)``.
+def fill_rotation(w, x, y, z, out):
+    """Write ``R(e)`` of the quaternion ``e = (w, x, y, z)`` (scalar first, unit) into ``out[i, j]`` and return it.
 
-    ``R = I3 + 2 e0 S(e_v) + 2 S(e_v)^2`` written out entry by entry (unit quaternions).
+    ``R = I3 + 2 e0 S(e_v) + 2 S(e_v)^2`` entry by entry. The components may be arrays (``out``
+    ``(3, 3, ...)``, as in :func:`rot_cf`) or floats (``out (3, 3)``; the compiled UVMS kernels
+    use this function through numba): the one place the formula is written.
     """
-    w, x, y, z = e[0], e[1], e[2], e[3]
     x2, y2, z2 = x + x, y + y, z + z
     xx, yy, zz = x * x2, y * y2, z * z2
     xy, xz, yz = x * y2, x * z2, y * z2
     wx, wy, wz = w * x2, w * y2, w * z2
-    out = np.empty((3, 3, *w.shape))
     out[0, 0] = 1.0 - (yy + zz)
     out[0, 1] = xy - wz
     out[0, 2] = xz + wy
@@ -83,6 +83,12 @@ def rot_cf(e: Array) -> Array:
     out[2, 1] = yz + wx
     out[2, 2] = 1.0 - (xx + yy)
     return out
+
+
+def rot_cf(e: Array) -> Array:
+    """``R(e)`` for component-first quaternions ``(4, ...)`` -> ``(3, 3, ...)`` (:func:`fill_rotation`)."""
+    w, x, y, z = e[0], e[1], e[2], e[3]
+    return fill_rotation(w, x, y, z, np.empty((3, 3, *w.shape)))
 
 
 def down_axis_cf(e: Array) -> Array:

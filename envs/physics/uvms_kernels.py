@@ -24,6 +24,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .rotations import fill_rotation
+
 #: Options of every UVMS kernel (compiled once per machine into ``__pycache__``).
 JIT_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}
 #: Small helpers called per body and parameter set are inlined at numba's level: a call that passes
@@ -32,26 +34,14 @@ JIT_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}
 _INLINE = {**JIT_OPTIONS, "inline": "always"}
 
 
+_fill_rotation = njit(**_INLINE)(fill_rotation)
+
+
 @njit(**JIT_OPTIONS)
 def quat_rotation(e, rot):
-    """``R(e)`` (vehicle -> NED) of a unit quaternion ``e (4,)`` (scalar first) into ``rot (3, 3)``.
-
-    ``R = I3 + 2 e0 S(e_v) + 2 S(e_v)^2``, the entries of :func:`.rotations.rot_cf` (tested equal).
-    """
-    w, x, y, z = e[0], e[1], e[2], e[3]
-    x2, y2, z2 = x + x, y + y, z + z
-    xx, yy, zz = x * x2, y * y2, z * z2
-    xy, xz, yz = x * y2, x * z2, y * z2
-    wx, wy, wz = w * x2, w * y2, w * z2
-    rot[0, 0] = 1.0 - (yy + zz)
-    rot[0, 1] = xy - wz
-    rot[0, 2] = xz + wy
-    rot[1, 0] = xy + wz
-    rot[1, 1] = 1.0 - (xx + zz)
-    rot[1, 2] = yz - wx
-    rot[2, 0] = xz - wy
-    rot[2, 1] = yz + wx
-    rot[2, 2] = 1.0 - (xx + yy)
+    """``R(e)`` (vehicle -> NED) of a unit quaternion ``e (4,)`` (scalar first) into ``rot (3, 3)``:
+    :func:`.rotations.fill_rotation`, compiled."""
+    _fill_rotation(e[0], e[1], e[2], e[3], rot)
 
 
 @njit(**JIT_OPTIONS)
