@@ -25,7 +25,9 @@ from typing import Any
 import numpy as np
 
 from .field_types import check_field_types, parse_bool
+from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
+from .safety_fields import check_safety_fields
 from .task import UnionBoundaryTask
 from .trajectories import Line
 
@@ -96,6 +98,9 @@ class Scenario:
     ``thruster_fault``. ``band_form`` is the form of the slot and attitude band
     functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
     ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
+
+    Safety fields (filter, obstacles, slot assignment, acoustic links; all off by
+    default) are described and validated in :mod:`.safety_fields`.
     """
 
     name: str
@@ -133,6 +138,18 @@ class Scenario:
     initial_position_noise: float = 0.0
     settle_tolerance: float = 1e-3
     safety_distance: float = 0.6
+    safety_filter: str = "none"
+    safety_margin: float = 0.1
+    cbf_k1: float = 1.0
+    cbf_k2: float = 1.0
+    cbf_solver: str = "projection"
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    slot_assignment: str = "fixed"
+    link_rate: float | None = None
+    link_latency: float = 0.0
+    link_drop: float = 0.0
+    link_range: float | None = None
+    link_accel_bound: float | None = 0.1
     tags: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
@@ -180,6 +197,7 @@ class Scenario:
             raise ValueError(f"scenario.k_v: expected six positive gains, got {g['k_v']}")
         if g["adaptation_gain"] < 0 or not g["max_reference_speed"] > 0:
             raise ValueError("scenario: adaptation_gain >= 0 and max_reference_speed > 0 needed")
+        check_safety_fields(self)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -230,12 +248,12 @@ class Scenario:
         unknown = set(data) - {f.name for f in fields(cls)}
         if unknown:
             raise ValueError(f"Scenario: unknown fields {sorted(unknown)}")
-        if "boundaries" in data:
-            data["boundaries"] = tuple(
-                b if isinstance(b, BoundarySpec) else BoundarySpec(**_tupled(b))
-                for b in data["boundaries"]
-            )
-        return cls(**{k: (v if k == "boundaries" else _tupled(v)) for k, v in data.items()})
+        for key, spec in (("boundaries", BoundarySpec), ("obstacles", ObstacleSpec)):
+            if key in data:
+                if not isinstance(data[key], list | tuple):
+                    raise ValueError(f"scenario.{key}: expected a list, got {type(data[key]).__name__}")
+                data[key] = tuple(_spec(spec, key, k, b) for k, b in enumerate(data[key]))
+        return cls(**{k: (v if k in ("boundaries", "obstacles") else _tupled(v)) for k, v in data.items()})
 
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A validated copy with fields replaced; string values (``--set key=value``) are
@@ -249,6 +267,19 @@ class Scenario:
         data = self.to_dict()
         data.update(parsed)
         return Scenario.from_dict(data)
+
+
+def _spec(cls: type, key: str, k: int, value: Any) -> Any:
+    """``value`` as a ``cls`` (a dict of its fields, or one already); ``ValueError`` naming
+    ``scenario.key[k]`` otherwise."""
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, dict):
+        raise ValueError(f"scenario.{key}[{k}]: expected a mapping of {cls.__name__} fields, got {value!r}")
+    try:
+        return cls(**_tupled(value))
+    except TypeError as exc:
+        raise ValueError(f"scenario.{key}[{k}]: {exc}") from None
 
 
 def _tupled(v: Any) -> Any:
@@ -267,7 +298,9 @@ def _parse_value(key: str, value: Any, current: Any) -> Any:
     try:
         return json.loads(value)
     except json.JSONDecodeError:
-        if current is None or key in ("gains", "current", "thruster_fault", "vehicle", "name"):
+        if current is None or key in (
+            "gains", "current", "thruster_fault", "vehicle", "name", "safety_filter", "cbf_solver", "slot_assignment"
+        ):  # fmt: skip
             return value
         raise ValueError(f"scenario.{key}: cannot parse {value!r}") from None
 
@@ -328,6 +361,21 @@ _PIPELINE = Scenario(
     tags=("application",),
 )
 
+# Obstacles on the transit paths of ismail2012 (absolute NED; validated against the slots):
+# a pile (vertical cylinder) that vehicles 0 and 1 pass on their way to the slot line, a
+# sphere on vehicle 0's path, and a small sphere that crosses the formation between the
+# slots at z = -0.5 and z = 0.5 (it is at the reference's north position at t = 20 s).
+_ISMAIL2012_OBSTACLES = (
+    ObstacleSpec("cylinder", 0.1, (1.45, -0.5, 0.0)),
+    ObstacleSpec("sphere", 0.12, (1.5, -0.45, -1.3)),
+    ObstacleSpec("sphere", 0.08, (1.45, -2.0, 0.0), (0.05, 0.1, 0.0)),
+)
+# Pipeline supports: pairs of piles either side of the pipe every 1.5 m along it, 1.6 m
+# from its axis (0.6 m outside the lateral slots).
+_PIPELINE_SUPPORTS = tuple(
+    ObstacleSpec("cylinder", 0.15, (x, side * 1.6, 0.0)) for x in (1.0, 2.5, 4.0, 5.5) for side in (-1.0, 1.0)
+)
+
 SCENARIOS: dict[str, Scenario] = {
     "ismail2012": _ISMAIL2012,
     "ismail2012-mismatch": _ISMAIL2012.with_overrides(
@@ -349,6 +397,16 @@ SCENARIOS: dict[str, Scenario] = {
         initial_position_noise=0.1, tags=("paper", "disturbed", "training"),
     ),
     "pipeline-inspection": _PIPELINE,
+    "ismail2012-obstacles": _ISMAIL2012.with_overrides(
+        name="ismail2012-obstacles", obstacles=_ISMAIL2012_OBSTACLES, tags=("paper", "obstacles"),
+        description="ismail2012 with a pile and a sphere on the transit paths of vehicles 0 and 1 and a "
+        "small sphere crossing the formation between the middle slots at t = 20 s (nominal otherwise)",
+    ),
+    "pipeline-inspection-supports": _PIPELINE.with_overrides(
+        name="pipeline-inspection-supports", obstacles=_PIPELINE_SUPPORTS, tags=("application", "obstacles"),
+        description="pipeline-inspection with pairs of piles either side of the pipe every 1.5 m, "
+        "0.6 m outside the lateral slots",
+    ),
 }  # fmt: skip
 
 
