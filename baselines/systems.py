@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from shoal.envs.tasks.randomization import describe_randomization
 from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
 from shoal.envs.uvms_registry import list_uvms_scenarios
 from shoal.envs.uvms_registry import owns as _uvms_owns
@@ -159,6 +160,7 @@ _DISTURBANCES: dict[str, Any] = {
     "sensor_noise": 0.0,
     "thruster_fault": "none",
     "initial_position_noise": 0.0,
+    "plant_randomization": None,
 }
 
 
@@ -171,6 +173,8 @@ def auv_listing() -> list[str]:
         dist = {k: getattr(sc, k) for k in _DISTURBANCES if getattr(sc, k) != _DISTURBANCES[k]}
         extra = f" [disturbances: {', '.join(f'{k}={v}' for k, v in dist.items())}]" if dist else ""
         lines.append(f"  {name}: {sc.description}{extra}")
+        drawn = describe_randomization(sc)
+        lines.append("    randomises: " + ("; ".join(drawn) if drawn else "nothing (deterministic)"))
     lines.append("policies:")
     lines.append("  adaptive: adaptive union-of-boundaries law of Ismail 2012 [A 19]-[A 25]")
     lines.append("  pd: PD toward the slot with nominal restoring-force compensation")

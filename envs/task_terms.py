@@ -35,14 +35,21 @@ def sanitise(state: VehicleState) -> VehicleState:
     return VehicleState(data)
 
 
-def union_terms(union: UnionPotential, state: VehicleState, reference_position: Array) -> tuple[Array, Array, Array]:
+def union_terms(
+    union: UnionPotential, state: VehicleState, reference_position: Array, task=None, t=None
+) -> tuple[Array, Array, Array]:
     """Raw ``P_T (B, N)``, its position gradient ``(B, N, 3)`` and the factors
     ``P_l (B, N, L)`` at a state, relative to the common reference ``(B, 1, 3)`` (m,
     NED); a non-finite environment gets ``P_T = P_l = BIG_POTENTIAL`` and zero gradient,
-    an overflowing ``P_T`` becomes ``BIG_POTENTIAL``."""
+    an overflowing ``P_T`` becomes ``BIG_POTENTIAL``. With ``task`` (a scaled
+    :class:`~.tasks.task.UnionBoundaryTask`) and the times ``t (B,)`` the region is the
+    task's scaled one (:meth:`~.tasks.task.UnionBoundaryTask.union_terms`)."""
     finite = finite_envs(state)
     d = sanitise(state).position - reference_position
-    p_t, grad, _, per = union.evaluate(d, hessian=False)
+    if task is not None:
+        p_t, grad, _, per = task.union_terms(d, t)
+    else:
+        p_t, grad, _, per = union.evaluate(d, hessian=False)
     if not finite.all():
         p_t = np.where(finite[:, None], p_t, BIG_POTENTIAL)
         grad = np.where(finite[:, None, None], grad, 0.0)

@@ -45,6 +45,7 @@ from .observation import (
     neighbour_view,
 )
 from .physics.state import VehicleState
+from .physics.validation import UnknownKeywordError
 from .rewards import REWARDS, RewardTerms
 from .task_terms import finite_envs, sanitise, union_terms
 from .tasks.scenarios import Scenario, get_scenario
@@ -62,7 +63,7 @@ class UnionBoundaryCore:
         scenario: a :class:`Scenario` or registered name.
         n_envs: batch size ``B``.
         scenario_overrides: fields replaced in the scenario (validated by
-            :func:`get_scenario`, unknown names raise ``ValueError``).
+            :func:`get_scenario`; an unknown one raises ``UnknownKeywordError``, a ``TypeError``).
         reward: ``"shaped"`` or ``"dense"`` (:mod:`.rewards`).
         team_reward: every vehicle gets its environment's mean reward.
         residual: add the analytic controller's force to the scaled action.
@@ -98,10 +99,8 @@ class UnionBoundaryCore:
     ) -> None:
         try:
             self.scenario = get_scenario(scenario, **(scenario_overrides or {}))
-        except ValueError as exc:
-            if "unknown scenario field" in str(exc):
-                raise ValueError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
-            raise
+        except UnknownKeywordError as exc:
+            raise UnknownKeywordError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
         self.rewards = RewardTerms(
             reward, bool(team_reward), float(gamma), float(p0), float(on_boundary_bonus),
             float(effort_weight), float(collision_penalty),
@@ -273,7 +272,8 @@ class UnionBoundaryCore:
 
     def _union(self, state: VehicleState) -> tuple[Array, Array, Array]:
         """:func:`~.task_terms.union_terms` of a state at the current reference."""
-        return union_terms(self.world.task.union, state, self.world.reference().position)
+        w = self.world
+        return union_terms(w.task.union, state, w.reference().position, w.task, w.time)
 
     def _observe(self, measured: VehicleState, union: tuple[Array, Array, Array] | None = None) -> NDArray[np.float32]:
         """Observations ``(B, N, obs_dim)`` of a measured state (:mod:`.observation`);

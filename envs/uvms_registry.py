@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any
 
+from .physics.validation import real_number, reject_unknown
 from .tasks.scenarios import parse_bool
 from .uvms_scenarios import UVMSScenario, make_uvms_scenario
 
@@ -64,13 +65,7 @@ def owns(name: Any) -> bool:
 def _parse_value(key: str, value: Any) -> Any:
     if key in _BOOL_KEYS:
         return parse_bool(value, f"--set {key}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"--set {key}: expected a number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise ValueError(f"--set {key}: must be finite, got {value!r}")
-    return v
+    return real_number("", f"--set {key}", value)
 
 
 def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[dict, dict, float]:
@@ -85,8 +80,7 @@ def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[di
             if not 0.0 <= mismatch < 1.0:
                 raise ValueError(f"--set model_mismatch: expected 0 <= value < 1, got {value!r}")
             continue
-        if key not in valid:
-            raise ValueError(f"unknown override {key!r} for {base}; valid keys: {[*valid, 'model_mismatch']}")
+        reject_unknown(f"UVMS scenario {base!r}", [key], [*valid, "model_mismatch"], what="keys")
         v = _parse_value(key, value)
         if key in ("duration", "control_dt", "sigma_r") and v <= 0:
             raise ValueError(f"--set {key}: must be positive, got {value!r}")

@@ -8,6 +8,10 @@ the same way (the VecEnv and the evaluation rely on it). Per environment and epi
 * initial positions (the scenario's, plus ``initial_position_noise`` Gaussian jitter);
 * the nominal model given to controllers (``model_mismatch``: each parameter group
   scaled by ``U[1 - m, 1 + m]``, one draw per environment and episode);
+* the true plant (``plant_randomization``: mass, added mass, damping and buoyancy drawn
+  within their bounds, after the nominal model; :attr:`MultiAUVWorld.plants`). With it,
+  each environment is stepped with its own plant (one kernel call per environment),
+  otherwise all ``B x N`` vehicles share one call, exactly as without the option;
 * the Gauss-Markov part of the current; sensor noise on the measurement;
 * with ``slot_assignment="optimal"``, the vehicles relabelled so that vehicle ``i``
   starts at the initial position assigned to slot ``i`` by
@@ -88,6 +92,19 @@ def plant_for(scenario: Scenario) -> VehicleParams:
     return plant
 
 
+class _EnvCurrent:
+    """Environment ``b``'s slice of a batched current (values ``(B, 1, 3)`` or broadcastable)."""
+
+    def __init__(self, current: Current, b: int, n_envs: int) -> None:
+        self.current, self.b, self.n_envs = current, b, n_envs
+
+    def __call__(self, t):
+        return tuple(self._slice(np.asarray(v)) for v in self.current(t))
+
+    def _slice(self, v: Array) -> Array:
+        return v[self.b : self.b + 1] if v.ndim == 3 and v.shape[0] == self.n_envs else v
+
+
 def safety_filter_for(scenario: Scenario, plant: VehicleParams) -> CBFSafetyFilter | None:
     """The scenario's safety filter (``None`` with ``safety_filter="none"``)."""
     if scenario.safety_filter == "none":
@@ -137,6 +154,8 @@ class MultiAUVWorld:
         self.batch_shape = (self.n_envs, self.n_vehicles)
         self.rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n_envs)]
         self.nominal: list[VehicleParams] = [self.plant] * n_envs
+        #: The true plant of each environment (``self.plant`` unless the scenario randomises it).
+        self.plants: list[VehicleParams] = [self.plant] * n_envs
         self.state = VehicleState(np.zeros((*self.batch_shape, 13)))
         self.time = np.zeros(self.n_envs)
         self._reference_cache: tuple[Array, PoseReference] | None = None
@@ -149,6 +168,8 @@ class MultiAUVWorld:
         self.links = None if perfect(scenario) else AcousticLinks(scenario, self.n_envs)
         self._slots = np.asarray(scenario.reference_start) + np.asarray(scenario.slots, dtype=float)
         self._started = False
+        randomization = scenario.plant_randomization
+        self._randomized = randomization is not None and randomization != type(randomization)()
 
     # ------------------------------------------------------------------ episodes
     def reset(self, seeds: list[int | None] | None = None) -> None:
@@ -182,6 +203,8 @@ class MultiAUVWorld:
                 if self.scenario.model_mismatch > 0
                 else self.plant
             )
+            if self._randomized:
+                self.plants[b] = self.scenario.plant_randomization.sample(self.plant, rng)
             self.time[b] = 0.0
             self._reference_cache = None
             self.steps[b] = 0
@@ -219,7 +242,7 @@ class MultiAUVWorld:
         """Task potential, ``Delta_xi`` and Hessian of the true (or given) state."""
         state = self.state if state is None else state
         ref = self.reference()
-        return self.task.evaluate(state.position, state.euler, ref.position, ref.euler)
+        return self.task.evaluate(state.position, state.euler, ref.position, ref.euler, self.time)
 
     def measure(self, env_ids: list[int] | None = None) -> VehicleState:
         """The state as the controller sees it (with sensor noise if the scenario has it).
@@ -284,15 +307,16 @@ class MultiAUVWorld:
             tau = filtered.tau
         result = self.realise(tau)
         result.filtered = filtered
-        self.state = advance(  # tau checked above, dt by the scenario
-            self.plant,
-            self.state,
-            result.tau_applied,
-            self.dt,
-            self.current,
-            self.time[:, None, None],
-            self.scenario.n_substeps,
-        )
+        time, n_sub = self.time[:, None, None], self.scenario.n_substeps
+        if not self._randomized:  # tau checked above, dt by the scenario
+            self.state = advance(self.plant, self.state, result.tau_applied, self.dt, self.current, time, n_sub)
+        else:  # one plant per environment
+            data = np.empty_like(self.state.data)
+            for b, plant in enumerate(self.plants):
+                current = None if self.current is None else _EnvCurrent(self.current, b, self.n_envs)
+                one = VehicleState(self.state.data[b : b + 1])
+                data[b] = advance(plant, one, result.tau_applied[b : b + 1], self.dt, current, time, n_sub).data[0]
+            self.state = VehicleState(data)
         if self.current is not None:
             self.current.advance(self.dt)
         self.time = self.time + self.dt

@@ -125,14 +125,25 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
     # potential-based shaping reward is not a selection criterion: its (gamma - 1) sum(Phi)
     # term grows the longer a policy stays far from the target.
     eval_config = dict(config, env_kwargs=dict(config.get("env_kwargs", {}), reward="dense"))
-    eval_env = make_vec_env(eval_config, n_envs=1, seed=int(ev.get("seed", 1_000_000)), training=False)
+    # One team per evaluation episode, stepped as one batch; every evaluation re-seeds it
+    # to the same seeds (eval.seed .. eval.seed + episodes - 1), so successive evaluations
+    # compare policies on the same episodes (common random numbers).
+    n_episodes, eval_seed = int(ev.get("episodes", 2)), int(ev.get("seed", 1_000_000))
+    eval_env = make_vec_env(eval_config, n_envs=n_episodes, seed=eval_seed, training=False)
     n_vehicles = get_scenario(config["scenario"]).n_vehicles
     n_envs = int(config["n_envs"]) * n_vehicles
-    evaluation = EvalCallback(
+
+    class SameSeedsEval(EvalCallback):
+        def _on_step(self) -> bool:
+            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                self.eval_env.seed(eval_seed)
+            return super()._on_step()
+
+    evaluation = SameSeedsEval(
         eval_env,
         callback_on_new_best=SaveBest(),
         callback_after_eval=LogEvaluation(),
-        n_eval_episodes=int(ev.get("episodes", 2)) * n_vehicles,
+        n_eval_episodes=n_episodes * n_vehicles,
         eval_freq=max(1, int(ev.get("freq", 50_000)) // n_envs),
         # SB3 keeps its per-run lists here (a scratch file); the log of the run is evaluations.npz.
         log_path=str(run_dir / "checkpoints" / "sb3-eval"),

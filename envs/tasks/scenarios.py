@@ -24,10 +24,13 @@ from typing import Any
 
 import numpy as np
 
+from ..physics.validation import reject_unknown
 from .field_types import check_field_types, parse_bool
 from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
+from .randomization import PlantRandomization
 from .safety_fields import check_safety_fields
+from .scaling import ScaleSchedule
 from .task import UnionBoundaryTask
 from .trajectories import Line
 
@@ -95,7 +98,11 @@ class Scenario:
     ``max_thrust`` (N) replaces the vehicle's per-thruster limit when given),
     ``sensor_noise`` (multiplies the standard deviations ``0.02 m``, ``0.01 rad``,
     ``0.02 m/s``, ``0.01 rad/s`` of the measurement the controller sees) and
-    ``thruster_fault``. ``band_form`` is the form of the slot and attitude band
+    ``thruster_fault``; ``plant_randomization`` (:class:`~.randomization.PlantRandomization`
+    or ``{"mass": 0.1, ...}``: the *true* plant drawn per environment and episode; ``None``:
+    the catalogue vehicle); ``region_scaling`` (knots ``((t, (s_x, s_y, s_z)), ...)`` of a
+    :class:`~.scaling.ScaleSchedule`: region and slots scaled by ``S(t)^-1``, [A 30]).
+    ``band_form`` is the form of the slot and attitude band
     functions (:func:`~shoal.envs.tasks.regions.band_terms`; ``"distance"`` by default,
     ``True`` for ``MATH.md``'s normalised quadratic, ``False`` for the raw one).
 
@@ -136,6 +143,8 @@ class Scenario:
     sensor_noise: float = 0.0
     thruster_fault: str = "none"
     initial_position_noise: float = 0.0
+    plant_randomization: PlantRandomization | None = None
+    region_scaling: tuple[tuple[float, Vec3], ...] | None = None
     settle_tolerance: float = 1e-3
     safety_distance: float = 0.6
     safety_filter: str = "none"
@@ -153,7 +162,10 @@ class Scenario:
     tags: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "plant_randomization", PlantRandomization.coerce(self.plant_randomization))
         check_field_types(self, infinite_ok=("potential_scale", "max_reference_speed", "max_thrust"))
+        if self.region_scaling is not None:
+            ScaleSchedule(self.region_scaling)  # validates the knots
         n = len(self.initial_positions)
         if n == 0:
             raise ValueError(f"scenario {self.name!r}: initial_positions is empty")
@@ -229,7 +241,8 @@ class Scenario:
             boundary_centers=tuple(tuple(b.center) for b in self.boundaries),
         )
         attitude = AttitudeRegion(g["k_att"], tuple(self.attitude_tolerance), self.band_form)
-        return UnionBoundaryTask(union, attitude, self.resolved_gains()["potential_scale"])
+        scale = None if self.region_scaling is None else ScaleSchedule(self.region_scaling)
+        return UnionBoundaryTask(union, attitude, self.resolved_gains()["potential_scale"], scale)
 
     def build_reference(self) -> Line:
         """The common reference point's straight line ``eta_d1(t)``."""
@@ -245,9 +258,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
         data = dict(data)
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ValueError(f"Scenario: unknown fields {sorted(unknown)}")
+        reject_unknown("Scenario.from_dict()", data, (f.name for f in fields(cls)), what="fields")
         for key, spec in (("boundaries", BoundarySpec), ("obstacles", ObstacleSpec)):
             if key in data:
                 if not isinstance(data[key], list | tuple):
@@ -257,12 +268,10 @@ class Scenario:
 
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A validated copy with fields replaced; string values (``--set key=value``) are
-        parsed as JSON where that gives the field's type. Unknown keys raise listing the
-        valid ones."""
-        valid = {f.name: f for f in fields(self)}
-        unknown = sorted(set(overrides) - set(valid))
-        if unknown:
-            raise ValueError(f"unknown scenario field(s) {unknown}; valid fields: {sorted(valid)}")
+        parsed as JSON where that gives the field's type. Unknown keys raise
+        :class:`~shoal.envs.physics.validation.UnknownKeywordError` (a ``TypeError`` and a
+        ``ValueError``) listing the valid ones."""
+        reject_unknown(f"scenario {self.name!r}", overrides, (f.name for f in fields(self)), what="fields")
         parsed = {k: _parse_value(k, v, getattr(self, k)) for k, v in overrides.items()}
         data = self.to_dict()
         data.update(parsed)
@@ -396,6 +405,21 @@ SCENARIOS: dict[str, Scenario] = {
         current="sinusoid+gauss-markov", saturation=True, max_thrust=25.0, sensor_noise=1.0,
         initial_position_noise=0.1, tags=("paper", "disturbed", "training"),
     ),
+    "ismail2012-randomized": _ISMAIL2012.with_overrides(
+        name="ismail2012-randomized", model_mismatch=0.3, adaptation_gain=0.5,
+        current="sinusoid+gauss-markov", saturation=True, max_thrust=25.0, sensor_noise=1.0,
+        initial_position_noise=0.1,
+        plant_randomization={"mass": 0.1, "added_mass": 0.2, "damping": 0.3, "buoyancy": 0.01},
+        tags=("paper", "disturbed", "domain-randomization"),
+    ),
+    # [A 30]-[A 31]: the target region (boundaries and slots) grows by 25 % between 10 and
+    # 20 s (s = 0.8), holds, and shrinks back between 35 and 45 s, while the reference moves.
+    "ismail2012-scaling": _ISMAIL2012.with_overrides(
+        name="ismail2012-scaling",
+        region_scaling=((10.0, (1.0, 1.0, 1.0)), (20.0, (0.8, 0.8, 0.8)), (35.0, (0.8, 0.8, 0.8)),
+                        (45.0, (1.0, 1.0, 1.0))),
+        tags=("paper", "scaling"),
+    ),
     "pipeline-inspection": _PIPELINE,
     "ismail2012-obstacles": _ISMAIL2012.with_overrides(
         name="ismail2012-obstacles", obstacles=_ISMAIL2012_OBSTACLES, tags=("paper", "obstacles"),
@@ -418,7 +442,9 @@ def list_scenarios() -> list[str]:
 def get_scenario(name: str, **overrides: Any) -> Scenario:
     """A registered scenario by name, with optional field overrides.
 
-    Raises ``ValueError`` listing the known names (or the valid fields) otherwise.
+    Raises ``ValueError`` listing the known names for an unknown name, and
+    :class:`~shoal.envs.physics.validation.UnknownKeywordError` (a ``TypeError`` that is
+    also a ``ValueError``) listing the valid fields for an unknown override.
     """
     if isinstance(name, Scenario):
         base = name
