@@ -1,0 +1,372 @@
+"""Compiled (numba) kernels of the coupled UVMS model: the model written once, per environment.
+
+Every function here works on one environment with fixed-size small arrays (``n`` links,
+``nb = 1 + n`` bodies, ``nd = 6 + n`` generalised coordinates); the batch entry points of
+:mod:`.uvms_batch_kernels` loop over the environments of a batch, so environment ``b`` of a batch
+runs exactly the arithmetic of a lone environment (bit for bit). The numpy-facing wrappers with
+validation are in :mod:`.uvms_dynamics`, :mod:`.uvms_jacobians` and :mod:`.uvms_plant`.
+
+Model (``MATH.md`` section 6, frames as in :mod:`.arm`): body ``b`` has the body-frame spatial
+velocity ``V_b = J_b(q) zeta`` (:func:`link_kinematics`) and obeys Kirchhoff's equations in its
+own frame (:func:`body_wrench`: rigid body plus added mass, the Coriolis parametrisation
+``C(M, nu)``, linear plus quadratic damping, restoring forces, hydrodynamic terms on the velocity
+relative to the current [B 95]); the generalised force is ``sum_b J_b^T f_b`` (Kane). The
+regressor is the same :func:`body_wrench` at the unit parameter vectors (:func:`env_regressor`).
+Per-body parameters are given as arrays ``(nb, P, ...)`` (``P`` parameter sets: 1 for a model,
+``K`` unit vectors for the regressor) built by :mod:`.uvms_dynamics` from the parameter layout of
+:mod:`.dynamics`. Units: SI. ``cache=True``: compiled once per machine into ``__pycache__``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .rotations import fill_rotation
+
+#: Options of every UVMS kernel (compiled once per machine into ``__pycache__``).
+JIT_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}
+#: Small helpers called per body and parameter set are inlined at numba's level: a call that passes
+#: array views costs reference-count updates, more than the arithmetic of a 6-vector (inlining the
+#: per-environment functions too made the first compile 4x longer for no measurable gain).
+_INLINE = {**JIT_OPTIONS, "inline": "always"}
+
+
+_fill_rotation = njit(**_INLINE)(fill_rotation)
+
+
+@njit(**JIT_OPTIONS)
+def quat_rotation(e, rot):
+    """``R(e)`` (vehicle -> NED) of a unit quaternion ``e (4,)`` (scalar first) into ``rot (3, 3)``:
+    :func:`.rotations.fill_rotation`, compiled."""
+    _fill_rotation(e[0], e[1], e[2], e[3], rot)
+
+
+@njit(**JIT_OPTIONS)
+def link_kinematics(q, qd, geom, jac, jdot, kin_v, kin_m, kin_r):
+    """Body Jacobians ``J (nb, 6, nd)`` and ``J_dot = sum_k dJ/dq_k q_dot_k`` of one arm state.
+
+    ``geom = [L, base_x, base_y, base_z]``. Body 0 is the vehicle (``[I6 0]``); body ``1 + i`` is
+    link ``i`` at its centre ``c_i = o_i + L/2 u_i`` in its own frame (rows of ``R_i^T``:
+    ``u_i, e_y, w_i``)::
+
+        v_i = R_i^T (v + omega x c_i + sum_j dc_i/dq_j q_dot_j),  omega_i = R_i^T omega - theta_dot_i e_y,
+        dc_i/dq_j = L (sum_{j <= k < i} w_k + w_i / 2)   (j <= i),
+
+    with ``du_k/dt = theta_dot_k w_k``, ``dw_k/dt = -theta_dot_k u_k`` for the rates. Work space:
+    ``kin_v (3, n)``, ``kin_m (2, n, 3)``, ``kin_r (2, 3, 3)`` (:func:`.uvms_batch_kernels.workspace`).
+    """
+    n = q.shape[0]
+    length = geom[0]
+    jac[:] = 0.0
+    jdot[:] = 0.0
+    for r in range(6):
+        jac[0, r, r] = 1.0
+    cs, sn, td = kin_v[0], kin_v[1], kin_v[2]
+    th = 0.0
+    thd = 0.0
+    for i in range(n):
+        th += q[i]
+        thd += qd[i]
+        cs[i] = math.cos(th)
+        sn[i] = math.sin(th)
+        td[i] = thd
+    ox, oz = geom[1], geom[3]
+    cy = geom[2]
+    oxd, ozd = 0.0, 0.0  # joint origin o_i and its rate
+    rt, rtd = kin_r[0], kin_r[1]
+    dc, ddc = kin_m[0], kin_m[1]  # dc_i/dq_j and d/dt dc_i/dq_j
+    for i in range(n):
+        c, s, w = cs[i], sn[i], td[i]
+        half = 0.5 * length
+        cx = ox + half * c
+        cz = oz + half * s
+        cxd = oxd - half * w * s
+        czd = ozd + half * w * c
+        # R_i^T rows u, e_y, w and their rate theta_dot [w; 0; -u]
+        rt[0, 0], rt[0, 1], rt[0, 2] = c, 0.0, s
+        rt[1, 0], rt[1, 1], rt[1, 2] = 0.0, 1.0, 0.0
+        rt[2, 0], rt[2, 1], rt[2, 2] = -s, 0.0, c
+        rtd[0, 0], rtd[0, 1], rtd[0, 2] = -w * s, 0.0, w * c
+        rtd[1, 0], rtd[1, 1], rtd[1, 2] = 0.0, 0.0, 0.0
+        rtd[2, 0], rtd[2, 1], rtd[2, 2] = -w * c, 0.0, -w * s
+        for j in range(i + 1):
+            ax = half * (-s)
+            az = half * c
+            bx = half * (-w * c)
+            bz = half * (-w * s)
+            for k in range(j, i):
+                ax += length * (-sn[k])
+                az += length * cs[k]
+                bx += length * (-td[k] * cs[k])
+                bz += length * (-td[k] * sn[k])
+            dc[j, 0], dc[j, 1], dc[j, 2] = ax, 0.0, az
+            ddc[j, 0], ddc[j, 1], ddc[j, 2] = bx, 0.0, bz
+        body = 1 + i
+        cen = (cx, cy, cz)
+        cend = (cxd, 0.0, czd)
+        for r in range(3):
+            for m in range(3):
+                jac[body, r, m] = rt[r, m]
+                jac[body, 3 + r, 3 + m] = rt[r, m]
+                jdot[body, r, m] = rtd[r, m]
+                jdot[body, 3 + r, 3 + m] = rtd[r, m]
+            # -R^T S(c): column m is -R^T (c x e_m); S(c) = [[0, -cz, cy], [cz, 0, -cx], [-cy, cx, 0]]
+            for m in range(3):
+                sc0 = (0.0, -cen[2], cen[1])[m]
+                sc1 = (cen[2], 0.0, -cen[0])[m]
+                sc2 = (-cen[1], cen[0], 0.0)[m]
+                sd0 = (0.0, -cend[2], cend[1])[m]
+                sd1 = (cend[2], 0.0, -cend[0])[m]
+                sd2 = (-cend[1], cend[0], 0.0)[m]
+                jac[body, r, 3 + m] = -(rt[r, 0] * sc0 + rt[r, 1] * sc1 + rt[r, 2] * sc2)
+                jdot[body, r, 3 + m] = -(
+                    rtd[r, 0] * sc0 + rtd[r, 1] * sc1 + rtd[r, 2] * sc2
+                    + rt[r, 0] * sd0 + rt[r, 1] * sd1 + rt[r, 2] * sd2
+                )  # fmt: skip
+            for j in range(i + 1):
+                jac[body, r, 6 + j] = rt[r, 0] * dc[j, 0] + rt[r, 2] * dc[j, 2]
+                jdot[body, r, 6 + j] = (
+                    rtd[r, 0] * dc[j, 0] + rtd[r, 2] * dc[j, 2] + rt[r, 0] * ddc[j, 0] + rt[r, 2] * ddc[j, 2]
+                )
+        for j in range(i + 1):
+            jac[body, 4, 6 + j] = -1.0
+        ox += length * c
+        oz += length * s
+        oxd += -length * w * s
+        ozd += length * w * c
+
+
+@njit(**_INLINE)
+def _mv6(m, x, out, acc):
+    """``out (+)= m x`` for ``m (6, 6)``, ``x (6,)`` (``acc``: accumulate; zero entries of ``m`` skipped:
+    the mass matrices are sparse and the regressor's unit parameter vectors have one entry)."""
+    for r in range(6):
+        s = 0.0
+        for c in range(6):
+            mc = m[r, c]
+            if mc != 0.0:
+                s += mc * x[c]
+        out[r] = out[r] + s if acc else s
+
+
+@njit(**_INLINE)
+def _spatial_cross_add(v, h, out):
+    """``out += [v2 x h1; v1 x h1 + v2 x h2]``: with ``h = M nu`` this is ``C(M, nu) v``."""
+    out[0] += v[4] * h[2] - v[5] * h[1]
+    out[1] += v[5] * h[0] - v[3] * h[2]
+    out[2] += v[3] * h[1] - v[4] * h[0]
+    out[3] += v[1] * h[2] - v[2] * h[1] + v[4] * h[5] - v[5] * h[4]
+    out[4] += v[2] * h[0] - v[0] * h[2] + v[5] * h[3] - v[3] * h[5]
+    out[5] += v[0] * h[1] - v[1] * h[0] + v[3] * h[4] - v[4] * h[3]
+
+
+@njit(**_INLINE)
+def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h, out):
+    """One body's Kirchhoff wrench ``(6,)`` in its frame (N, N m) [A 2], [B 14], [B 95]::
+
+        M_RB a + C_RB(nu) v + M_A a_h + C_A(nu_h) v_h + D(nu_h) v_h + g,
+        D(nu_h) = diag(d_lin) + diag(d_quad) diag(|nu_h|),   g = restoring k,
+
+    ``k = R_b^T e_z`` (inertial down axis in the body frame), ``restoring (6, 3)``
+    ``-[(W - B) I3; S(W r_g - B r_b)]``; ``*_h`` the velocities relative to the current. The wrench
+    is ``out[:6]``; ``out[6:12]`` is work space (``out`` has 12 entries).
+    """
+    h = out[6:12]  # work space after the result
+    for r in range(6):
+        out[r] = 0.0
+    _mv6(m_rb, nu, h, False)
+    _spatial_cross_add(v, h, out)
+    _mv6(m_a, nu_h, h, False)
+    _spatial_cross_add(v_h, h, out)
+    for r in range(6):
+        out[r] += (d_lin[r] + d_quad[r] * abs(nu_h[r])) * v_h[r]
+        out[r] += restoring[r, 0] * k[0] + restoring[r, 1] * k[1] + restoring[r, 2] * k[2]
+    _mv6(m_rb, a, out, True)
+    _mv6(m_a, a_h, out, True)
+
+
+@njit(**JIT_OPTIONS)
+def env_setup(x, n, lay, geom, still, ws):
+    """Kinematics of one state ``x (13 + 2 n,)``: ``J``, ``J_dot``, ``zeta`` (vehicle part 0 with
+    ``still``), ``R(e)`` and the down axis ``kb (nb, 3)`` in every body frame.
+
+    ``lay``: start of position, quaternion, velocity, ``q``, ``q_dot`` in ``x`` (from
+    :func:`.uvms_state.STATE_LAYOUT`, the one place that knows the layout); ``ws``: the work arrays
+    of :func:`.uvms_batch_kernels.workspace`."""
+    jac, jdot, zeta, rot, kb = ws[0], ws[1], ws[2], ws[3], ws[4]
+    for r in range(6):
+        zeta[r] = 0.0 if still else x[lay[2] + r]
+    for j in range(n):
+        zeta[6 + j] = x[lay[4] + j]
+    link_kinematics(x[lay[3] : lay[3] + n], x[lay[4] : lay[4] + n], geom, jac, jdot, ws[9], ws[10], ws[11])
+    quat_rotation(x[lay[1] : lay[1] + 4], rot)
+    for b in range(n + 1):
+        for r in range(3):
+            kb[b, r] = jac[b, 3 + r, 3] * rot[2, 0] + jac[b, 3 + r, 4] * rot[2, 1] + jac[b, 3 + r, 5] * rot[2, 2]
+
+
+@njit(**_INLINE)
+def _apply(jac, b, cols0, vec, out):
+    """``out (6,) = J_b[:, cols0:] vec`` (``vec`` indexed from ``cols0``)."""
+    nd = jac.shape[2]
+    for r in range(6):
+        s = 0.0
+        for c in range(cols0, nd):
+            s += jac[b, r, c] * vec[c]
+        out[r] = s
+
+
+@njit(**_INLINE)
+def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
+    """``[R_b^T R^T v_c; 0]`` and its rate ``R_b^T R^T v_c_dot - omega_b x (R_b^T R^T v_c)`` in body ``b``."""
+    u0 = rot[0, 0] * vc[0] + rot[1, 0] * vc[1] + rot[2, 0] * vc[2]
+    u1 = rot[0, 1] * vc[0] + rot[1, 1] * vc[1] + rot[2, 1] * vc[2]
+    u2 = rot[0, 2] * vc[0] + rot[1, 2] * vc[1] + rot[2, 2] * vc[2]
+    d0 = rot[0, 0] * vcd[0] + rot[1, 0] * vcd[1] + rot[2, 0] * vcd[2]
+    d1 = rot[0, 1] * vcd[0] + rot[1, 1] * vcd[1] + rot[2, 1] * vcd[2]
+    d2 = rot[0, 2] * vcd[0] + rot[1, 2] * vcd[1] + rot[2, 2] * vcd[2]
+    for r in range(3):
+        cb[r] = jac[b, 3 + r, 3] * u0 + jac[b, 3 + r, 4] * u1 + jac[b, 3 + r, 5] * u2
+        cbd[r] = jac[b, 3 + r, 3] * d0 + jac[b, 3 + r, 4] * d1 + jac[b, 3 + r, 5] * d2
+        cb[3 + r] = 0.0
+        cbd[3 + r] = 0.0
+    w0, w1, w2 = vel_b[3], vel_b[4], vel_b[5]
+    c0, c1, c2 = cb[0], cb[1], cb[2]
+    cbd[0] -= w1 * c2 - w2 * c1
+    cbd[1] -= w2 * c0 - w0 * c2
+    cbd[2] -= w0 * c1 - w1 * c0
+
+
+@njit(**_INLINE)
+def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joints_only, bw):
+    """The velocities and accelerations of body ``b`` for :func:`body_wrench`::
+
+        vel = J_b zeta,  vv = J_b v,  acc = J_b a + J_b_dot v,  (nu_h, v_h, a_h) = (vel, vv, acc) - current,
+
+    ``joints_only``: only the joint columns of ``J_b`` (the arm with the vehicle held still).
+    ``bw (9, 12)``: rows ``vel, vv, acc, nu_h, v_h, a_h`` (written), then work space.
+    """
+    vel, vv, acc, nuh, vh, ah, tmp, cb, cbd = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[6], bw[7], bw[8]
+    c0 = 6 if joints_only else 0
+    _apply(jac, b, c0, zeta, vel)
+    _apply(jac, b, c0, v, vv)
+    _apply(jdot, b, c0, v, acc)
+    if has_a:
+        _apply(jac, b, c0, a, tmp)
+        for r in range(6):
+            acc[r] = tmp[r] + acc[r]
+    if with_current:
+        _current_in_body(jac, b, rot, vel, vc, vcd, cb, cbd)
+        for r in range(6):
+            nuh[r] = vel[r] - cb[r]
+            vh[r] = vv[r] - cb[r]
+            ah[r] = acc[r] - cbd[r]
+    else:
+        for r in range(6):
+            nuh[r] = vel[r]
+            vh[r] = vv[r]
+            ah[r] = acc[r]
+
+
+@njit(**JIT_OPTIONS)
+def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
+    """``M(q) a + C(q, zeta) v + D v + g = sum_b J_b^T f_b`` ``(nd,)`` for parameter set 0 of ``terms``
+    (kinematics in ``ws`` from :func:`env_setup`)."""
+    jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
+    m_rb, m_a, d_lin, d_quad, restoring = terms
+    nb, _, nd = jac.shape
+    vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
+    out[:] = 0.0
+    for b in range(nb):
+        body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, False, bw)
+        body_wrench(m_rb[b, 0], m_a[b, 0], d_lin[b, 0], d_quad[b, 0], restoring[b, 0], kb[b],
+                    vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
+        for c in range(nd):
+            s = 0.0
+            for r in range(6):
+                s += jac[b, r, c] * f[r]
+            out[c] += s
+
+
+@njit(**JIT_OPTIONS)
+def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, out):
+    """``Y (nd, nb K)``: column ``b K + p`` is body ``b``'s unit parameter vector ``p`` pushed through
+    :func:`body_wrench` and projected by ``J_b^T`` (the model's own kernel, so ``Y theta == lhs``).
+
+    ``blockdiag`` (the paper's [B 89]): the vehicle alone (rows 0-5, current seen; ``J_0 = [I6 0]``)
+    and the links through their joint columns with the vehicle held still (rows ``6:``, no current).
+    """
+    jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
+    m_rb, m_a, d_lin, d_quad, restoring = unit
+    nb, _, nd = jac.shape
+    kk = m_rb.shape[1]
+    vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
+    out[:] = 0.0
+    for b in range(nb):
+        still_arm = blockdiag and b > 0
+        body_inputs(jac, jdot, b, zeta, v, a, True, rot, vc, vcd, with_current and not still_arm, still_arm, bw)
+        c0 = 6 if still_arm else 0
+        for p in range(kk):
+            body_wrench(m_rb[b, p], m_a[b, p], d_lin[b, p], d_quad[b, p], restoring[b, p], kb[b],
+                        vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
+            col = b * kk + p
+            for c in range(c0, nd):
+                s = 0.0
+                for r in range(6):
+                    s += jac[b, r, c] * f[r]
+                out[c, col] = s
+
+
+@njit(**JIT_OPTIONS)
+def env_mass(jac, mass_b, out):
+    """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body)."""
+    nb, _, nd = jac.shape
+    mj = np.empty((6, nd))  # once per call, outside the body loop
+    out[:] = 0.0
+    for b in range(nb):
+        for r in range(6):
+            for c in range(nd):
+                s = 0.0
+                for m in range(6):
+                    s += mass_b[b, r, m] * jac[b, m, c]
+                mj[r, c] = s
+        for i in range(nd):
+            for c in range(nd):
+                s = 0.0
+                for r in range(6):
+                    s += jac[b, r, i] * mj[r, c]
+                out[i, c] += s
+
+
+@njit(**JIT_OPTIONS)
+def solve_spd(m, rhs, out, lo, y):
+    """``out = m^-1 rhs`` for a symmetric positive-definite ``m (N, N)`` (Cholesky ``m = lo lo^T``;
+    work space ``lo (N, N)``, ``y (N,)``)."""
+    nd = m.shape[0]
+    for j in range(nd):
+        s = m[j, j]
+        for k in range(j):
+            s -= lo[j, k] * lo[j, k]
+        if not s > 0.0:  # not positive definite (or NaN): propagate NaN, the caller flags divergence
+            out[:] = np.nan
+            return
+        d = math.sqrt(s)
+        lo[j, j] = d
+        for i in range(j + 1, nd):
+            t = m[i, j]
+            for k in range(j):
+                t -= lo[i, k] * lo[j, k]
+            lo[i, j] = t / d
+    for i in range(nd):
+        t = rhs[i]
+        for k in range(i):
+            t -= lo[i, k] * y[k]
+        y[i] = t / lo[i, i]
+    for i in range(nd - 1, -1, -1):
+        t = y[i]
+        for k in range(i + 1, nd):
+            t -= lo[k, i] * out[k]
+        out[i] = t / lo[i, i]
