@@ -61,26 +61,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from shoal.envs.physics import uvms as U
-from shoal.envs.physics.rotations import cross, quat_to_rot
 from shoal.envs.physics.uvms_state import UVMSState
 from shoal.envs.tasks.potentials import IntersectionPotential
 from shoal.envs.tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
 
 from .base import Controller
-from .uvms_laws import (
-    adaptive_update,
-    attitude_error,
-    attitude_reference_velocity,
-    control_torque,
-    joint_reference_velocity,
-    lyapunov_terms,
-    mv,
-    null_space_term,
-    regressor_transpose_times,
-    robust_epsilon,
-    robust_parameter_estimate,
-    vehicle_reference_velocity,
-)
+from .uvms_kernels import LawSpec
+from .uvms_laws import lyapunov_terms
+from .uvms_loop_kernels import control_batch, reference_velocity_batch
+from .uvms_spec import law_spec, pack_reference
 
 Array = NDArray[np.float64]
 
@@ -91,24 +80,8 @@ __all__ = [
     "UVMSGains",
     "UVMSReference",
     "UVMSSubRegionController",
-    "adaptive_update",
-    "attitude_error",
-    "attitude_reference_velocity",
-    "control_torque",
-    "joint_reference_velocity",
-    "null_space_term",
-    "robust_epsilon",
-    "robust_parameter_estimate",
-    "vehicle_reference_velocity",
 ]
 
-_XZ = [0, 2]
-
-
-def _column(t: Any) -> Array:
-    """Per-environment times ``(B,)`` as a column ``(B, 1)`` (broadcasts against parameter axes); floats as they are."""
-    t = np.asarray(t, dtype=float)
-    return t[..., None] if t.ndim else t
 _LAWS = ("adaptive", "robust")
 _REGRESSORS = ("blockdiag", "coupled")
 
@@ -195,6 +168,8 @@ class UVMSSubRegionController(Controller):
         self._kp = np.asarray(self.gains.kp)
         self._kr = np.asarray(self.gains.kr)
         self._gamma = np.asarray(self.gains.gamma_inv)
+        self._spec: LawSpec | None = None
+        self._spec = law_spec(self)  # validates the regions for the compiled law now
 
     @classmethod
     def from_scenario(cls, scenario: Any, **overrides: Any) -> UVMSSubRegionController:
@@ -233,7 +208,7 @@ class UVMSSubRegionController(Controller):
                 rows.reshape(len(nominal), *([1] * (len(batch_shape) - 1)), -1), (*self._batch_shape, self._n_theta)
             )
         self.phi_hat = self.phi0_scale * np.array(phi, dtype=float)
-        self._t_last: float | None = None
+        self._t_last: Array = np.full(self._batch_shape, np.nan)  # NaN: no update yet
 
     def lyapunov(self, plant: U.UVMSParams, state: Any, reference: UVMSReference) -> dict[str, Array]:
         """The terms of ``V`` [B 33]-[B 42], [B 58] (:func:`~.uvms_laws.lyapunov_terms`) and their sum
@@ -254,12 +229,12 @@ class UVMSSubRegionController(Controller):
         return terms
 
     def get_state(self) -> dict[str, Any]:
-        return {"phi_hat": self.phi_hat.copy(), "t_last": self._t_last}
+        return {"phi_hat": self.phi_hat.copy(), "t_last": self._t_last.copy()}
 
     def set_state(self, saved: dict[str, Any]) -> None:
         """Restore what :meth:`get_state` returned (e.g. to evaluate the law without advancing it)."""
         self.phi_hat = np.array(saved["phi_hat"], dtype=float)
-        self._t_last = saved["t_last"]
+        self._t_last = np.array(saved["t_last"], dtype=float)
 
     def __call__(self, state: Any, reference: UVMSReference, t: Any) -> Array:
         """``tau (..., 6 + n)`` for a :class:`UVMSState` (or its array) measured at time ``t`` (s): a
@@ -270,122 +245,85 @@ class UVMSSubRegionController(Controller):
         view = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
         return super().__call__(view, reference, t)
 
-    # ------------------------------------------------------------------ the law
-    def reference_velocity(self, state: Any, ref: UVMSReference) -> dict[str, Array]:
-        """Errors, ``zeta_r``, ``zeta_r_dot`` and ``r`` (all batch-last); no side effects."""
-        prm, g = self.params, self.gains
-        s = state if isinstance(state, UVMSState) else UVMSState.of(prm, state)
-        n = prm.n_links
-        p, e, q, qd = s.position, s.quaternion, s.q, s.q_dot
-        v, w = s.linear_velocity, s.angular_velocity
-        rot = quat_to_rot(e)
-        rt = np.swapaxes(rot, -1, -2)
-        # vehicle sub-region error [B 16], [B 45]
-        pot_v, e_pv, hess_v = self.vehicle_region.potential(np.asarray(ref.p_v) - p)
-        # attitude error [B 23]-[B 24]
-        et = attitude_error(e, ref.e_v)
-        e0, e1 = et[..., 0], et[..., 1:]
-        rtil = quat_to_rot(et)
-        w_db = mv(rtil, np.asarray(ref.w_v, dtype=float))
-        # end-effector sub-region error [B 17], [B 46] (vehicle frame, x-z)
-        jac = U.arm_jacobian(prm, q)
-        pot_m, e_pm3, hess_m3 = self.ee_region.potential(np.asarray(ref.p_m) - U.end_effector_position(prm, q))
-        e_pm = e_pm3[..., _XZ]
-        hess_m = hess_m3[..., _XZ, :][..., :, _XZ]
-        # J^+ [B 12] and the null-space projector [B 11]
-        jt = np.swapaxes(jac, -1, -2)
-        a_inv = np.linalg.inv(jac @ jt)
-        jp = jt @ a_inv
-        nsp = np.eye(n) - jp @ jac
-        if self.subtask.active:  # z = k grad H [B 13]
-            grad, hess_qd = self.subtask.gradient_and_hessian_times(prm, q, qd)
-            z, z_dot = g.k_sub * grad, g.k_sub * hess_qd
-        else:
-            z = z_dot = np.zeros_like(q)
-        # reference velocities [B 21]-[B 26]
-        pmd_dot = np.asarray(ref.p_m_dot)[..., _XZ]
-        nu_r1 = vehicle_reference_velocity(rt, np.asarray(ref.p_v_dot), e_pv, g.lambda_v1)
-        nu_r2 = attitude_reference_velocity(w_db, e1, g.lambda_v2)
-        qd_r = joint_reference_velocity(jp, nsp, pmd_dot, e_pm, g.lambda_m1, z)
-        zeta_r = np.concatenate((nu_r1, nu_r2, qd_r), axis=-1)
-        r = zeta_r - s.zeta  # [B 27]
-        # derivatives of zeta_r (analytic): the same functions at the rates of their arguments
-        e_pv_dot = mv(hess_v, np.asarray(ref.p_v_dot) - mv(rot, v))
-        nu_r1_dot = vehicle_reference_velocity(rt, np.asarray(ref.p_v_ddot), e_pv_dot, g.lambda_v1) - cross(w, nu_r1)
-        w_til = w_db - w
-        e1_dot = 0.5 * (e0[..., None] * w_til - cross(e1, w_til))
-        w_db_dot = mv(rtil, np.asarray(ref.w_v_dot, dtype=float)) - cross(w, w_db)
-        nu_r2_dot = attitude_reference_velocity(w_db_dot, e1_dot, g.lambda_v2)
-        jd = U.arm_jacobian_dot(prm, q, qd)
-        e_pm_dot = mv(hess_m, pmd_dot - mv(jac, qd))
-        sm = pmd_dot + g.lambda_m1 * e_pm
-        jdt = np.swapaxes(jd, -1, -2)
-        jp_dot = jdt @ a_inv - jp @ (jd @ jt + jac @ jdt) @ a_inv
-        nsp_dot = -(jp_dot @ jac + jp @ jd)
-        qd_r_dot = (
-            mv(jp_dot, sm)
-            + joint_reference_velocity(jp, nsp, np.asarray(ref.p_m_ddot)[..., _XZ], e_pm_dot, g.lambda_m1, z_dot)
-            + null_space_term(nsp_dot, z)
-        )
-        zeta_r_dot = np.concatenate((nu_r1_dot, nu_r2_dot, qd_r_dot), axis=-1)
+    @property
+    def phi_size(self) -> int:
+        """Length of ``Phi_hat`` (the paper's parameter structure, 20 per body)."""
+        return self._n_theta
+
+    # ------------------------------------------------------------------ the law (compiled)
+    @property
+    def spec(self) -> LawSpec:
+        """The compiled law's description of this controller (:func:`.uvms_spec.law_spec`)."""
+        if self._spec is None:
+            self._spec = law_spec(self)
+        return self._spec
+
+    def _batch(self, state: Any) -> tuple[Array, tuple[int, ...]]:
+        s = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
+        x = np.asarray(s.array, dtype=float)
+        batch = x.shape[:-1]
+        return np.ascontiguousarray(x).reshape(-1, x.shape[-1]), batch
+
+    def _outputs(self, flat: int) -> tuple[Array, ...]:
+        n, nd = self.params.n_links, self.params.n_dof
+        shapes = ((3,), (3,), (2,), (4,), (2, n), (n, 2), (n, n), (n,), (nd,), (nd,), (nd,), (3, 3), (n,))
+        return tuple(np.zeros((flat, *shape)) for shape in shapes)
+
+    @staticmethod
+    def _named(outs: tuple[Array, ...], batch: tuple[int, ...]) -> dict[str, Array]:
+        e_pv, e1, e_pm, scal, jac, jp, nsp, z, zr, zrd, r, rot, e_sub = (o.reshape(*batch, *o.shape[1:]) for o in outs)
         return {
-            "e_pv": e_pv, "e0": e0, "e1": e1, "e_pm": e_pm, "P_v": pot_v, "P_m": pot_m, "jacobian": jac, "pinv": jp,
-            "null": nsp, "z": z, "zeta_r": zeta_r, "zeta_r_dot": zeta_r_dot, "r": r, "rot": rot,
-            "manipulability": np.linalg.det(jac @ jt), "e_sub": mv(nsp, r[..., 6:]),  # e_sub [B 28]
+            "e_pv": e_pv, "e0": scal[..., 0], "e1": e1, "e_pm": e_pm, "P_v": scal[..., 1], "P_m": scal[..., 2],
+            "jacobian": jac, "pinv": jp, "null": nsp, "z": z, "zeta_r": zr, "zeta_r_dot": zrd, "r": r,
+            "rot": rot, "manipulability": scal[..., 3], "e_sub": e_sub,
         }  # fmt: skip
 
-    def _regressor(self, state: Any, zeta_r: Array, zeta_r_dot: Array, t: Any = 0.0) -> Array:
-        cur = None if self.current is None else self.current(_column(t))
-        state = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
-        if self.regressor == "coupled":
-            return U.regressor(self.params, state.array, zeta_r, zeta_r_dot, "paper", current=cur)
-        return U.regressor_blockdiag(self.params, state.array, zeta_r, zeta_r_dot, "paper", current=cur)
+    def reference_velocity(self, state: Any, ref: UVMSReference) -> dict[str, Array]:
+        """Errors, ``zeta_r``, ``zeta_r_dot`` and ``r`` [B 16]-[B 28] (batch-first); no side effects
+        (:func:`.uvms_kernels.env_reference_velocity`)."""
+        xs, batch = self._batch(state)
+        outs = self._outputs(xs.shape[0])
+        reference_velocity_batch(xs, pack_reference(ref, batch), self.spec, outs)
+        return self._named(outs, batch)
 
-    def _phi_lower(self, cols: slice) -> Array:
-        if isinstance(self.phi_lower, str):
-            return U.theta_from_params(self.params, "paper")[cols]
-        return np.asarray(self.phi_lower, dtype=float)
+    def _times(self, t: Any, batch: tuple[int, ...]) -> Array:
+        t = np.asarray(t, dtype=float)
+        if t.ndim:
+            t = t.reshape(t.shape + (1,) * (len(batch) - t.ndim))
+        return np.ascontiguousarray(np.broadcast_to(t, batch), dtype=float).reshape(-1)
+
+    def measured_current(self, t: Array) -> tuple[Array, Array]:
+        """The measured current ``(v_c, v_c_dot)`` ``(B, 3)`` at times ``t (B,)`` (zeros without one)."""
+        if self.current is None:
+            z = np.zeros((t.shape[0], 3))
+            return z, z
+        vc, vcd = self.current(t[:, None])
+        return (np.ascontiguousarray(np.broadcast_to(vc, (t.shape[0], 3)), dtype=float),
+                np.ascontiguousarray(np.broadcast_to(vcd, (t.shape[0], 3)), dtype=float))  # fmt: skip
 
     def compute(self, state: UVMSState, ref: UVMSReference, t: Any) -> Array:
-        s = self.reference_velocity(state, ref)
-        r, kp = s["r"], self._kp
-        force = mv(np.swapaxes(s["rot"], -1, -2), kp[:3] * s["e_pv"])
-        joint = mv(np.swapaxes(s["jacobian"], -1, -2), kp[6:8] * s["e_pm"])
-        tau_p = np.concatenate((force, kp[3:6] * s["e1"], joint), axis=-1)  # K0 Kp e  [B 30]
-        y = self._regressor(state, s["zeta_r"], s["zeta_r_dot"], t)
-        t = np.asarray(t, dtype=float)
-        # a restarted environment's last time is NaN: no update for it this period
-        dt = np.zeros_like(t) if self._t_last is None else np.nan_to_num(np.maximum(t - self._t_last, 0.0), nan=0.0)
-        self._t_last = t.copy()
-        dt, tc = _column(dt), _column(t)
-        if self.law == "adaptive":
-            tau_ff = mv(y, self.phi_hat)  # the estimate used now is Phi_hat(t)
-            self.phi_hat = adaptive_update(self.phi_hat, y, r, self._gamma, dt)
-            v_r = np.zeros_like(r)
-        else:
-            kb = self._k_body
-            cols = slice(0, kb) if self.robust_block == "vehicle" else slice(0, self._n_theta)
-            yb = y[..., cols]
-            ytr = regressor_transpose_times(yb, r)
-            phi_rob = robust_parameter_estimate(ytr, tc, self.sigma_r, self._phi_lower(cols), self.robust_sign)
-            phi = np.array(self.phi_hat)
-            phi[..., cols] = phi_rob
-            tau_ff = mv(y, phi)
-            eps = robust_epsilon(ytr, tc, self.sigma_r, self.rho, self.robust_delta)
-            v_r = mv(yb, eps)  # v_R = Y eps [B 52]
-            if self.robust_block == "vehicle":  # arm parameters: [B 31]
-                rest = slice(kb, self._n_theta)
-                gam = self._gamma if self._gamma.size == 1 else self._gamma[rest]
-                self.phi_hat[..., rest] = adaptive_update(self.phi_hat[..., rest], y[..., rest], r, gam, dt)
-            self.phi_hat[..., cols] = phi_rob
-        tau = control_torque(tau_p, self._kr, r, tau_ff, v_r)
-        if self.tau_max is not None:
-            tmax = np.asarray(self.tau_max, dtype=float)
-            tau = np.clip(tau, -tmax, tmax)
-        self.diagnostics = {
-            **{k: s[k] for k in ("e_pv", "e_pm", "e0", "e1", "r", "e_sub", "manipulability", "P_v", "P_m", "z")},
-            "tau": tau,
-            "tau_feedback": tau_p + self._kr * r,
-            "tau_robust": v_r,
-        }
-        return tau
+        """``tau`` of [B 30]-[B 31] or [B 51]-[B 56] (:func:`.uvms_kernels.env_control`); advances
+        ``Phi_hat`` by the time since the last call (0 for the first, and for an environment restarted
+        by :meth:`shoal.envs.uvms_world.UVMSWorld.reset_envs`)."""
+        xs, batch = self._batch(state)
+        flat, nd = xs.shape[0], self.params.n_dof
+        ts = self._times(t, batch)
+        last = self._times(self._t_last, batch)
+        dts = np.where(np.isnan(last), 0.0, np.maximum(ts - last, 0.0))
+        self._t_last = ts.reshape(batch).copy()
+        phi = np.ascontiguousarray(self.phi_hat, dtype=float).reshape(flat, self._n_theta)
+        vc, vcd = self.measured_current(ts)
+        outs = self._outputs(flat)
+        tau, fb, rob = np.zeros((flat, nd)), np.zeros((flat, nd)), np.zeros((flat, nd))
+        sel = self.spec.unit_sel[0]
+        y = np.zeros((flat, nd, sel.shape[0] * sel.shape[1]))
+        control_batch(xs, pack_reference(ref, batch), ts, dts, phi, vc, vcd, self.spec, outs, y, tau, fb, rob)
+        self.phi_hat = phi.reshape(*batch, self._n_theta)
+        self.set_diagnostics(self._named(outs, batch), tau.reshape(*batch, nd), fb.reshape(*batch, nd),
+                             rob.reshape(*batch, nd))  # fmt: skip
+        return tau.reshape(*batch, nd)
+
+    def set_diagnostics(self, named: dict[str, Array], tau: Array, feedback: Array, robust: Array) -> None:
+        """What evaluation reads after a control period (also set by the compiled closed loop)."""
+        keys = ("e_pv", "e_pm", "e0", "e1", "r", "e_sub", "manipulability", "P_v", "P_m", "z")
+        self.diagnostics = {**{k: named[k] for k in keys}, "tau": tau, "tau_feedback": feedback, "tau_robust": robust}

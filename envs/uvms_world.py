@@ -6,8 +6,9 @@ The counterpart of :class:`~shoal.envs.world.MultiAUVWorld`: every simulation of
 ``env_dt`` and runs ``substeps = env_dt / control_dt`` control periods; in each the
 controller (if any) is evaluated at the current state and time, the extra generalised force
 ``tau_extra`` (the agent's residual, or the whole force without a controller) is added, and
-the plant (:func:`~shoal.envs.physics.uvms_plant.rk4_step`, the scenario's current sampled at
-the RK4 stages) advances ``control_dt``.
+the plant (RK4, the kernel of :func:`~shoal.envs.physics.uvms_plant.rk4_step`, the scenario's current
+sampled at the RK4 stages) advances ``control_dt``; the periods of a step run in one compiled loop
+(:func:`shoal.controllers.uvms_loop_kernels.closed_loop`).
 
 Time is kept per environment as an integer count of control periods since its reset
 (``t_b = k_b * control_dt``), so every caller sees the same times and an environment restarted
@@ -21,21 +22,33 @@ input too, and it is not advanced again until :meth:`reset`.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from shoal.controllers.uvms import UVMSSubRegionController
+from shoal.controllers.uvms_kernels import REF_SIZE
+from shoal.controllers.uvms_loop_kernels import closed_loop
+from shoal.controllers.uvms_spec import pack_reference
 
+from .physics.uvms_dynamics import body_mass, flat_current, geometry, layout, true_terms
 from .physics.uvms_params import UVMSParams
-from .physics.uvms_plant import rk4_step
 from .physics.uvms_state import UVMSState
 from .uvms_scenarios import UVMSScenario, make_uvms_scenario
 
 Array = NDArray[np.float64]
 
 __all__ = ["UVMSWorld"]
+
+
+@cache
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """One pool per thread count for the process (the compiled loop releases the GIL)."""
+    return ThreadPoolExecutor(max_workers=threads, thread_name_prefix="shoal-uvms")
 
 
 class UVMSWorld:
@@ -49,6 +62,8 @@ class UVMSWorld:
             the applied force is ``tau_extra`` alone).
         plant: the :class:`UVMSParams` simulated (default the scenario's nominal model).
         controller_overrides: constructor overrides for the scenario's controller.
+        threads: threads that step disjoint slices of the batch (default the machine's cores; results
+            do not depend on it: each environment runs alone).
     """
 
     def __init__(
@@ -58,11 +73,16 @@ class UVMSWorld:
         controller: Any = "scenario",
         plant: UVMSParams | None = None,
         controller_overrides: dict[str, Any] | None = None,
+        threads: int | None = None,
     ) -> None:
         if isinstance(n_envs, bool) or not isinstance(n_envs, int | np.integer) or n_envs < 1:
             raise ValueError(f"UVMSWorld.n_envs: expected an integer >= 1, got {n_envs!r}")
         self.scenario = scenario if isinstance(scenario, UVMSScenario) else make_uvms_scenario(scenario)
         self.n_envs = int(n_envs)
+        threads = (os.cpu_count() or 1) if threads is None else threads
+        if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+            raise ValueError(f"UVMSWorld.threads: expected an integer >= 1, got {threads!r}")
+        self.threads = int(threads)
         self.plant = self.scenario.params if plant is None else plant
         if not isinstance(self.plant, UVMSParams):
             raise ValueError(f"UVMSWorld.plant: expected UVMSParams, got {type(self.plant).__name__}")
@@ -72,7 +92,18 @@ class UVMSWorld:
             controller = UVMSSubRegionController.from_scenario(self.scenario, **(controller_overrides or {}))
         elif controller_overrides:
             raise ValueError("UVMSWorld.controller_overrides: only with controller='scenario'")
+        if controller is not None and not isinstance(controller, UVMSSubRegionController):
+            raise ValueError(
+                "UVMSWorld.controller: expected 'scenario', a UVMSSubRegionController or None, "
+                f"got {type(controller).__name__}"
+            )
         self.controller = controller
+        if controller is None:  # the compiled loop is typed on a law even when none acts
+            typing = UVMSSubRegionController.from_scenario(self.scenario)
+            self._spec_for_typing = typing.spec
+            self._no_phi = np.zeros((self.n_envs, typing.phi_size))
+        p = self.plant
+        self._plant_data = (p.n_links, layout(p), geometry(p), true_terms(p), body_mass(p))
         self.n_dof = self.plant.n_dof
         self.dt = self.scenario.control_dt
         self.substeps = self.scenario.substeps
@@ -153,50 +184,84 @@ class UVMSWorld:
         return tau
 
     # ------------------------------------------------------------------ the loop
+    def _stage_inputs(self, sub: int) -> tuple[Array, Array, Array, Array, Array, bool]:
+        """For the next ``sub`` periods (batch-first): desired signals ``(B, sub, 28)``, the controller's
+        measured current ``(B, sub, 3)`` x 2, the plant's current at the RK4 stages ``(B, sub, 3, 3)`` x 2."""
+        b = self.n_envs
+        times = ((self.steps[:, None] + np.arange(sub)[None, :]) * self.dt).reshape(-1)  # (B * sub,)
+        if self.controller is not None:
+            refs = pack_reference(self.scenario.reference(times), (b * sub,)).reshape(b, sub, REF_SIZE)
+            cvc, cvcd = self.controller.measured_current(times)
+        else:
+            refs = np.zeros((b, sub, REF_SIZE))
+            cvc = cvcd = np.zeros((b * sub, 3))
+        pvc = np.zeros((b, sub, 3, 3))
+        pvcd = np.zeros((b, sub, 3, 3))
+        current = self.scenario.current
+        if current is not None:
+            for i, tt in enumerate((times, times + 0.5 * self.dt, times + self.dt)):
+                vc, vcd, _ = flat_current(current(tt[:, None]), (b * sub,))
+                pvc[:, :, i] = vc.reshape(b, sub, 3)
+                pvcd[:, :, i] = vcd.reshape(b, sub, 3)
+        return refs, cvc.reshape(b, sub, 3), cvcd.reshape(b, sub, 3), pvc, pvcd, current is not None
+
     def step(self, tau_extra: ArrayLike | None = None, substeps: int | None = None) -> Array:
         """Advance every live environment by ``substeps`` control periods (default one ``env_dt``).
 
         ``tau_extra`` ``(B, 6 + n)`` (N, N m), held over the step, is added to the controller's
-        force. Returns the newly diverged mask ``(B,)``.
+        force. Returns the newly diverged mask ``(B,)``. The periods run in the compiled closed loop
+        (:func:`shoal.controllers.uvms_loop_kernels.closed_loop`): per period the law at the current
+        state and time, then one RK4 step of the plant.
         """
         sub = self.substeps if substeps is None else int(substeps)
-        extra = None
+        if sub < 1:
+            raise ValueError(f"UVMSWorld.step: substeps must be >= 1, got {substeps!r}")
+        nb, nd = self.n_envs, self.n_dof
+        extra = np.zeros((nb, nd))
         if tau_extra is not None:
-            extra = np.asarray(tau_extra, dtype=float)
-            if extra.shape != (self.n_envs, self.n_dof):
-                raise ValueError(f"tau_extra: expected shape {(self.n_envs, self.n_dof)}, got {extra.shape}")
+            extra = np.ascontiguousarray(tau_extra, dtype=float)
+            if extra.shape != (nb, nd):
+                raise ValueError(f"tau_extra: expected shape {(nb, nd)}, got {extra.shape}")
             if not np.all(np.isfinite(extra)):
                 raise ValueError("tau_extra: contains non-finite values")
-        newly = np.zeros(self.n_envs, dtype=bool)
-        current = self.scenario.current
-        if current is not None:
-            base = current
+        refs, cvc, cvcd, pvc, pvcd, with_current = self._stage_inputs(sub)
+        ctrl = self.controller
+        if ctrl is not None:
+            phi = np.ascontiguousarray(ctrl.phi_hat, dtype=float).reshape(nb, -1)
+            t_last = np.ascontiguousarray(np.broadcast_to(ctrl._t_last, (nb,)), dtype=float).copy()
+            spec = ctrl.spec
+        else:
+            phi, t_last, spec = self._no_phi, np.full(nb, np.nan), self._spec_for_typing
+        t0 = self.t
+        energy = np.stack((self.energy_vehicle, self.energy_arm), axis=-1)
+        first_x, first_tau = self.state.copy(), np.zeros((nb, nd))
+        first_fb, first_rob = np.zeros((nb, nd)), np.zeros((nb, nd))
+        n = spec.n
+        first_out = (np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 2)), np.zeros((nb, 4)), np.zeros((nb, n)),
+                     np.zeros((nb, nd)), np.zeros((nb, n)))  # fmt: skip
+        newly = np.zeros(nb, dtype=bool)
 
-            def current(tt: Array) -> tuple[Array, Array]:  # per-environment times as a column
-                return base(np.asarray(tt)[:, None])
+        def run(lo: int, hi: int) -> None:
+            cut = slice(lo, hi)
+            closed_loop(self.state[cut], self.steps[cut], self.diverged[cut], t_last[cut], phi[cut], ctrl is not None,
+                        spec, refs[cut], cvc[cut], cvcd[cut], extra[cut], self._plant_data, pvc[cut], pvcd[cut],
+                        with_current, self.dt, sub, energy[cut], self.last_tau[cut], first_x[cut], first_tau[cut],
+                        tuple(o[cut] for o in first_out), first_fb[cut], first_rob[cut], newly[cut])  # fmt: skip
 
-        for j in range(sub):
-            t = self.t
-            tau = self.control(t)
-            if extra is not None:
-                tau = tau + extra
-            if j == 0:
-                diag = {} if self.controller is None else self.controller.diagnostics
-                self.step_start = (t, self.state.copy(), tau, diag)
-            live = ~self.diverged
-            self.energy_vehicle += live * np.sum(tau[:, :6] ** 2, axis=-1) * self.dt
-            self.energy_arm += live * np.sum(tau[:, 6:] ** 2, axis=-1) * self.dt
-            self.last_tau = tau
-            x = rk4_step(self.plant, self.state, tau, self.dt, t, current)
-            bad = ~np.all(np.isfinite(x), axis=-1) & live
-            if np.any(bad):
-                newly |= bad
-                self.diverged |= bad
-                x[bad] = self.state[bad]
-            if np.any(self.diverged):
-                x[self.diverged] = self.state[self.diverged]
-            self.state = x
-            self.steps += live
-            if np.all(self.diverged):
-                break
+        bounds = np.linspace(0, nb, min(self.threads, nb) + 1).astype(int)
+        if len(bounds) == 2:
+            run(0, nb)
+        else:
+            list(_pool(self.threads).map(run, bounds[:-1], bounds[1:]))
+        self.energy_vehicle, self.energy_arm = energy[:, 0].copy(), energy[:, 1].copy()
+        diag: dict[str, Array] = {}
+        if ctrl is not None:
+            ctrl.phi_hat = phi
+            ctrl._t_last = t_last
+            e_pv, e1, e_pm, scal, z, r, e_sub = first_out
+            named = {"e_pv": e_pv, "e1": e1, "e_pm": e_pm, "e0": scal[:, 0], "P_v": scal[:, 1], "P_m": scal[:, 2],
+                     "manipulability": scal[:, 3], "z": z, "r": r, "e_sub": e_sub}  # fmt: skip
+            ctrl.set_diagnostics(named, first_tau, first_fb, first_rob)
+            diag = ctrl.diagnostics
+        self.step_start = (t0, first_x, first_tau, diag)
         return newly

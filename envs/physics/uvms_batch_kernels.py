@@ -62,34 +62,40 @@ def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, w
 
 
 @njit(**JIT_OPTIONS)
-def rk4_batch(xs, n, lay, geom, taus, dt, vcs, vcds, with_current, terms, mass_b, out):
-    """One RK4 step of ``dt`` for every environment of ``xs (B, S)`` with ``taus (B, nd)`` held; the
-    current ``vcs, vcds (3, B, 3)`` at the stage times ``t, t + dt/2, t + dt``; quaternion renormalised."""
-    nbatch, size = xs.shape
+def rk4_env(x, n, lay, geom, tau, dt, vcs, vcds, with_current, terms, mass_b, ws, work, out):
+    """One RK4 step of ``dt`` of one environment ``x (S,)`` with ``tau (nd,)`` held into ``out (S,)``;
+    the current ``vcs, vcds (3, 3)`` (NED) at the stage times ``t, t + dt/2, t + dt``;
+    quaternion renormalised. ``work (5, S)``: stage derivatives and the stage state."""
+    size = x.shape[0]
     h = 0.5 * dt
-    work = np.empty((5, size))
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    env_derivative(x, n, lay, geom, tau, vcs[0], vcds[0], with_current, terms, mass_b, ws, k1)
+    for i in range(size):
+        xt[i] = x[i] + h * k1[i]
+    env_derivative(xt, n, lay, geom, tau, vcs[1], vcds[1], with_current, terms, mass_b, ws, k2)
+    for i in range(size):
+        xt[i] = x[i] + h * k2[i]
+    env_derivative(xt, n, lay, geom, tau, vcs[1], vcds[1], with_current, terms, mass_b, ws, k3)
+    for i in range(size):
+        xt[i] = x[i] + dt * k3[i]
+    env_derivative(xt, n, lay, geom, tau, vcs[2], vcds[2], with_current, terms, mass_b, ws, k4)
+    for i in range(size):
+        out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    e0 = lay[1]
+    norm = math.sqrt(out[e0] * out[e0] + out[e0 + 1] * out[e0 + 1] + out[e0 + 2] * out[e0 + 2]
+                     + out[e0 + 3] * out[e0 + 3])  # fmt: skip
+    for i in range(e0, e0 + 4):
+        out[i] = out[i] / norm
+
+
+@njit(**JIT_OPTIONS)
+def rk4_batch(xs, n, lay, geom, taus, dt, vcs, vcds, with_current, terms, mass_b, out):
+    """:func:`rk4_env` for every environment of ``xs (B, S)`` with ``taus (B, nd)``; the current
+    ``vcs, vcds (B, 3, 3)`` at the stage times."""
+    work = np.empty((5, xs.shape[1]))
     ws = workspace(n)
-    for b in range(nbatch):
-        x = xs[b]
-        tau = taus[b]
-        env_derivative(x, n, lay, geom, tau, vcs[0, b], vcds[0, b], with_current, terms, mass_b, ws, k1)
-        for i in range(size):
-            xt[i] = x[i] + h * k1[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k2)
-        for i in range(size):
-            xt[i] = x[i] + h * k2[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[1, b], vcds[1, b], with_current, terms, mass_b, ws, k3)
-        for i in range(size):
-            xt[i] = x[i] + dt * k3[i]
-        env_derivative(xt, n, lay, geom, tau, vcs[2, b], vcds[2, b], with_current, terms, mass_b, ws, k4)
-        o = out[b]
-        for i in range(size):
-            o[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        e0 = lay[1]
-        norm = math.sqrt(o[e0] * o[e0] + o[e0 + 1] * o[e0 + 1] + o[e0 + 2] * o[e0 + 2] + o[e0 + 3] * o[e0 + 3])
-        for i in range(e0, e0 + 4):
-            o[i] = o[i] / norm
+    for b in range(xs.shape[0]):
+        rk4_env(xs[b], n, lay, geom, taus[b], dt, vcs[b], vcds[b], with_current, terms, mass_b, ws, work, out[b])
 
 
 @njit(**JIT_OPTIONS)
@@ -113,9 +119,10 @@ def lhs_batch(xs, n, lay, geom, vs, as_, has_a, vcs, vcds, with_current, terms, 
 def regressor_batch(xs, n, lay, geom, vs, as_, still, blockdiag, vcs, vcds, with_current, unit, out):
     """:func:`env_regressor` for every environment (``still``: the vehicle velocity taken as zero)."""
     ws = workspace(n)
+    counts = np.full(n + 1, unit[0].shape[1])
     for b in range(xs.shape[0]):
         env_setup(xs[b], n, lay, geom, still, ws)
-        env_regressor(ws, vs[b], as_[b], vcs[b], vcds[b], with_current, blockdiag, unit, out[b])
+        env_regressor(ws, vs[b], as_[b], vcs[b], vcds[b], with_current, blockdiag, unit, counts, out[b])
 
 
 @njit(**JIT_OPTIONS)

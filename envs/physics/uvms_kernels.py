@@ -252,7 +252,11 @@ def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joi
     vel, vv, acc, nuh, vh, ah, tmp, cb, cbd = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[6], bw[7], bw[8]
     c0 = 6 if joints_only else 0
     _apply(jac, b, c0, zeta, vel)
-    _apply(jac, b, c0, v, vv)
+    if v is zeta:  # forward dynamics: the same product
+        for r in range(6):
+            vv[r] = vel[r]
+    else:
+        _apply(jac, b, c0, v, vv)
     _apply(jdot, b, c0, v, acc)
     if has_a:
         _apply(jac, b, c0, a, tmp)
@@ -292,9 +296,12 @@ def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
 
 
 @njit(**JIT_OPTIONS)
-def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, out):
-    """``Y (nd, nb K)``: column ``b K + p`` is body ``b``'s unit parameter vector ``p`` pushed through
-    :func:`body_wrench` and projected by ``J_b^T`` (the model's own kernel, so ``Y theta == lhs``).
+def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, counts, out):
+    """``Y (nd, nb P)``: column ``b P + p`` is body ``b``'s parameter set ``p`` (of ``unit``, ``(nb, P, ...)``;
+    the first ``counts[b]`` sets of body ``b``, the other columns zero) pushed through :func:`body_wrench`
+    and projected by ``J_b^T`` (the model's own kernel, so ``Y theta == lhs``). With unit parameter
+    vectors this is the regressor; with one set ``theta_b`` per body, ``Y`` summed over its columns is
+    ``Y_unit theta``.
 
     ``blockdiag`` (the paper's [B 89]): the vehicle alone (rows 0-5, current seen; ``J_0 = [I6 0]``)
     and the links through their joint columns with the vehicle held still (rows ``6:``, no current).
@@ -309,7 +316,7 @@ def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, out):
         still_arm = blockdiag and b > 0
         body_inputs(jac, jdot, b, zeta, v, a, True, rot, vc, vcd, with_current and not still_arm, still_arm, bw)
         c0 = 6 if still_arm else 0
-        for p in range(kk):
+        for p in range(counts[b]):
             body_wrench(m_rb[b, p], m_a[b, p], d_lin[b, p], d_quad[b, p], restoring[b, p], kb[b],
                         vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
             col = b * kk + p
@@ -322,23 +329,31 @@ def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, out):
 
 @njit(**JIT_OPTIONS)
 def env_mass(jac, mass_b, out):
-    """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body)."""
+    """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body).
+
+    Zero entries of ``M_b`` and ``J_b`` are skipped (the body mass matrices are nearly diagonal, the
+    vehicle's ``J_0 = [I6 0]``, the planar arm's Jacobians have zero rows and columns), and only the
+    upper triangle is summed, then mirrored: ``M`` is symmetric by construction."""
     nb, _, nd = jac.shape
     mj = np.empty((6, nd))  # once per call, outside the body loop
     out[:] = 0.0
     for b in range(nb):
+        mj[:] = 0.0
         for r in range(6):
-            for c in range(nd):
-                s = 0.0
-                for m in range(6):
-                    s += mass_b[b, r, m] * jac[b, m, c]
-                mj[r, c] = s
-        for i in range(nd):
-            for c in range(nd):
-                s = 0.0
-                for r in range(6):
-                    s += jac[b, r, i] * mj[r, c]
-                out[i, c] += s
+            for m in range(6):
+                mm = mass_b[b, r, m]
+                if mm != 0.0:
+                    for c in range(nd):
+                        mj[r, c] += mm * jac[b, m, c]
+        for r in range(6):
+            for i in range(nd):
+                ji = jac[b, r, i]
+                if ji != 0.0:
+                    for c in range(i, nd):
+                        out[i, c] += ji * mj[r, c]
+    for i in range(nd):
+        for c in range(i + 1, nd):
+            out[c, i] = out[i, c]
 
 
 @njit(**JIT_OPTIONS)

@@ -62,12 +62,12 @@ def rk4_step(
     if not np.isfinite(dt):
         raise ValueError(f"dt: must be finite, got {dt}")
     flat = xs.shape[0]
-    vcs = np.zeros((3, flat, 3))
-    vcds = np.zeros((3, flat, 3))
+    vcs = np.zeros((flat, 3, 3))  # (environment, stage, xyz)
+    vcds = np.zeros((flat, 3, 3))
     if current is not None:
         t = np.asarray(t, dtype=float)
         for i, tt in enumerate((t, t + 0.5 * dt, t + dt)):
-            vcs[i], vcds[i], _ = flat_current(current(tt), batch)
+            vcs[:, i], vcds[:, i], _ = flat_current(current(tt), batch)
     out = np.empty_like(xs)
     K.rk4_batch(xs, params.n_links, layout(params), geometry(params), taus, dt, vcs, vcds, current is not None,
                 true_terms(params), body_mass(params), out)  # fmt: skip

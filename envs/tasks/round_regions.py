@@ -56,6 +56,10 @@ class Sphere(Region):
         d = check_offset(d)
         return _const_matrix(2.0 * self._scale * _EYE3, d.shape[:-1])
 
+    def quadratic_form(self) -> tuple[np.ndarray, float, float]:
+        """``(w, c, s)`` with ``f = s (sum_i w_i d_i^2 - c)``: ``((1, 1, 1), r^2, scale)``."""
+        return np.ones(3), self.radius**2, self._scale
+
 
 @dataclass(frozen=True)
 class Ellipsoid(Region):
@@ -94,6 +98,10 @@ class Ellipsoid(Region):
     def hessian(self, d: np.ndarray) -> np.ndarray:
         d = check_offset(d)
         return _const_matrix(np.diag(2.0 * self._scale * self._inv_a2), d.shape[:-1])
+
+    def quadratic_form(self) -> tuple[np.ndarray, float, float]:
+        """``(w, c, s)`` with ``f = s (sum_i w_i d_i^2 - c)``: ``(1 / a^2, 1, scale)``."""
+        return self._inv_a2.copy(), 1.0, self._scale
 
 
 @dataclass(frozen=True)
@@ -205,3 +213,7 @@ class PlanarCircle(Region):
     def hessian(self, d: np.ndarray) -> np.ndarray:
         d = check_offset(d)
         return _const_matrix(np.diag(2.0 * self._scale * self._mask), d.shape[:-1])
+
+    def quadratic_form(self) -> tuple[np.ndarray, float, float]:
+        """``(w, c, s)`` with ``f = s (sum_i w_i d_i^2 - c)``: ``(plane mask, r^2, scale)``."""
+        return self._mask.copy(), self.radius**2, self._scale

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoal.controllers.uvms import SubTask, UVMSGains, UVMSSubRegionController, attitude_error
+from shoal.controllers.uvms import SubTask, UVMSGains, UVMSSubRegionController
+from shoal.controllers.uvms_kernels import attitude_error as _attitude_error_into
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.rotations import euler_to_quat, quat_to_rot
 from shoal.envs.uvms_scenarios import UVMS_SCENARIOS, make_uvms_scenario
@@ -26,6 +27,12 @@ def _off_region_state(rng: np.random.Generator) -> np.ndarray:
 def scenario():
     sub = SubTask(manipulability_weight=1.0, joint_limit_weight=0.2, q_min=-2.1, q_max=2.1, c=(0.25, 0.5, 0.25))
     return make_uvms_scenario("uvms-sim2", subtask=sub, k_sub=2.0)
+
+
+def attitude_error(e: np.ndarray, e_d: np.ndarray) -> np.ndarray:
+    out = np.empty(4)
+    _attitude_error_into(np.asarray(e, dtype=float), np.asarray(e_d, dtype=float), out)
+    return out
 
 
 def test_attitude_error_convention():
@@ -61,12 +68,11 @@ def test_coupled_regressor_feedforward_is_exact_model(scenario):
     ctrl.reset(())
     x = _off_region_state(rng)
     s = ctrl.reference_velocity(x, scenario.reference(20.0))
-    y = ctrl._regressor(x, s["zeta_r"], s["zeta_r_dot"])
+    y = U.regressor(scenario.params, x, s["zeta_r"], s["zeta_r_dot"], "paper")
     ref = U.lhs(scenario.params, x, s["zeta_r"], s["zeta_r_dot"])
     np.testing.assert_allclose(y @ ctrl.phi_hat, ref, rtol=1e-10, atol=1e-10)
     # block-diagonal: the vehicle block is exact for the vehicle alone, off-diagonal blocks are zero
-    ctrl_b = UVMSSubRegionController.from_scenario(scenario, regressor="blockdiag")
-    yb = ctrl_b._regressor(x, s["zeta_r"], s["zeta_r_dot"])
+    yb = U.regressor_blockdiag(scenario.params, x, s["zeta_r"], s["zeta_r_dot"], "paper")
     assert np.all(yb[:6, 20:] == 0) and np.all(yb[6:, :20] == 0)
     np.testing.assert_allclose(yb[:6, :20], y[:6, :20])
 
@@ -101,7 +107,7 @@ def test_adaptation_law_direction(scenario):
     ctrl(x, ref, 20.0)
     ctrl(x, ref, 20.001)
     s = ctrl.reference_velocity(x, ref)
-    y = ctrl._regressor(x, s["zeta_r"], s["zeta_r_dot"])
+    y = U.regressor(scenario.params, x, s["zeta_r"], s["zeta_r_dot"], "paper")
     np.testing.assert_allclose(ctrl.phi_hat - phi0, 0.001 * 0.5 * y.T @ s["r"], rtol=1e-9, atol=1e-12)
 
 
@@ -201,9 +207,18 @@ def test_measured_current_and_nominal_lower_bound():
     ctrl.reset(())
     t = 3.0
     s = ctrl.reference_velocity(x, sc.reference(t))
-    y = ctrl._regressor(x, s["zeta_r"], s["zeta_r_dot"], t)
+    y = U.regressor(sc.params, x, s["zeta_r"], s["zeta_r_dot"], "paper", current=cur(t))
     ref = U.lhs(sc.params, x, s["zeta_r"], s["zeta_r_dot"], current=cur(t))
     np.testing.assert_allclose(y @ U.theta_from_params(sc.params, "paper"), ref, rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(ctrl._phi_lower(slice(0, 20)), U.theta_from_params(sc.params, "paper")[:20])
+    np.testing.assert_allclose(ctrl.spec.phi_lower, U.theta_from_params(sc.params, "paper")[:20])
+    # with the robust terms switched off (rho = 0, a decay of 1e6 1/s) the law's feedforward is the exact
+    # model at the measured current: tau = K0 Kp e + K_r r + lhs(zeta_r, zeta_r_dot, current)
+    quiet = UVMSSubRegionController.from_scenario(
+        sc, regressor="coupled", current=cur, phi_lower="nominal", law="robust", rho=0.0, sigma_r=1e6
+    )
+    quiet.reset(())
+    tau_q = quiet(x, sc.reference(t), t)
+    fb = quiet.diagnostics["tau_feedback"]
+    np.testing.assert_allclose(tau_q - fb, ref, rtol=1e-9, atol=1e-9)
     tau = ctrl(x, sc.reference(t), t)
     assert np.all(np.isfinite(tau))
