@@ -19,9 +19,6 @@ from shoal.envs.uvms_sim import simulate_uvms
 DATA = np.load(Path(__file__).with_name("data") / "uvms_reference.npz")
 KEYS = ("vehicle_position", "quaternion", "q", "tau", "manipulability", "e0")
 ENV_ACTIONS = np.array([[0.3, -0.2, 0.1, 0.0, 0.5, -0.4, 0.2, -0.1, 0.3]] * 2 + [[-0.5] * 9] * 2)
-#: Default run: one policy of each law per scenario; the rest under ``-m slow``.
-FAST = {("uvms-sim1", "uvms-adaptive"), ("uvms-sim2-nosubtask", "uvms-adaptive-coupled"),
-        ("uvms-robust", "uvms-robust"), ("uvms-robust", "uvms-robust-current-ff")}  # fmt: skip
 
 
 def _close(prefix: str, rec: dict) -> None:
@@ -34,8 +31,7 @@ def _close(prefix: str, rec: dict) -> None:
 def _cases():
     for name in uvms_registry.UVMS_EVAL_SCENARIOS:
         for pol in uvms_rollout.UVMS_POLICIES:
-            marks = () if (name, pol) in FAST else (pytest.mark.slow,)
-            yield pytest.param(name, pol, marks=marks, id=f"{name}-{pol}")
+            yield pytest.param(name, pol, id=f"{name}-{pol}")
 
 
 @pytest.mark.parametrize(("name", "policy"), list(_cases()))
@@ -47,7 +43,6 @@ def test_short_runs_match_reference(name: str, policy: str) -> None:
     _close(f"{name}__{policy}", simulate_uvms(sc, duration=0.25, controller_overrides=over))
 
 
-@pytest.mark.slow
 def test_sim1_10s_matches_reference() -> None:
     sc, _, _ = uvms_registry.build_scenario("uvms-sim1")
     _close("sim1_10s", simulate_uvms(sc, duration=10.0))

@@ -1,12 +1,11 @@
-"""UVMS closed-loop reproduction checks ([B section 7] simulation 1).
+"""UVMS closed-loop reproduction checks ([B section 7] simulations 1 and the robust run).
 
-The fast test runs only the first 2 s of uvms-sim1 (of the scenario's 60 s; 4000 steps of
-0.5 ms, about 5 s of CPU) so that it stays under 30 s. In that window the vehicle sinks
-under the arm's unmodelled net weight (~21 N: the block-diagonal regressor ignores the
-coupling) until the restoring-parameter adaptation catches it, about 2 cm deep, inside its
-5 cm sphere; the end-effector keeps its initial 3 mm offset from the moving circle centre
-and the manipulability sub-task has raised det(J J^T) by 13 %. The full-length comparison
-(sub-task on / off, ~5 min) and the 60 s robust run (~3.5 min) are ``slow`` tests.
+The 2 s test checks the start of uvms-sim1: the vehicle sinks under the arm's unmodelled net
+weight (~21 N: the block-diagonal regressor ignores the coupling) until the restoring-parameter
+adaptation catches it, about 2 cm deep, inside its 5 cm sphere; the end-effector keeps its
+initial 3 mm offset from the moving circle centre and the manipulability sub-task has raised
+det(J J^T) by 13 %. The full 60 s runs (sub-task on and off, the robust run) take a few seconds
+each with the compiled loop and are part of the default run.
 """
 
 from __future__ import annotations
@@ -35,7 +34,6 @@ def test_uvms_sim1_fast_reproduction():
     assert s["energy_vehicle"] > 0 and np.all(np.diff(out["energy_vehicle"]) >= 0)
 
 
-@pytest.mark.slow
 def test_uvms_sim1_full_manipulability_comparison():
     on = simulate_uvms("uvms-sim1")["summary"]
     off = simulate_uvms("uvms-sim1", manipulability=False)["summary"]
@@ -62,7 +60,6 @@ def test_simulate_uvms_outputs_and_plant_mismatch():
     assert plant.link_mass != UVMSParams().link_mass
 
 
-@pytest.mark.slow
 def test_uvms_robust_full_run_claims():
     """[B section 7] robust simulation, 60 s, as printed: joint 2 inside its limits, the end-effector
     tracks its circles, e~0 stays near 1; the vehicle is pushed out of its sphere intersection by the
