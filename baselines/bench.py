@@ -7,10 +7,11 @@ agent-steps/s; with ``--compare-mpe N`` alternately with PettingZoo's MPE ``simp
 ``info_level="minimal"``, the training setting, and with full per-slot info dicts), each with the
 peak resident memory of the process, and the cost of the CBF safety filter at B = 64 (VecEnv step
 without and with it, alternately; ``--safety-only``) and of one filter call by each solver;
-then the UVMS (``--uvms``, or ``--uvms-only``): one control
-period of the UVMSWorld (controller + RK4 plant) at B = 1 and 256 and the UVMS VecEnv, as simulated
-seconds per wall second against the targets of issue 11 (>= 20 for one env, >= 100 at B = 256), after
-the time of the first control step (loading the compiled numba kernels, or compiling them once).
+then the UVMS (``--uvms``, or ``--uvms-only``): one environment step (100 control periods, law +
+RK4 plant in the compiled loop) of the UVMSWorld at B = 1 and 256 (single-threaded and on every core)
+and the UVMS VecEnv, as simulated seconds per wall second against the targets of issue 11 (>= 20 for
+one env, >= 100 at B = 256), after the time of the first control step (loading the compiled numba
+kernels, or compiling them once).
 Numbers only; nothing here asserts a speed.
 """
 
@@ -160,7 +161,11 @@ def bench_safety_filter(rounds: int, min_time: float, b: int = 64) -> list[str]:
         n_act = int(filt.filter(tau, state, NeighbourEstimate.exact(state), None).active.sum())
         lines.append(f"safety filter call, {n_act} of {b * 4} vehicles active, solver {solver:10s}: {sec * 1e3:.2f} ms")
 def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
-    """``UVMSWorld.step`` of one control period (the paper's gains, 2 kHz) and the UVMS VecEnv step."""
+    """``UVMSWorld.step`` of one environment step (0.05 s: 100 control periods of the paper's gains at
+    2 kHz, law + RK4 in the compiled loop) for ``uvms-sim1`` and ``uvms-robust`` (its current and robust
+    law), single-threaded and on every core, and the UVMS VecEnv step at B = 1 and 256."""
+    import os
+
     from shoal.envs.uvms_vec_env import UVMSVecEnv
     from shoal.envs.uvms_world import UVMSWorld
 
@@ -173,20 +178,27 @@ def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
         f"UVMS first control step (numba kernels loaded from the on-disk cache, or compiled on a fresh "
         f"install): {time.perf_counter() - start:.2f} s"
     )
-    for b in batch_sizes:
-        world = UVMSWorld("uvms-sim1", b)
-        world.reset()
-        sec = _timeit(lambda world=world: world.step(substeps=1), min_time)
-        lines.append(
-            f"UVMS world    B={b:5d} (uvms-sim1, control+RK4): {sec * 1e6:9.0f} us/control step  "
-            f"{b * world.dt / sec:8.2f} sim-s/s aggregate (target {20 if b == 1 else 100})  peak {_peak_mb():.0f} MB"
-        )
-    venv = UVMSVecEnv(1, "uvms-sim1")
-    venv.reset()
-    act = np.zeros((1, venv.core.n_dof), dtype=np.float32)
-    sec = _timeit(lambda: venv.step(act), min_time)
-    lines.append(f"UVMS VecEnv   B=    1 (residual, 0.05 s steps):   {1 / sec:9.2f} env-steps/s  "
-                 f"{venv.core.scenario.env_dt / sec:8.2f} sim-s/s")  # fmt: skip
+    cores = os.cpu_count() or 1
+    for name in ("uvms-sim1", "uvms-robust"):
+        for b in batch_sizes:
+            for threads in sorted({1, cores}) if b > 1 else (1,):
+                world = UVMSWorld(name, b, threads=threads)
+                world.reset()
+                world.step()
+                sec = _timeit(world.step, min_time)
+                target = 20 if b == 1 else 100
+                lines.append(
+                    f"UVMS world  {name:11s} B={b:4d} threads={threads}: {sec * 1e3:8.2f} ms/env step  "
+                    f"{b * world.scenario.env_dt / sec:7.2f} sim-s/s aggregate (target {target})  "
+                    f"peak {_peak_mb():.0f} MB"
+                )
+    for b in (1, 256):
+        venv = UVMSVecEnv(b, "uvms-sim1")
+        venv.reset()
+        act = np.zeros((b, venv.core.n_dof), dtype=np.float32)
+        sec = _timeit(lambda venv=venv, act=act: venv.step(act), min_time)
+        lines.append(f"UVMS VecEnv uvms-sim1   B={b:4d} (residual, 0.05 s steps): {b / sec:9.1f} env-steps/s  "
+                     f"{b * venv.core.scenario.env_dt / sec:7.2f} sim-s/s")  # fmt: skip
     return lines
 
 

@@ -281,8 +281,12 @@ def theta_size(params: UVMSParams, structure: str = "full") -> int:
 
 
 def theta_from_params(params: UVMSParams, structure: str = "full") -> Array:
-    """``[theta_vehicle, theta_link_0, ...]`` in the per-body layout of :mod:`.dynamics`."""
-    return np.concatenate([dyn.theta_from_params(b, structure) for b in params.bodies])
+    """``[theta_vehicle, theta_link_0, ...]`` in the per-body layout of :mod:`.dynamics` (a fresh copy
+    of a value computed once per parameter set: the evaluation asks for it every step)."""
+    cache = params.__dict__.setdefault("_theta_cache", {})
+    if structure not in cache:
+        cache[structure] = np.concatenate([dyn.theta_from_params(b, structure) for b in params.bodies])
+    return cache[structure].copy()
 
 
 def _body_theta_full(theta: Array, n_bodies: int, structure: str) -> Array:
