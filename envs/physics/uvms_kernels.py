@@ -209,9 +209,17 @@ def env_setup(x, n, lay, geom, still, ws):
 
 
 @njit(**_INLINE)
+def chain_columns(jac, b):
+    """Number of leading columns of ``J_b`` that can be non-zero: the vehicle's 6 and the joints up to
+    body ``b``'s own (body 0, the vehicle: 6; link body ``1 + i``: ``7 + i``) (:func:`link_kinematics`)."""
+    return min(jac.shape[2], 6 + b)
+
+
+@njit(**_INLINE)
 def _apply(jac, b, cols0, vec, out):
-    """``out (6,) = J_b[:, cols0:] vec`` (``vec`` indexed from ``cols0``)."""
-    nd = jac.shape[2]
+    """``out (6,) = J_b[:, cols0:] vec`` (``vec`` indexed from ``cols0``; the columns of the joints
+    beyond body ``b`` are zero in a serial chain and skipped, :func:`chain_columns`)."""
+    nd = chain_columns(jac, b)
     for r in range(6):
         s = 0.0
         for c in range(cols0, nd):
@@ -281,14 +289,14 @@ def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
     (kinematics in ``ws`` from :func:`env_setup`)."""
     jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
     m_rb, m_a, d_lin, d_quad, restoring = terms
-    nb, _, nd = jac.shape
+    nb = jac.shape[0]
     vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
     out[:] = 0.0
     for b in range(nb):
         body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, False, bw)
         body_wrench(m_rb[b, 0], m_a[b, 0], d_lin[b, 0], d_quad[b, 0], restoring[b, 0], kb[b],
                     vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
-        for c in range(nd):
+        for c in range(chain_columns(jac, b)):
             s = 0.0
             for r in range(6):
                 s += jac[b, r, c] * f[r]
@@ -308,7 +316,7 @@ def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, counts, out)
     """
     jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
     m_rb, m_a, d_lin, d_quad, restoring = unit
-    nb, _, nd = jac.shape
+    nb = jac.shape[0]
     kk = m_rb.shape[1]
     vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
     out[:] = 0.0
@@ -320,7 +328,7 @@ def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, counts, out)
             body_wrench(m_rb[b, p], m_a[b, p], d_lin[b, p], d_quad[b, p], restoring[b, p], kb[b],
                         vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
             col = b * kk + p
-            for c in range(c0, nd):
+            for c in range(c0, chain_columns(jac, b)):
                 s = 0.0
                 for r in range(6):
                     s += jac[b, r, c] * f[r]
