@@ -1,7 +1,8 @@
 """Compiled error terms of the UVMS sub-region laws, one environment per call: the sub-region
 potential and error [B 45]-[B 48], the attitude error quaternion [B 23], the pseudo-inverse and
-null-space projector of the end-effector task [B 11]-[B 12] and their rates, and the null-space
-sub-task velocity [B 13], [B 85]-[B 91]. Called by :mod:`.uvms_kernels`. Units: SI.
+null-space projector of the end-effector task [B 11]-[B 12] and their rates. Called by
+:mod:`.uvms_kernels` (the sub-task velocity [B 13] is :func:`shoal.envs.physics.arm_kernels.subtask_velocity`,
+shared with :class:`shoal.envs.tasks.uvms_task.SubTask`). Units: SI.
 
 Regions are intersections of quadratic sub-regions, rows ``[b, w_x, w_y, w_z, c, s, centre (3)]``
 with ``f = s (sum_i w_i d_i^2 - c)`` (:func:`.uvms_spec.region_rows`).
@@ -11,23 +12,16 @@ from __future__ import annotations
 
 from numba import njit
 
-from shoal.envs.physics.arm_kernels import joint_limit_gradient_hessian, manipulability_gradient
 from shoal.envs.physics.uvms_kernels import JIT_OPTIONS
 
 __all__ = [
-    "FD_STEP",
     "attitude_error",
     "cross_component",
     "intersection_potential",
     "null_space_term",
     "pseudo_inverse_and_null_space",
     "pseudo_inverse_rate",
-    "subtask_velocity",
 ]
-
-#: Step (rad) of the central difference of the manipulability gradient along ``q_dot``.
-FD_STEP = 1e-6
-
 
 @njit(**JIT_OPTIONS)
 def intersection_potential(d, terms, grad, hess):
@@ -72,38 +66,6 @@ def attitude_error(e, e_d, out):
     if out[0] < 0.0:
         for i in range(4):
             out[i] = -out[i]
-
-
-@njit(**JIT_OPTIONS)
-def subtask_velocity(q, qd, spec, th, rev, jac, qs, g1, g2, z, z_dot):
-    """``z = k grad H`` [B 13] and its rate ``k (d^2 H/dq^2) q_dot`` for ``H = a_man H_man - a_jl H_jl``
-    ([B 85]-[B 87], [B 91]); the manipulability Hessian by a central difference of its analytic gradient
-    (step :data:`FD_STEP` rad along ``q_dot``). Work arrays: ``th, qs, g1, g2 (n,)``, ``rev, jac (2, n)``."""
-    n = q.shape[0]
-    for i in range(n):
-        z[i] = 0.0
-        z_dot[i] = 0.0
-    if spec.w_man > 0.0:
-        length = spec.geom[0]
-        manipulability_gradient(q, length, spec.sqrt_man, th, rev, jac, g1)
-        for i in range(n):
-            z[i] += spec.w_man * g1[i]
-        for i in range(n):
-            qs[i] = q[i] + FD_STEP * qd[i]
-        manipulability_gradient(qs, length, spec.sqrt_man, th, rev, jac, g1)
-        for i in range(n):
-            qs[i] = q[i] - FD_STEP * qd[i]
-        manipulability_gradient(qs, length, spec.sqrt_man, th, rev, jac, g2)
-        for i in range(n):
-            z_dot[i] += spec.w_man * (g1[i] - g2[i]) / (2.0 * FD_STEP)
-    if spec.w_jl > 0.0:
-        joint_limit_gradient_hessian(q, spec.q_min, spec.q_max, spec.c_jl, g1, g2)
-        for i in range(n):
-            z[i] -= spec.w_jl * g1[i]
-            z_dot[i] -= spec.w_jl * g2[i] * qd[i]
-    for i in range(n):
-        z[i] *= spec.k_sub
-        z_dot[i] *= spec.k_sub
 
 
 @njit(**JIT_OPTIONS)

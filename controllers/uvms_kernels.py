@@ -24,7 +24,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from shoal.envs.physics.arm_kernels import end_effector_xz, task_jacobian, task_jacobian_dot
+from shoal.envs.physics.arm_kernels import end_effector_xz, subtask_velocity, task_jacobian, task_jacobian_dot
 from shoal.envs.physics.uvms_kernels import JIT_OPTIONS, env_regressor, env_setup, quat_rotation
 
 from .uvms_error_kernels import (
@@ -34,7 +34,6 @@ from .uvms_error_kernels import (
     null_space_term,
     pseudo_inverse_and_null_space,
     pseudo_inverse_rate,
-    subtask_velocity,
 )
 
 __all__ = ["LAW_ADAPTIVE", "LAW_ROBUST", "REF_SIZE", "REF_SLICES", "LawSpec", "env_control", "env_reference_velocity"]
@@ -54,16 +53,15 @@ REF_SLICES = {"p_v": (0, 3), "p_v_dot": (3, 6), "p_v_ddot": (6, 9), "e_v": (9, 1
 @njit(**JIT_OPTIONS)
 def law_workspace(n):
     """Work arrays of one environment's law evaluation (allocated once per batch call): region Hessians
-    ``H_v, H_m``, an offset, ``R~``, cumulative angles and rates, reverse sums, a Jacobian for the
-    sub-task, ``J_dot``, ``d/dt J^+``, ``d/dt (I - J^+ J)``, ``z_dot``, a shifted ``q``, ``e~``,
-    ``R~ omega_d``, two gradients, ``p_md_dot + lambda e_pm``, a 3-vector, a region gradient, the model
-    terms at ``Phi_hat`` per body (flat: ``M_RB, M_A, D_lin, D_quad, restoring``), ``Y`` at those
-    (one column per body) and the count 1 per body."""
+    ``H_v, H_m``, an offset, ``R~``, cumulative angles and rates, the sub-task's work, ``J_dot``,
+    ``d/dt J^+``, ``d/dt (I - J^+ J)``, ``z_dot``, ``e~``, ``R~ omega_d``, ``p_md_dot + lambda e_pm``, a
+    3-vector, a region gradient, the model terms at ``Phi_hat`` per body (flat: ``M_RB, M_A, D_lin,
+    D_quad, restoring``), ``Y`` at those (one column per body) and the count 1 per body."""
     return (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros((3, 3)), np.zeros(n), np.zeros(n),
-            np.zeros((2, n)), np.zeros((2, n)), np.zeros((2, n)), np.zeros((n, 2)), np.zeros((n, n)), np.zeros(n),
-            np.zeros(n), np.zeros(4), np.zeros(3), np.zeros(n), np.zeros(n), np.zeros(2), np.zeros(3),
-            np.zeros(3), np.zeros((n + 1, 36)), np.zeros((n + 1, 36)), np.zeros((n + 1, 6)), np.zeros((n + 1, 6)),
-            np.zeros((n + 1, 18)), np.zeros((n + 6, n + 1)), np.ones(n + 1, dtype=np.int64))  # fmt: skip
+            np.zeros((8, n)), np.zeros((2, n)), np.zeros((n, 2)), np.zeros((n, n)), np.zeros(n), np.zeros(4),
+            np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(3), np.zeros((n + 1, 36)), np.zeros((n + 1, 36)),
+            np.zeros((n + 1, 6)), np.zeros((n + 1, 6)), np.zeros((n + 1, 18)), np.zeros((n + 6, n + 1)),
+            np.ones(n + 1, dtype=np.int64))  # fmt: skip
 
 
 @njit(**JIT_OPTIONS)
@@ -117,8 +115,8 @@ def env_reference_velocity(x, ref, spec, ws, rv):
     n, lay = spec.n, spec.lay
     e_pv, e1, e_pm, scal, jac, jp, nsp, z, zr, zrd, r, rot, e_sub = rv
     hv, hm, d3, rtil, th, td = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
-    jd, jp_dot, nsp_dot, z_dot = ws[8], ws[9], ws[10], ws[11]
-    et, wdb, sm, tmp, g3 = ws[13], ws[14], ws[17], ws[18], ws[19]
+    jd, jp_dot, nsp_dot, z_dot = ws[7], ws[8], ws[9], ws[10]
+    et, wdb, sm, tmp, g3 = ws[11], ws[12], ws[13], ws[14], ws[15]
     p0, e0_, v0, q0, qd0 = lay[0], lay[1], lay[2], lay[3], lay[4]
     length = spec.geom[0]
     lam_v1, lam_v2, lam_m1 = spec.lam[0], spec.lam[1], spec.lam[2]
@@ -147,7 +145,8 @@ def env_reference_velocity(x, ref, spec, ws, rv):
         wdb[i] = rtil[i, 0] * ref[13] + rtil[i, 1] * ref[14] + rtil[i, 2] * ref[15]
     det, i00, i01, i11 = pseudo_inverse_and_null_space(jac, jp, nsp)
     scal[3] = det
-    subtask_velocity(q, qd, spec, th, ws[6], ws[7], ws[12], ws[15], ws[16], z, z_dot)
+    subtask_velocity(q, qd, length, spec.w_man, spec.w_jl, spec.sqrt_man, spec.q_min, spec.q_max, spec.c_jl,
+                     spec.k_sub, ws[6], z, z_dot)  # fmt: skip
     # reference velocities [B 21]-[B 26] and r [B 27]
     vehicle_reference_velocity(rot, ref[3:6], e_pv, lam_v1, zr[0:3])
     attitude_reference_velocity(wdb, e1, lam_v2, zr[3:6])
@@ -206,15 +205,15 @@ def regressor_times(pws, ws, zr, zrd, vc, vcd, spec, phi, k, out):
     body (the model is linear in them), summed over the bodies."""
     nb = spec.n + 1
     sc = spec.scatter
-    _scatter(phi, k, sc[0], sc[1], ws[20])
-    _scatter(phi, k, sc[2], sc[3], ws[21])
-    _scatter(phi, k, sc[4], sc[5], ws[22])
-    _scatter(phi, k, sc[6], sc[7], ws[23])
-    _scatter(phi, k, sc[8], sc[9], ws[24])
-    terms = (ws[20].reshape(nb, 1, 6, 6), ws[21].reshape(nb, 1, 6, 6), ws[22].reshape(nb, 1, 6),
-             ws[23].reshape(nb, 1, 6), ws[24].reshape(nb, 1, 6, 3))  # fmt: skip
-    yb = ws[25]
-    env_regressor(pws, zr, zrd, vc, vcd, spec.measured, spec.blockdiag, terms, ws[26], yb)
+    _scatter(phi, k, sc[0], sc[1], ws[16])
+    _scatter(phi, k, sc[2], sc[3], ws[17])
+    _scatter(phi, k, sc[4], sc[5], ws[18])
+    _scatter(phi, k, sc[6], sc[7], ws[19])
+    _scatter(phi, k, sc[8], sc[9], ws[20])
+    terms = (ws[16].reshape(nb, 1, 6, 6), ws[17].reshape(nb, 1, 6, 6), ws[18].reshape(nb, 1, 6),
+             ws[19].reshape(nb, 1, 6), ws[20].reshape(nb, 1, 6, 3))  # fmt: skip
+    yb = ws[21]
+    env_regressor(pws, zr, zrd, vc, vcd, spec.measured, spec.blockdiag, terms, ws[22], yb)
     for i in range(yb.shape[0]):
         s = 0.0
         for b in range(nb):

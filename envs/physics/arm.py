@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import arm_kernels as K
 from .rotations import quat_to_rot
 from .uvms_params import UVMSParams, UVMSState
 
@@ -38,7 +39,6 @@ __all__ = [
     "ArmKinematics",
     "arm_jacobian",
     "arm_jacobian_dot",
-    "arm_jacobian_partials",
     "arm_kinematics",
     "end_effector_inertial",
     "end_effector_position",
@@ -49,6 +49,7 @@ __all__ = [
     "manipulability_gradient",
     "null_space_projector",
     "pseudo_inverse",
+    "subtask_terms",
 ]
 
 
@@ -83,21 +84,21 @@ def arm_kinematics(params: UVMSParams, q: ArrayLike) -> ArmKinematics:
     return ArmKinematics(th, u, w, joints, centres, rot)
 
 
-def end_effector_position(params: UVMSParams, q: ArrayLike) -> Array:
-    """End-effector position in the vehicle frame ``(..., 3)`` (m): ``base + L sum_i u_i``."""
+def _rows(params: UVMSParams, q: ArrayLike, name: str = "q") -> tuple[Array, tuple[int, ...]]:
+    """``q (..., n)`` as C-contiguous float64 rows ``(B, n)`` and the batch shape."""
     q = np.asarray(q, dtype=float)
-    if q.shape[-1] != params.n_links:
-        raise ValueError(f"q: expected last axis {params.n_links}, got shape {q.shape}")
-    th = np.cumsum(q, axis=-1)
-    length = params.link_length
-    bx, by, bz = params.base_position
-    x = bx + length * np.sum(np.cos(th), axis=-1)
-    z = bz + length * np.sum(np.sin(th), axis=-1)
-    out = np.empty((*x.shape, 3))
-    out[..., 0] = x
-    out[..., 1] = by
-    out[..., 2] = z
-    return out
+    if q.ndim < 1 or q.shape[-1] != params.n_links:
+        raise ValueError(f"{name}: expected last axis {params.n_links}, got shape {q.shape}")
+    return np.ascontiguousarray(q).reshape(-1, params.n_links), q.shape[:-1]
+
+
+def end_effector_position(params: UVMSParams, q: ArrayLike) -> Array:
+    """End-effector position in the vehicle frame ``(..., 3)`` (m): ``base + L sum_i u_i``
+    (:func:`.arm_kernels.end_effector_xz`)."""
+    rows, batch = _rows(params, q)
+    out = np.empty((rows.shape[0], 3))
+    K.end_effector_batch(rows, float(params.link_length), np.asarray(params.base_position, dtype=float), out)
+    return out.reshape(*batch, 3)
 
 
 def end_effector_inertial(params: UVMSParams, state: Array) -> Array:
@@ -115,82 +116,38 @@ def _check_task(task: str) -> int:
     return _TASK_ROWS[task]
 
 
+def _jacobians(params: UVMSParams, q: ArrayLike, q_dot: ArrayLike | None, task: str) -> tuple[Array, Array]:
+    rows = _check_task(task)
+    qs, batch = _rows(params, q)
+    qds = qs if q_dot is None else _rows(params, np.broadcast_to(np.asarray(q_dot, dtype=float), (*batch, qs.shape[1])),
+                                         "q_dot")[0]  # fmt: skip
+    n = qs.shape[1]
+    jac, jd = np.empty((qs.shape[0], 2, n)), np.zeros((qs.shape[0], 2, n))
+    K.task_jacobian_batch(qs, qds, float(params.link_length), q_dot is not None, jac, jd)
+    jac, jd = jac.reshape(*batch, 2, n), jd.reshape(*batch, 2, n)
+    if rows == 3:  # planar orientation theta_{n-1}: a row of ones, constant
+        jac = np.concatenate((jac, np.ones_like(jac[..., :1, :])), axis=-2)
+        jd = np.concatenate((jd, np.zeros_like(jd[..., :1, :])), axis=-2)
+    return jac, jd
+
+
 def arm_jacobian(params: UVMSParams, q: ArrayLike, task: str = "position") -> Array:
-    """``J_M(q)`` ``(..., m, n)`` [B 8]-[B 10] of the task in the vehicle frame.
+    """``J_M(q)`` ``(..., m, n)`` [B 8]-[B 10] of the task in the vehicle frame
+    (:func:`.arm_kernels.task_jacobian`).
 
     ``task="position"``: rows ``(x, z)`` of the end-effector in the vehicle's x-z plane
     (``m = 2``); column ``j`` is ``L sum_{k >= j} w_k`` restricted to (x, z).
     ``task="pose"``: plus the planar orientation ``theta_{n-1}`` (a row of ones, ``m = 3``).
     """
-    rows = _check_task(task)
-    q = np.asarray(q, dtype=float)
-    th = np.cumsum(q, axis=-1)
-    n = q.shape[-1]
-    # column j = L sum_{k >= j} w_k: reverse cumulative sums as a product with tril(ones)
-    jac = (_stack_last((np.sin(th), np.cos(th)), axis=-2) @ _tril(n)) * _sign_l(params.link_length)
-    if rows == 3:
-        jac = np.concatenate((jac, np.ones_like(jac[..., :1, :])), axis=-2)
-    return jac
-
-
-_TRIL: dict[int, Array] = {}
-
-
-def _stack_last(parts: tuple[Array, ...], axis: int = -1) -> Array:
-    """``np.stack(parts, axis)`` for equal-shaped arrays, preallocated (``np.stack`` is slow on tiny arrays)."""
-    shape = list(parts[0].shape)
-    ax = axis if axis >= 0 else len(shape) + 1 + axis
-    out = np.empty((*shape[:ax], len(parts), *shape[ax:]))
-    view = np.moveaxis(out, ax, 0)
-    for i, x in enumerate(parts):
-        view[i] = x
-    return out
-
-
-def _tril(n: int) -> Array:
-    """``tril(ones((n, n)))`` (cached): ``x @ _tril(n)`` gives the reverse cumulative sums ``sum_{k >= j} x_k``."""
-    if n not in _TRIL:
-        t = np.tril(np.ones((n, n)))
-        t.setflags(write=False)
-        _TRIL[n] = t
-    return _TRIL[n]
-
-
-def _sign_l(length: float) -> Array:
-    """Row factors ``[-L, L]`` of the planar Jacobian (x row from ``-sin``, z row from ``cos``)."""
-    return np.array([[-length], [length]])
-
-
-def arm_jacobian_partials(params: UVMSParams, q: ArrayLike, task: str = "position") -> Array:
-    """``dJ_M/dq_k`` stacked ``(..., n, m, n)`` (index ``[k, row, col]``), analytic.
-
-    ``d col_j / dq_k = -L sum_{m >= max(j, k)} [cos theta_m, sin theta_m]`` (orientation row: 0).
-    """
-    rows = _check_task(task)
-    q = np.asarray(q, dtype=float)
-    n = q.shape[-1]
-    th = np.cumsum(q, axis=-1)
-    rcs = (_stack_last((np.cos(th), np.sin(th)), axis=-2) @ _tril(n)) * (-params.link_length)  # (..., 2, n)
-    idx = np.maximum.outer(np.arange(n), np.arange(n))  # [k, j] -> max(j, k)
-    out = np.moveaxis(rcs[..., idx], -3, -2)  # (..., n_k, 2, n_j)
-    if rows == 3:
-        out = np.concatenate((out, np.zeros_like(out[..., :1, :])), axis=-2)
-    return out
+    return _jacobians(params, q, None, task)[0]
 
 
 def arm_jacobian_dot(params: UVMSParams, q: ArrayLike, q_dot: ArrayLike, task: str = "position") -> Array:
-    """``J_M_dot = sum_k dJ_M/dq_k q_dot_k`` ``(..., m, n)``.
+    """``J_M_dot = sum_k dJ_M/dq_k q_dot_k`` ``(..., m, n)`` (:func:`.arm_kernels.task_jacobian_dot`).
 
     Column ``j``: ``-L sum_{k >= j} theta_dot_k [cos theta_k, sin theta_k]`` (orientation row 0).
     """
-    rows = _check_task(task)
-    q = np.asarray(q, dtype=float)
-    th = np.cumsum(q, axis=-1)
-    td = np.cumsum(np.broadcast_to(np.asarray(q_dot, dtype=float), q.shape), axis=-1)
-    jd = (_stack_last((np.cos(th) * td, np.sin(th) * td), axis=-2) @ _tril(q.shape[-1])) * (-params.link_length)
-    if rows == 3:
-        jd = np.concatenate((jd, np.zeros_like(jd[..., :1, :])), axis=-2)
-    return jd
+    return _jacobians(params, q, q_dot, task)[1]
 
 
 def pseudo_inverse(jac: ArrayLike) -> Array:
@@ -214,23 +171,39 @@ def manipulability(params: UVMSParams, q: ArrayLike, sqrt: bool = False, task: s
     return np.sqrt(np.maximum(det, 0.0)) if sqrt else det
 
 
-def manipulability_gradient(params: UVMSParams, q: ArrayLike, sqrt: bool = False, task: str = "position") -> Array:
-    """Analytic ``dH/dq`` ``(..., n)`` of :func:`manipulability`.
-
+def manipulability_gradient(params: UVMSParams, q: ArrayLike, sqrt: bool = False) -> Array:
+    """Analytic ``dH/dq`` ``(..., n)`` of :func:`manipulability` for the position task
+    (:func:`.arm_kernels.manipulability_gradient`):
     ``d det(A)/dq_k = 2 det(A) tr(A^-1 dJ/dq_k J^T)`` with ``A = J J^T``; the square-root
     form divides by ``2 sqrt(det A)``.
     """
-    jac = arm_jacobian(params, q, task)
-    dj = arm_jacobian_partials(params, q, task)
-    a = jac @ np.swapaxes(jac, -1, -2)
-    det = np.linalg.det(a)
-    ainv = np.linalg.inv(a)
-    # tr(A^-1 dJ_k J^T) = sum_{j, l} dJ_k[j, l] (A^-1 J)[j, l]  (A symmetric)
-    tr = np.sum(dj * (ainv @ jac)[..., None, :, :], axis=(-1, -2))
-    grad = 2.0 * det[..., None] * tr
-    if sqrt:
-        grad = grad / (2.0 * np.sqrt(np.maximum(det, 1e-300))[..., None])
-    return grad
+    return subtask_terms(params, q, np.zeros_like(np.asarray(q, dtype=float)), 1.0, 0.0, sqrt)[0]
+
+
+def subtask_terms(
+    params: UVMSParams,
+    q: ArrayLike,
+    q_dot: ArrayLike,
+    manipulability_weight: float,
+    joint_limit_weight: float,
+    sqrt: bool = False,
+    q_min: ArrayLike = -np.inf,
+    q_max: ArrayLike = np.inf,
+    c: ArrayLike = 1.0,
+    k: float = 1.0,
+) -> tuple[Array, Array]:
+    """``(k grad H, k (d^2 H/dq^2) q_dot)`` ``(..., n)`` for ``H = a_man H_man - a_jl H_jl`` [B 13],
+    [B 85]-[B 87], [B 91] (:func:`.arm_kernels.subtask_velocity`, the function the compiled law calls)."""
+    qs, batch = _rows(params, q)
+    qds = _rows(params, np.broadcast_to(np.asarray(q_dot, dtype=float), (*batch, qs.shape[1])), "q_dot")[0]
+    n = qs.shape[1]
+    lims = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (n,))) for v in (q_min, q_max, c)]
+    if joint_limit_weight > 0:
+        _limits(qs, *lims)
+    z, z_dot = np.empty_like(qs), np.empty_like(qs)
+    K.subtask_batch(qs, qds, float(params.link_length), float(manipulability_weight), float(joint_limit_weight),
+                    bool(sqrt), *lims, float(k), z, z_dot)  # fmt: skip
+    return z.reshape(*batch, n), z_dot.reshape(*batch, n)
 
 
 def _limits(q: Array, q_min: ArrayLike, q_max: ArrayLike, c: ArrayLike) -> tuple[Array, Array, Array]:
@@ -258,20 +231,23 @@ def joint_limit_criterion(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, c: A
 
 
 def joint_limit_gradient(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, c: ArrayLike = 1.0) -> Array:
-    """``dH_jl/dq_i = (1/4)(q_max - q_min)^2 (2 q_i - q_max - q_min) / (C_i g_i^2)``.
-
-    With ``g_i = (q_max - q_i)(q_i - q_min)``.
-    """
-    q = np.asarray(q, dtype=float)
-    q_min, q_max, c = _limits(q, q_min, q_max, c)
-    g = (q_max - q) * (q - q_min)
-    return 0.25 * (q_max - q_min) ** 2 * (2.0 * q - q_max - q_min) / (c * g * g)
+    """``dH_jl/dq_i = (1/4)(q_max - q_min)^2 (2 q_i - q_max - q_min) / (C_i g_i^2)``, with
+    ``g_i = (q_max - q_i)(q_i - q_min)`` (:func:`.arm_kernels.joint_limit_gradient_hessian`)."""
+    return _joint_limit(q, q_min, q_max, c)[0]
 
 
 def joint_limit_hessian(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, c: ArrayLike = 1.0) -> Array:
     """Diagonal of the Hessian of :func:`joint_limit_criterion` ``(..., n)``: ``k (2/g^2 + 2 g'^2/g^3)``."""
+    return _joint_limit(q, q_min, q_max, c)[1]
+
+
+def _joint_limit(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, c: ArrayLike) -> tuple[Array, Array]:
     q = np.asarray(q, dtype=float)
-    q_min, q_max, c = _limits(q, q_min, q_max, c)
-    g = (q_max - q) * (q - q_min)
-    gp = q_max + q_min - 2.0 * q
-    return 0.25 * (q_max - q_min) ** 2 / c * (2.0 / g**2 + 2.0 * gp**2 / g**3)
+    n = q.shape[-1]
+    q_min, q_max, c = (np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (n,)))
+                       for v in (q_min, q_max, c))  # fmt: skip
+    _limits(q, q_min, q_max, c)
+    rows = np.ascontiguousarray(q).reshape(-1, n)
+    grad, hess = np.empty_like(rows), np.empty_like(rows)
+    K.joint_limit_batch(rows, q_min, q_max, c, grad, hess)
+    return grad.reshape(q.shape), hess.reshape(q.shape)

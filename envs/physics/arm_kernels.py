@@ -13,15 +13,25 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .uvms_kernels import JIT_OPTIONS
 
+#: Step (rad) of the central difference of the manipulability gradient along ``q_dot`` (:func:`subtask_velocity`).
+FD_STEP = 1e-6
+
 __all__ = [
+    "FD_STEP",
+    "end_effector_batch",
     "end_effector_xz",
+    "joint_limit_batch",
     "joint_limit_gradient_hessian",
     "manipulability_gradient",
+    "subtask_batch",
+    "subtask_velocity",
     "task_jacobian",
+    "task_jacobian_batch",
     "task_jacobian_dot",
 ]
 
@@ -125,3 +135,74 @@ def joint_limit_gradient_hessian(q, q_min, q_max, c, grad, hess_diag):
         gp = q_max[i] + q_min[i] - 2.0 * q[i]
         grad[i] = 0.25 * span2 * (2.0 * q[i] - q_max[i] - q_min[i]) / (c[i] * g * g)
         hess_diag[i] = 0.25 * span2 / c[i] * (2.0 / g**2 + 2.0 * gp**2 / g**3)
+
+
+@njit(**JIT_OPTIONS)
+def subtask_velocity(q, qd, length, w_man, w_jl, sqrt_man, q_min, q_max, c_jl, k_sub, work, z, z_dot):
+    """``z = k grad H`` [B 13] and its rate ``k (d^2 H/dq^2) q_dot`` for ``H = a_man H_man - a_jl H_jl``
+    ([B 85]-[B 87], [B 91]); the manipulability Hessian by a central difference of its analytic gradient
+    (step :data:`FD_STEP` rad along ``q_dot``). ``work (7, n)``: rows ``th, qs, g1, g2, rev (2), jac (2)``."""
+    n = q.shape[0]
+    th, qs, g1, g2 = work[0], work[1], work[2], work[3]
+    rev, jac = work[4:6], work[6:8]
+    for i in range(n):
+        z[i] = 0.0
+        z_dot[i] = 0.0
+    if w_man > 0.0:
+        manipulability_gradient(q, length, sqrt_man, th, rev, jac, g1)
+        for i in range(n):
+            z[i] += w_man * g1[i]
+        for i in range(n):
+            qs[i] = q[i] + FD_STEP * qd[i]
+        manipulability_gradient(qs, length, sqrt_man, th, rev, jac, g1)
+        for i in range(n):
+            qs[i] = q[i] - FD_STEP * qd[i]
+        manipulability_gradient(qs, length, sqrt_man, th, rev, jac, g2)
+        for i in range(n):
+            z_dot[i] += w_man * (g1[i] - g2[i]) / (2.0 * FD_STEP)
+    if w_jl > 0.0:
+        joint_limit_gradient_hessian(q, q_min, q_max, c_jl, g1, g2)
+        for i in range(n):
+            z[i] -= w_jl * g1[i]
+            z_dot[i] -= w_jl * g2[i] * qd[i]
+    for i in range(n):
+        z[i] *= k_sub
+        z_dot[i] *= k_sub
+
+
+# ---------------------------------------------------------------- batch entry points (rows of (B, n))
+
+
+@njit(**JIT_OPTIONS)
+def end_effector_batch(qs, length, base, out):
+    """:func:`end_effector_xz` for every row of ``qs (B, n)`` into ``out (B, 3)``."""
+    th = np.empty(qs.shape[1])
+    for b in range(qs.shape[0]):
+        end_effector_xz(qs[b], length, base, th, out[b])
+
+
+@njit(**JIT_OPTIONS)
+def task_jacobian_batch(qs, qds, length, with_rate, jac, jd):
+    """:func:`task_jacobian` (and with ``with_rate`` :func:`task_jacobian_dot`) for every row."""
+    n = qs.shape[1]
+    th = np.empty(n)
+    td = np.empty(n)
+    for b in range(qs.shape[0]):
+        task_jacobian(qs[b], length, th, jac[b])
+        if with_rate:
+            task_jacobian_dot(qs[b], qds[b], length, th, td, jd[b])
+
+
+@njit(**JIT_OPTIONS)
+def joint_limit_batch(qs, q_min, q_max, c, grad, hess_diag):
+    """:func:`joint_limit_gradient_hessian` for every row of ``qs (B, n)``."""
+    for b in range(qs.shape[0]):
+        joint_limit_gradient_hessian(qs[b], q_min, q_max, c, grad[b], hess_diag[b])
+
+
+@njit(**JIT_OPTIONS)
+def subtask_batch(qs, qds, length, w_man, w_jl, sqrt_man, q_min, q_max, c_jl, k_sub, z, z_dot):
+    """:func:`subtask_velocity` for every row of ``qs, qds (B, n)``."""
+    work = np.empty((8, qs.shape[1]))
+    for b in range(qs.shape[0]):
+        subtask_velocity(qs[b], qds[b], length, w_man, w_jl, sqrt_man, q_min, q_max, c_jl, k_sub, work, z[b], z_dot[b])

@@ -144,38 +144,17 @@ class SubTask:
             h = h - self.joint_limit_weight * arm.joint_limit_criterion(q, self.q_min, self.q_max, self.c)
         return h
 
+    def gradient_and_hessian_times(self, params: UVMSParams, q: Array, q_dot: Array) -> tuple[Array, Array]:
+        """``(grad H, (d^2 H / dq^2) q_dot)`` ``(..., n)``: the manipulability part analytic, its Hessian
+        by a central difference of the analytic gradient along ``q_dot``, the joint-limit part analytic
+        (:func:`shoal.envs.physics.arm.subtask_terms`, the function the compiled law calls)."""
+        return arm.subtask_terms(params, q, q_dot, self.manipulability_weight, self.joint_limit_weight,
+                                 self.sqrt_manipulability, self.q_min, self.q_max, self.c)  # fmt: skip
+
     def gradient(self, params: UVMSParams, q: Array) -> Array:
         """``grad H`` ``(..., n)``."""
-        g = np.zeros(q.shape)
-        if self.manipulability_weight > 0:
-            g = g + self.manipulability_weight * arm.manipulability_gradient(params, q, self.sqrt_manipulability)
-        if self.joint_limit_weight > 0:
-            g = g - self.joint_limit_weight * arm.joint_limit_gradient(q, self.q_min, self.q_max, self.c)
-        return g
-
-    def gradient_and_hessian_times(self, params: UVMSParams, q: Array, q_dot: Array) -> tuple[Array, Array]:
-        """``(grad H, (d^2 H / dq^2) q_dot)`` as :meth:`gradient` and :meth:`hessian_times`, with the
-        manipulability gradient at ``q`` and ``q +- h q_dot`` in one batched call."""
-        g = np.zeros(q.shape)
-        out = np.zeros(q.shape)
-        if self.manipulability_weight > 0:
-            h = 1e-6
-            qs = np.stack((q, q + h * q_dot, q - h * q_dot))
-            g3 = arm.manipulability_gradient(params, qs, self.sqrt_manipulability)
-            g = g + self.manipulability_weight * g3[0]
-            out = out + self.manipulability_weight * (g3[1] - g3[2]) / (2.0 * h)
-        if self.joint_limit_weight > 0:
-            g = g - self.joint_limit_weight * arm.joint_limit_gradient(q, self.q_min, self.q_max, self.c)
-            out = out - self.joint_limit_weight * arm.joint_limit_hessian(q, self.q_min, self.q_max, self.c) * q_dot
-        return g, out
+        return self.gradient_and_hessian_times(params, q, np.zeros_like(np.asarray(q, dtype=float)))[0]
 
     def hessian_times(self, params: UVMSParams, q: Array, q_dot: Array) -> Array:
-        """``(d^2 H / dq^2) q_dot`` ``(..., n)`` (central difference for the manipulability part)."""
-        out = np.zeros(q.shape)
-        if self.manipulability_weight > 0:
-            h = 1e-6
-            g2 = arm.manipulability_gradient(params, np.stack((q + h * q_dot, q - h * q_dot)), self.sqrt_manipulability)
-            out = out + self.manipulability_weight * (g2[0] - g2[1]) / (2.0 * h)
-        if self.joint_limit_weight > 0:
-            out = out - self.joint_limit_weight * arm.joint_limit_hessian(q, self.q_min, self.q_max, self.c) * q_dot
-        return out
+        """``(d^2 H / dq^2) q_dot`` ``(..., n)``."""
+        return self.gradient_and_hessian_times(params, q, q_dot)[1]
