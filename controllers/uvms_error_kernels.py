@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from shoal.envs.physics.arm_kernels import gram_inverse
 from shoal.envs.physics.uvms_kernels import JIT_OPTIONS
 
 __all__ = [
@@ -83,13 +84,7 @@ def pseudo_inverse_and_null_space(jac, jp, nsp):
     """``J^+ = J^T (J J^T)^-1`` [B 12] into ``jp (n, 2)`` and ``I - J^+ J`` [B 11] into ``nsp (n, n)``;
     returns ``det(J J^T)`` and the entries ``(i00, i01, i11)`` of ``(J J^T)^-1``."""
     n = jac.shape[1]
-    a00 = a01 = a11 = 0.0
-    for j in range(n):
-        a00 += jac[0, j] * jac[0, j]
-        a01 += jac[0, j] * jac[1, j]
-        a11 += jac[1, j] * jac[1, j]
-    det = a00 * a11 - a01 * a01
-    i00, i01, i11 = a11 / det, -a01 / det, a00 / det
+    det, i00, i01, i11 = gram_inverse(jac)
     for j in range(n):
         jp[j, 0] = jac[0, j] * i00 + jac[1, j] * i01
         jp[j, 1] = jac[0, j] * i01 + jac[1, j] * i11

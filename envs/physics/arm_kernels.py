@@ -25,6 +25,7 @@ __all__ = [
     "FD_STEP",
     "end_effector_batch",
     "end_effector_xz",
+    "gram_inverse",
     "joint_limit_batch",
     "joint_limit_gradient_hessian",
     "manipulability_gradient",
@@ -88,6 +89,18 @@ def task_jacobian_dot(q, qd, length, th, td, jd):
 
 
 @njit(**JIT_OPTIONS)
+def gram_inverse(jac):
+    """``det(A)`` and the entries ``(i00, i01, i11)`` of ``A^-1`` for ``A = J J^T`` (``J (2, n)``, symmetric 2 x 2)."""
+    a00 = a01 = a11 = 0.0
+    for j in range(jac.shape[1]):
+        a00 += jac[0, j] * jac[0, j]
+        a01 += jac[0, j] * jac[1, j]
+        a11 += jac[1, j] * jac[1, j]
+    det = a00 * a11 - a01 * a01
+    return det, a11 / det, -a01 / det, a00 / det
+
+
+@njit(**JIT_OPTIONS)
 def manipulability_gradient(q, length, sqrt_form, th, rev, jac, out):
     """Analytic ``dH/dq (n,)`` of ``H = det(J J^T)`` [B 91] (``sqrt_form``: ``sqrt(det(J J^T))`` [B 86]).
 
@@ -103,13 +116,7 @@ def manipulability_gradient(q, length, sqrt_form, th, rev, jac, out):
         ss += math.sin(th[m])
         rev[0, m] = sc
         rev[1, m] = ss
-    a00 = a01 = a11 = 0.0
-    for j in range(n):
-        a00 += jac[0, j] * jac[0, j]
-        a01 += jac[0, j] * jac[1, j]
-        a11 += jac[1, j] * jac[1, j]
-    det = a00 * a11 - a01 * a01
-    i00, i01, i11 = a11 / det, -a01 / det, a00 / det
+    det, i00, i01, i11 = gram_inverse(jac)
     for k in range(n):
         tr = 0.0
         for j in range(n):
