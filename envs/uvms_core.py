@@ -36,6 +36,13 @@ Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of th
     attitude    = -attitude_weight (1 - e~0)
     termination = -termination_penalty          when the episode terminates, else 0
 
+Disturbed scenarios (``uvms-robust-disturbed``, a scenario with a ``disturbance``,
+:mod:`.uvms_randomization`): every reset draws each environment's current, the controller's
+nominal model and the law's force limits from that environment's generator (before the
+``init_noise``), and the observation is computed from the state with measurement noise drawn
+per step from the same generator (``P_v``, ``P_m``, the reward and the episode ends use the true
+state). ``controller_overrides`` (residual mode) replace arguments of the scenario's controller.
+
 Termination: the plant diverged (non-finite state; the state is held at the last finite
 one) or the vehicle is more than ``max_vehicle_distance`` (2 m) from its reference.
 Truncation at the episode ``duration``. Stepping an environment whose episode has ended
@@ -54,7 +61,7 @@ from shoal.controllers.uvms import UVMSSubRegionController
 from .physics import arm
 from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
-from .uvms_scenarios import make_uvms_scenario
+from .uvms_scenarios import episode_scenario, make_uvms_scenario
 from .uvms_world import UVMSWorld
 
 Array = NDArray[np.float64]
@@ -92,6 +99,7 @@ class UVMSCore:
         termination_penalty: float = 100.0,
         init_noise: float = 0.0,
         scenario_options: dict[str, Any] | None = None,
+        controller_overrides: dict[str, Any] | None = None,
     ) -> None:
         if action_mode not in ("residual", "force"):
             raise ValueError(f"UVMSSubRegionEnv.action_mode: expected 'residual' or 'force', got {action_mode!r}")
@@ -122,8 +130,18 @@ class UVMSCore:
                 raise ValueError(f"UVMSSubRegionEnv.{name}: must be finite and >= 0, got {value!r}")
             setattr(self, name, v)
         self.n_envs = int(n_envs)
+        self.disturbance = self.scenario.disturbance
+        self.scenario = episode_scenario(self.scenario, self.n_envs, self.duration)
         controller = "scenario" if action_mode == "residual" else None
-        self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller)
+        overrides = dict(controller_overrides or {})
+        if controller is None and overrides:
+            raise ValueError("UVMSSubRegionEnv.controller_overrides: only with action_mode='residual'")
+        if controller is not None and self.disturbance is not None:
+            overrides["tau_max"] = np.full((self.n_envs, nd), np.inf)  # rows drawn at every reset
+        self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller,
+                               controller_overrides=overrides or None)  # fmt: skip
+        self._rngs: list[np.random.Generator | None] = [None] * self.n_envs
+        self._nominals = [self.params] * self.n_envs
         self.n_dof = nd
         self.obs_low, self.obs_high = _obs_bounds(n)
         self.obs_size = self.obs_low.size
@@ -146,9 +164,25 @@ class UVMSCore:
                 s.q[i] += self.init_noise * rng.normal(size=n)
         return x
 
+    def _draw(self, env_ids: Array, rngs: list[np.random.Generator]) -> bool:
+        """Draw the episodes of ``env_ids`` (disturbed scenarios): their currents, force limits and
+        nominal models; ``False`` (nothing drawn) for a scenario without disturbance."""
+        if self.disturbance is None:
+            return False
+        current = self.scenario.current
+        draws = [self.disturbance.draw(rng, self.params, current.duration) for rng in rngs]
+        current.set_envs(env_ids, draws)
+        for b, d in zip(env_ids, draws, strict=True):
+            self._nominals[b] = d.nominal
+            if self.world.controller is not None:
+                self.world.controller.tau_max[b] = d.tau_max
+        return True
+
     def reset_all(self, rngs: list[np.random.Generator]) -> tuple[np.ndarray, int]:
         """Reset every environment; returns the observations ``(B, obs)`` and the clipped count."""
-        self.world.reset(self.initial_states(rngs))
+        self._rngs = list(rngs)
+        drawn = self._draw(np.arange(self.n_envs), rngs)
+        self.world.reset(self.initial_states(rngs), nominal=list(self._nominals) if drawn else None)
         self.env_steps[:] = 0
         self.done[:] = False
         return self.observe()
@@ -158,9 +192,25 @@ class UVMSCore:
         shared, so a restarted environment's sub-region reference continues from the shared time:
         only :meth:`reset_all` restarts the scenario's trajectory."""
         mask = np.asarray(mask, dtype=bool)
+        ids = np.flatnonzero(mask)
+        for b, rng in zip(ids, rngs, strict=True):
+            self._rngs[b] = rng
+        drawn = self._draw(ids, rngs)
         self.world.reset_envs(mask, self.initial_states(rngs))
+        if drawn and self.world.controller is not None:
+            self._restart_estimates(mask)
         self.env_steps[mask] = 0
         self.done[mask] = False
+
+    def _restart_estimates(self, mask: Array) -> None:
+        """The restarted environments' ``Phi_hat(0)`` from their drawn nominal models (``UVMSWorld.reset_envs``
+        restarts them from the scenario's): the law reset with every environment's nominal model, the
+        estimates of the others put back."""
+        ctrl = self.world.controller
+        saved = ctrl.get_state()
+        ctrl.reset((self.n_envs,), nominal=list(self._nominals))
+        saved["phi_hat"][mask] = ctrl.phi_hat[mask]
+        ctrl.set_state(saved)
 
     # ------------------------------------------------------------------ actions
     def check_actions(self, actions: Any) -> tuple[Array, Array]:
@@ -231,20 +281,30 @@ class UVMSCore:
         }
 
     # ------------------------------------------------------------------ observation
-    def _errors(self) -> tuple[dict[str, Array], Any]:
+    def _errors(self, state: Array) -> tuple[dict[str, Array], Any]:
         ref = self.world.reference()
-        return self._probe.reference_velocity(self.world.state, ref), ref
+        return self._probe.reference_velocity(state, ref), ref
+
+    def measured_state(self, envs: Array | None = None) -> Array:
+        """The state ``(B, 13 + 2 n)`` the policy observes: the true one, with measurement noise
+        (disturbed scenarios) drawn for the environments of the mask ``envs`` (default all)."""
+        if self.disturbance is None or self.disturbance.sensor_noise == 0:
+            return self.world.state
+        rngs = [r if envs is None or envs[b] else None for b, r in enumerate(self._rngs)]
+        return self.disturbance.measurement_noise(self.params, self.world.state, rngs)
 
     def _measures(self) -> tuple[Array, Array, Array, Array]:
-        """``(P_v, P_m, |p_v - p_vd|, e~0)`` per environment at the current state."""
-        s, ref = self._errors()
+        """``(P_v, P_m, |p_v - p_vd|, e~0)`` per environment at the current (true) state."""
+        s, ref = self._errors(self.world.state)
         view = self.world.view
         return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"]
 
-    def observe(self) -> tuple[np.ndarray, Array]:
-        """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment."""
-        s, ref = self._errors()
-        view = self.world.view
+    def observe(self, envs: Array | None = None) -> tuple[np.ndarray, Array]:
+        """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment;
+        measurement noise (if any) is drawn for the environments of the mask ``envs`` only (default all)."""
+        state = self.measured_state(envs)
+        s, ref = self._errors(state)
+        view = UVMSState.of(self.params, state)
         rot = quat_to_rot(view.quaternion)
         offset = (np.swapaxes(rot, -1, -2) @ (view.position - ref.p_v)[..., None])[..., 0]
         pm = arm.end_effector_position(self.params, view.q)

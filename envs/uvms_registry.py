@@ -6,25 +6,33 @@ Scenarios (:data:`UVMS_EVAL_SCENARIOS`; ``MATH.md`` section 6, built by
 * ``uvms-sim1``: simulation 1 with the manipulability sub-task ``H = det(J J^T)`` [B 91];
 * ``uvms-sim1-nosubtask``: simulation 1 without sub-task (``z = 0``);
 * ``uvms-sim2`` / ``uvms-sim2-nosubtask``: the moving vehicle sphere of [B 94];
-* ``uvms-robust``: current [B 98], two sub-regions each, two sub-tasks [B 99].
+* ``uvms-robust``: current [B 98], two sub-regions each, two sub-tasks [B 99];
+* ``uvms-robust-disturbed``: ``uvms-robust`` with current, nominal model, force limits and
+  sensor noise drawn per episode from the seed (:mod:`shoal.envs.uvms_randomization`).
 
 Overrides (``--set KEY=VALUE``; :data:`UVMS_OVERRIDES`, checked before anything runs):
 ``duration``, ``control_dt``, ``k_sub``, ``manipulability`` (sim scenarios), ``divide_by_gain``,
 ``robust_sign``, ``sigma_r``, ``rho``, ``robust_delta``, ``phi0_scale`` (robust scenario) and
 ``model_mismatch`` (relative spread of a plant drawn by ``UVMSParams.perturbed`` from the
 episode seed; 0, the default, simulates the nominal plant and every seed gives the same run).
+``uvms-robust-disturbed`` also takes every field of
+:class:`~shoal.envs.uvms_randomization.UVMSDisturbance` (``current_speed=[0.2,0.4]``,
+``current_heading``, ``nominal_mismatch`` (the *controller's* model; ``model_mismatch`` is the
+plant's), ``thruster_limit``, ``sensor_noise``, ...; vectors as JSON lists).
 An unknown key, a non-number, a non-finite or out-of-range value raises ``ValueError`` naming it.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import fields, replace
 from typing import Any
 
 from .physics.validation import real_number, reject_unknown
 from .tasks.field_types import parse_bool
+from .uvms_randomization import UVMSDisturbance
 from .uvms_scenarios import UVMSScenario, make_uvms_scenario
 
 __all__ = ["UVMS_EVAL_SCENARIOS", "UVMS_OVERRIDES", "build_scenario", "list_uvms_scenarios", "owns", "scenario_config"]
@@ -36,6 +44,8 @@ UVMS_EVAL_SCENARIOS: dict[str, tuple[str, dict[str, Any], str]] = {
     "uvms-sim2": ("uvms-sim2", {"manipulability": True}, "[B sec. 7] simulation 2 (moving sphere [B 94]), sub-task"),
     "uvms-sim2-nosubtask": ("uvms-sim2", {"manipulability": False}, "[B sec. 7] simulation 2, no sub-task"),
     "uvms-robust": ("uvms-robust", {}, "[B sec. 7] current [B 98], two sub-regions, two sub-tasks [B 99]"),
+    "uvms-robust-disturbed": ("uvms-robust-disturbed", {}, "uvms-robust with current (speed, heading, [B 98] "
+                              "sinusoid, Gauss-Markov), nominal model, force limits, sensor noise drawn per episode"),
 }
 
 
@@ -47,7 +57,9 @@ UVMS_OVERRIDES: dict[str, tuple[str, ...]] = {
     "uvms-sim1": _SIM_KEYS,
     "uvms-sim2": _SIM_KEYS,
     "uvms-robust": _ROBUST_KEYS,
+    "uvms-robust-disturbed": (*_ROBUST_KEYS, *(f.name for f in fields(UVMSDisturbance))),
 }
+_DISTURBANCE_KEYS = tuple(f.name for f in fields(UVMSDisturbance))
 _BOOL_KEYS = ("manipulability", "divide_by_gain")
 _CONTROLLER_KEYS = ("robust_sign", "sigma_r", "rho", "robust_delta", "phi0_scale")
 
@@ -63,6 +75,13 @@ def owns(name: Any) -> bool:
 
 
 def _parse_value(key: str, value: Any) -> Any:
+    if key in _DISTURBANCE_KEYS and isinstance(value, str):
+        try:
+            return json.loads(value)
+        except json.JSONDecodeError:
+            raise ValueError(f"--set {key}: cannot parse {value!r} (a number, or a JSON list for vectors)") from None
+    if key in _DISTURBANCE_KEYS:
+        return value
     if key in _BOOL_KEYS:
         return parse_bool(value, f"--set {key}")
     return real_number("", f"--set {key}", value)
@@ -73,6 +92,7 @@ def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[di
     valid = UVMS_OVERRIDES[base]
     opts: dict[str, Any] = {}
     ctrl: dict[str, Any] = {}
+    drawn: dict[str, Any] = {}
     mismatch = 0.0
     for key, value in (overrides or {}).items():
         if key == "model_mismatch":
@@ -82,11 +102,16 @@ def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[di
             continue
         reject_unknown(f"UVMS scenario {base!r}", [key], [*valid, "model_mismatch"], what="keys")
         v = _parse_value(key, value)
+        if key in _DISTURBANCE_KEYS:
+            drawn[key] = v
+            continue
         if key in ("duration", "control_dt", "sigma_r") and v <= 0:
             raise ValueError(f"--set {key}: must be positive, got {value!r}")
         if key == "robust_sign" and v not in (-1.0, 1.0):
             raise ValueError(f"--set robust_sign: expected -1 or +1, got {value!r}")
         (ctrl if key in _CONTROLLER_KEYS else opts)[key] = v
+    if drawn:  # validated (types, ranges) by the dataclass, naming the field
+        opts["disturbance"] = replace(UVMSDisturbance(), **drawn)
     return opts, ctrl, mismatch
 
 
@@ -135,6 +160,7 @@ def scenario_config(sc: UVMSScenario, ctrl: Mapping[str, Any], mismatch: float) 
         "q0": list(sc.q0),
         "controller_options": {**sc.controller_options, **ctrl},
         "model_mismatch": mismatch,
+        "disturbance": None if sc.disturbance is None else sc.disturbance.to_dict(),
     }
 
 

@@ -15,6 +15,13 @@ Scenarios:
   ``H = det(J J^T)`` [B 91] on or off; gains ``Kp = diag(208, 208, 208, 33, 99, 99, 42.5, 42.5, 42.5)``,
   ``Kr = diag(100, 100, 100, 30, 90, 90, 85, 85, 85)``.
 * ``uvms-sim2``: as sim1 with the sphere centre moving ``[2.2 - 0.22 s, 0, -1.6 + 0.01 s]`` [B 94].
+* ``uvms-robust-disturbed`` (for residual RL, not in the paper): the ``uvms-robust`` task with
+  a :class:`~.uvms_randomization.UVMSDisturbance` drawn per episode from the env's seed: current
+  speed ``U[0.15, 0.45]`` m/s and heading within +/- 45 deg of north, plus the [B 98] sinusoid
+  along it and a Gauss-Markov part; the controller's nominal model x ``U[0.8, 1.2]`` per
+  parameter group; the vehicle's force limits; measurement noise on the RL observation.
+  Its ``current`` field is the printed one (the scenario without draws); an episode's current
+  replaces it (:func:`episode_scenario`).
 * ``uvms-robust``: current ``[0.3 + 0.03 sin(0.5 t), 0, 0]`` m/s [B 98]; ``H = 0.5 det(J J^T) - 0.5 H_jl``
   (joint-limit term descended) with ``C = [0.25, 0.5, 0.25]``, ``q_max = -q_min = 2.10`` rad [B 99];
   vehicle: two co-centred spheres of radii 0.18 (inner, ``b = 0.8``) and 0.20 m (outer,
@@ -63,10 +70,12 @@ from .tasks.potentials import IntersectionPotential
 from .tasks.regions import PlanarCircle, Sphere
 from .tasks.trajectories import SmoothRamp
 from .tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
+from .uvms_randomization import EpisodeCurrent, UVMSDisturbance
 
 Array = NDArray[np.float64]
 
-__all__ = ["GAMMA_RESTORING", "UVMS_SCENARIOS", "UVMSScenario", "make_uvms_scenario", "restoring_gamma"]
+__all__ = ["GAMMA_RESTORING", "UVMS_SCENARIOS", "UVMSScenario", "episode_scenario", "make_uvms_scenario",
+           "restoring_gamma"]  # fmt: skip
 
 #: Printed initial conditions [B section 7].
 P0 = (2.2, 0.0, -1.6)
@@ -100,8 +109,10 @@ class UVMSScenario:
     env_dt: float = 0.05
     controller_options: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    disturbance: UVMSDisturbance | None = None
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "disturbance", UVMSDisturbance.coerce(self.disturbance))
         for name in ("duration", "control_dt", "env_dt"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0:
@@ -136,6 +147,17 @@ class UVMSScenario:
             return np.broadcast_to(x, (*batch_shape, x.shape[-1]))
 
         return UVMSReference(b(pv), b(pvd), b(pvdd), b(self.attitude_d), b(z3), b(z3), b(pm), b(pmd), b(pmdd))
+
+
+def episode_scenario(sc: UVMSScenario, n_envs: int, duration: float | None = None) -> UVMSScenario:
+    """``sc`` ready for per-episode draws of ``n_envs`` environments: its current replaced by an
+    :class:`~.uvms_randomization.EpisodeCurrent` (rows set at every reset from the draws;
+    ``duration`` (s, default the scenario's) sizes its Gauss-Markov table). ``sc`` itself
+    when it has no disturbance."""
+    if sc.disturbance is None:
+        return sc
+    length = sc.duration if duration is None else max(float(duration), sc.duration)
+    return replace(sc, current=EpisodeCurrent(sc.disturbance, n_envs, length))
 
 
 def restoring_gamma(params: UVMSParams, value: float) -> Array:
@@ -184,7 +206,7 @@ def _sim(name: str, vehicle_delta: tuple[float, float, float], options: dict[str
     )
 
 
-def _robust(options: dict[str, Any]) -> UVMSScenario:
+def _robust(options: dict[str, Any], name: str = "uvms-robust") -> UVMSScenario:
     params = options.pop("params", None) or UVMSParams()
     gamma = options.pop("gamma_inv", restoring_gamma(params, GAMMA_RESTORING))
     gains = options.pop("gains", None) or replace(
@@ -203,8 +225,15 @@ def _robust(options: dict[str, Any]) -> UVMSScenario:
     subtask = options.pop("subtask", None) or SubTask(
         manipulability_weight=0.5, joint_limit_weight=0.5, q_min=-2.10, q_max=2.10, c=(0.25, 0.5, 0.25)
     )
+    disturbed = name == "uvms-robust-disturbed"
+    disturbance = options.pop("disturbance", UVMSDisturbance() if disturbed else None)
+    description = (
+        "uvms-robust with current, nominal model, force limits and sensor noise drawn per episode"
+        if disturbed
+        else "[B section 7] adaptive-robust sub-region control under current [B 98]"
+    )
     return UVMSScenario(
-        name="uvms-robust",
+        name=name,
         params=params,
         vehicle_centre=_ramp(P0, (1.0, 0.0, -1.0)),
         vehicle_region=vehicle,
@@ -215,7 +244,8 @@ def _robust(options: dict[str, Any]) -> UVMSScenario:
         law=options.pop("law", "robust"),
         current=options.pop("current", SinusoidalCurrent()),
         controller_options=ctrl,
-        description="[B section 7] adaptive-robust sub-region control under current [B 98]",
+        description=description,
+        disturbance=disturbance,
         **options,
     )
 
@@ -223,16 +253,17 @@ def _robust(options: dict[str, Any]) -> UVMSScenario:
 def make_uvms_scenario(name: str, **options: Any) -> UVMSScenario:
     """Build a UVMS scenario by name; ``options`` override fields (``duration``, ``control_dt``,
     ``regressor``, ``gains``, ``k_sub``, ``manipulability`` (sim1/sim2), ``divide_by_gain``,
-    ``robust_sign``, ``current`` ... (robust))."""
+    ``robust_sign``, ``current`` ... (robust), ``disturbance`` (a :class:`UVMSDisturbance` or a
+    mapping of its fields; ``uvms-robust-disturbed``))."""
     options = dict(options)
     if name == "uvms-sim1":
         return _sim(name, (0.0, 0.0, 0.0), options)
     if name == "uvms-sim2":
         return _sim(name, (-0.22, 0.0, 0.01), options)
-    if name == "uvms-robust":
-        return _robust(options)
+    if name in ("uvms-robust", "uvms-robust-disturbed"):
+        return _robust(options, name)
     raise ValueError(f"unknown UVMS scenario {name!r}; expected one of {UVMS_SCENARIOS}")
 
 
 #: Names of the UVMS scenarios.
-UVMS_SCENARIOS = ("uvms-sim1", "uvms-sim2", "uvms-robust")
+UVMS_SCENARIOS = ("uvms-sim1", "uvms-sim2", "uvms-robust", "uvms-robust-disturbed")

@@ -1,0 +1,254 @@
+"""What the disturbed UVMS scenario draws per episode: current, nominal model, thruster limits, sensor noise.
+
+:class:`UVMSDisturbance` is the ``disturbance`` field of a
+:class:`~shoal.envs.uvms_scenarios.UVMSScenario` (``uvms-robust-disturbed``; ``None`` in the
+printed scenarios). Every episode draws, from the environment's generator and in this order
+(:meth:`UVMSDisturbance.draw`, so a seed fixes the episode whatever runs it: the Gymnasium
+env, the SB3 ``VecEnv`` or ``shoal-eval``):
+
+1. the current's mean speed ``U ~ U[current_speed]`` (m/s) and heading
+   ``psi ~ U[-current_heading, +current_heading]`` (deg from north, horizontal);
+2. a first-order Gauss-Markov part (stationary standard deviation ``gauss_markov_sigma``
+   (m/s, NED), correlation time ``gauss_markov_time_constant``), drawn exactly at knots
+   ``gauss_markov_knot_dt`` apart over the episode and interpolated linearly in between
+   (from a child generator seeded by one integer of the episode's, so the episode's length
+   changes neither the other draws nor the first knots);
+3. the controller's nominal model ``UVMSParams.perturbed(rng, nominal_mismatch)``: the
+   vehicle's mass (with its volume), inertia, added mass and damping, the links' mass and
+   damping, each group scaled by ``U[1 - m, 1 + m]`` (the *plant* stays the scenario's model);
+4. the vehicle's thruster limits: per axis ``thruster_limit * U[1 - thruster_limit_spread, 1]``
+   (N for X, Y, Z; N m for K, M, N); the joints are not limited.
+
+The current of an episode is ``v_c(t) = (U + a sin(omega t)) [cos psi, sin psi, 0] + v_gm(t)``
+(NED, m/s): the sinusoid of [B 98] (``a = 0.03`` m/s, ``omega = 0.5`` rad/s, phase 0) along the
+drawn heading (:class:`EpisodeCurrent`, a function of each environment's time, so the RK4 stages
+and restarted environments sample it like any other current). With the printed values
+(``U = 0.3``, ``psi = 0``, no Gauss-Markov part) it is the current of ``uvms-robust``.
+
+Thruster limits [choice]: they saturate the analytic law's force (the controller's ``tau_max``,
+one row per environment); an RL residual adds at most its ``residual_scale`` on top, so the
+vehicle's total force stays within ``tau_max + residual_scale`` per axis. (A saturation of the
+sum belongs to the simulation loop, :class:`~shoal.envs.uvms_world.UVMSWorld`.)
+
+Sensor noise: :meth:`UVMSDisturbance.measurement_noise` perturbs a state the way a measurement
+would (Gaussian, standard deviations :data:`SENSOR_STD` times ``sensor_noise``, drawn per step):
+position, attitude (a small rotation), body velocities, joint angles and rates. It is applied to
+what the RL policy observes; the analytic law measures the true state (its measurement hook is
+part of the simulation loop).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .physics.current import Current
+from .physics.rotations import quat_multiply, quat_normalize
+from .physics.uvms_params import UVMSParams
+from .physics.uvms_state import UVMSState
+from .physics.validation import reject_unknown
+from .tasks.field_types import check_field_types
+
+Array = NDArray[np.float64]
+
+__all__ = ["SENSOR_STD", "EpisodeCurrent", "EpisodeDraw", "UVMSDisturbance"]
+
+#: Standard deviations of the measurement noise at ``sensor_noise = 1`` [choice]: position (m),
+#: attitude (rad, a rotation about a random axis), linear (m/s) and angular (rad/s) body
+#: velocity, joint angles (rad) and joint rates (rad/s).
+SENSOR_STD: dict[str, float] = {
+    "position": 0.01,
+    "attitude": 0.005,
+    "linear_velocity": 0.01,
+    "angular_velocity": 0.005,
+    "q": 0.001,
+    "q_dot": 0.005,
+}
+
+
+@dataclass(frozen=True)
+class EpisodeDraw:
+    """One episode's draws (see the module docstring): current speed (m/s) and heading (rad from
+    north), the Gauss-Markov knots ``(K, 3)`` (m/s, NED), the controller's nominal model and the
+    force limits ``(6 + n,)`` (N, N m; ``inf`` for the joints)."""
+
+    speed: float
+    heading: float
+    gauss_markov: Array
+    nominal: UVMSParams
+    tau_max: Array
+
+
+@dataclass(frozen=True)
+class UVMSDisturbance:
+    """Ranges of the per-episode draws of a disturbed UVMS scenario (module docstring).
+
+    Attributes:
+        current_speed: ``(low, high)`` of the mean current speed (m/s), ``0 <= low <= high``.
+        current_heading: half-width of the heading around north (deg, in ``[0, 180]``).
+        current_amplitude: amplitude ``a`` of the [B 98] sinusoid along the heading (m/s).
+        current_omega: its angular frequency (rad/s).
+        gauss_markov_sigma: stationary standard deviation of the Gauss-Markov part (m/s, NED).
+        gauss_markov_time_constant: its correlation time (s).
+        gauss_markov_knot_dt: spacing of its exact samples (s); linear in between.
+        nominal_mismatch: ``m`` in ``[0, 1)``: the controller's nominal model per group x ``U[1 - m, 1 + m]``.
+        thruster_limit: nominal per-axis limit of the vehicle ``(X, Y, Z, K, M, N)`` (N, N m).
+        thruster_limit_spread: ``w`` in ``[0, 1)``: each episode's limit is ``thruster_limit * U[1 - w, 1]``.
+        sensor_noise: multiplier of :data:`SENSOR_STD` (0: exact measurements).
+    """
+
+    current_speed: tuple[float, float] = (0.15, 0.45)
+    current_heading: float = 45.0
+    current_amplitude: float = 0.03
+    current_omega: float = 0.5
+    gauss_markov_sigma: tuple[float, float, float] = (0.03, 0.03, 0.01)
+    gauss_markov_time_constant: float = 20.0
+    gauss_markov_knot_dt: float = 0.25
+    nominal_mismatch: float = 0.2
+    thruster_limit: tuple[float, float, float, float, float, float] = (40.0, 40.0, 40.0, 15.0, 15.0, 15.0)
+    thruster_limit_spread: float = 0.25
+    sensor_noise: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "current_speed", tuple(self.current_speed))
+        object.__setattr__(self, "gauss_markov_sigma", tuple(self.gauss_markov_sigma))
+        object.__setattr__(self, "thruster_limit", tuple(self.thruster_limit))
+        check_field_types(self)
+        o = "UVMSDisturbance"
+        lo, hi = self.current_speed
+        if not 0 <= lo <= hi:
+            raise ValueError(f"{o}.current_speed: expected 0 <= low <= high, got {self.current_speed}")
+        if not 0 <= self.current_heading <= 180:
+            raise ValueError(f"{o}.current_heading: expected a half-width in [0, 180] deg, got {self.current_heading}")
+        for name in ("current_amplitude", "current_omega", "sensor_noise"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{o}.{name}: must be >= 0, got {getattr(self, name)}")
+        if min(self.gauss_markov_sigma) < 0:
+            raise ValueError(f"{o}.gauss_markov_sigma: must be >= 0, got {self.gauss_markov_sigma}")
+        for name in ("gauss_markov_time_constant", "gauss_markov_knot_dt"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{o}.{name}: must be positive, got {getattr(self, name)}")
+        for name in ("nominal_mismatch", "thruster_limit_spread"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"{o}.{name}: must be in [0, 1), got {getattr(self, name)}")
+        if min(self.thruster_limit) <= 0:
+            raise ValueError(f"{o}.thruster_limit: expected six positive limits, got {self.thruster_limit}")
+
+    @classmethod
+    def coerce(cls, value: Any) -> UVMSDisturbance | None:
+        """``None``, a :class:`UVMSDisturbance` or a mapping of its fields (unknown keys refused)."""
+        if value is None or isinstance(value, cls):
+            return value
+        if isinstance(value, dict):
+            reject_unknown("UVMSDisturbance", value, cls.__dataclass_fields__, what="fields")
+            return cls(**value)
+        raise ValueError(f"UVMSDisturbance: expected a mapping of its fields or None, got {value!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    # ------------------------------------------------------------------ draws
+    def knots(self, duration: float) -> int:
+        """Number of Gauss-Markov knots covering ``[0, duration]`` plus one RK4 stage."""
+        return math.ceil(duration / self.gauss_markov_knot_dt) + 2
+
+    def draw(self, rng: np.random.Generator, params: UVMSParams, duration: float) -> EpisodeDraw:
+        """The draws of one episode, in the documented order, from ``rng``."""
+        speed = float(rng.uniform(*self.current_speed))
+        heading = float(np.deg2rad(rng.uniform(-self.current_heading, self.current_heading)))
+        child = np.random.default_rng(int(rng.integers(2**63)))
+        a = math.exp(-self.gauss_markov_knot_dt / self.gauss_markov_time_constant)
+        sigma = np.asarray(self.gauss_markov_sigma)
+        noise = child.standard_normal((self.knots(duration), 3))
+        gm = np.empty_like(noise)
+        gm[0] = sigma * noise[0]  # stationary start
+        for k in range(1, gm.shape[0]):  # exact discretisation of dv = -v / T dt + noise
+            gm[k] = a * gm[k - 1] + sigma * math.sqrt(1.0 - a * a) * noise[k]
+        nominal = params.perturbed(rng, self.nominal_mismatch) if self.nominal_mismatch > 0 else params
+        limit = np.asarray(self.thruster_limit) * rng.uniform(1.0 - self.thruster_limit_spread, 1.0, size=6)
+        tau_max = np.concatenate((limit, np.full(params.n_dof - 6, np.inf)))
+        return EpisodeDraw(speed, heading, gm, nominal, tau_max)
+
+    def measurement_noise(self, params: UVMSParams, states: Array, rngs: list[np.random.Generator | None]) -> Array:
+        """``states (B, 13 + 2 n)`` as measured: Gaussian noise (:data:`SENSOR_STD` x ``sensor_noise``)
+        drawn from ``rngs[b]`` for every environment whose generator is not ``None`` (the others
+        are returned exact). The attitude is rotated by ``exp(delta / 2)``, ``delta ~ N(0, s^2 I)``."""
+        x = np.array(states, dtype=float)
+        if self.sensor_noise == 0:
+            return x
+        s = {k: v * self.sensor_noise for k, v in SENSOR_STD.items()}
+        view = UVMSState.of(params, x)
+        n = params.n_links
+        for b, rng in enumerate(rngs):
+            if rng is None:
+                continue
+            z = rng.standard_normal(12 + 2 * n)
+            view.position[b] += s["position"] * z[:3]
+            half = 0.5 * s["attitude"] * z[3:6]
+            dq = np.concatenate(([1.0], half))
+            view.quaternion[b] = quat_normalize(quat_multiply(view.quaternion[b], dq))
+            view.linear_velocity[b] += s["linear_velocity"] * z[6:9]
+            view.angular_velocity[b] += s["angular_velocity"] * z[9:12]
+            view.q[b] += s["q"] * z[12 : 12 + n]
+            view.q_dot[b] += s["q_dot"] * z[12 + n :]
+        return x
+
+    def describe(self) -> list[str]:
+        """What is drawn, in words (``shoal-eval --list``)."""
+        lo, hi = self.current_speed
+        out = [f"current: speed U[{lo:g}, {hi:g}] m/s, heading within +/- {self.current_heading:g} deg of north, "
+               f"+ {self.current_amplitude:g} sin({self.current_omega:g} t) m/s [B 98] + Gauss-Markov "
+               f"(sigma {list(self.gauss_markov_sigma)} m/s, T {self.gauss_markov_time_constant:g} s)"]  # fmt: skip
+        if self.nominal_mismatch > 0:
+            m = self.nominal_mismatch
+            out.append(f"controller's nominal model: each parameter group x U[{1 - m:g}, {1 + m:g}] (not the plant)")
+        w = self.thruster_limit_spread
+        out.append(f"vehicle force limits {list(self.thruster_limit)} N / N m x U[{1 - w:g}, 1] per axis")
+        if self.sensor_noise > 0:
+            out.append(f"measurement noise x {self.sensor_noise:g} on the RL observation (per step)")
+        return out
+
+
+class EpisodeCurrent(Current):
+    """The current of ``B`` environments, one drawn episode each (module docstring).
+
+    ``current(t)`` takes a float (all environments at ``t``) or per-environment times ``(B,)``
+    / ``(B, 1)`` (s since each environment's reset) and returns ``(v_c, v_c_dot)`` ``(B, 3)``
+    (NED, m/s, m/s^2). Rows are set by :meth:`set_envs`; before that every row is still water.
+    """
+
+    def __init__(self, spec: UVMSDisturbance, n_envs: int, duration: float) -> None:
+        self.spec = spec
+        self.n_envs = int(n_envs)
+        self.duration = float(duration)
+        self.mean = np.zeros((self.n_envs, 1))
+        self.direction = np.zeros((self.n_envs, 3))
+        self.gauss_markov = np.zeros((self.n_envs, spec.knots(duration), 3))
+
+    def set_envs(self, env_ids: Any, draws: list[EpisodeDraw]) -> None:
+        """Give the environments ``env_ids`` the currents of ``draws`` (in order)."""
+        for b, d in zip(np.atleast_1d(np.asarray(env_ids, dtype=int)), draws, strict=True):
+            self.mean[b, 0] = d.speed
+            self.direction[b] = (math.cos(d.heading), math.sin(d.heading), 0.0)
+            self.gauss_markov[b] = d.gauss_markov
+
+    def __call__(self, t: Any) -> tuple[Array, Array]:
+        t = np.asarray(t, dtype=float)
+        t = np.full(self.n_envs, float(t)) if t.ndim == 0 else t.reshape(self.n_envs)
+        sp = self.spec
+        arg = sp.current_omega * t[:, None]
+        v = (self.mean + sp.current_amplitude * np.sin(arg)) * self.direction
+        vd = sp.current_amplitude * sp.current_omega * np.cos(arg) * self.direction
+        h = sp.gauss_markov_knot_dt
+        last = self.gauss_markov.shape[1] - 1
+        u = np.clip(t / h, 0.0, float(last))
+        k = np.minimum(np.floor(u).astype(int), last - 1)
+        frac = (u - k)[:, None]
+        rows = np.arange(self.n_envs)
+        g0, g1 = self.gauss_markov[rows, k], self.gauss_markov[rows, k + 1]
+        slope = np.where((t < last * h)[:, None], (g1 - g0) / h, 0.0)
+        return v + g0 + frac * (g1 - g0), vd + slope
