@@ -3,6 +3,7 @@
 Examples::
 
     shoal-train --env union-boundary --algo ppo --residual --timesteps 2000000 --out runs/res-ppo
+    shoal-train --env uvms --residual --out runs/uvms-residual   # residual PPO on the vehicle-manipulator
     shoal-train --config train/configs/sac_union-boundary.yaml --set hyperparams.learning_rate=1e-4
     shoal-train --resume runs/res-ppo                      # continue from the last checkpoint
     shoal-train --resume runs/res-ppo --timesteps 4000000  # ... to a larger step budget
@@ -53,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep", metavar="FILE.yaml", help="sweep file for --backend ray (see shoal.train.sweep)")
     p.add_argument("--address", help="Ray cluster address for rllib / ray (default: a local Ray for the run)")
     p.add_argument("--num-cpus", type=int, help="CPUs of the local Ray started for rllib / ray")
-    p.add_argument("--env", choices=ENVS, help="environment (default union-boundary)")
+    p.add_argument("--env", choices=ENVS, help="environment: union-boundary (multi-AUV, the default) or uvms "
+                   "(vehicle-manipulator; shipped configs ppo_uvms-residual, ppo_uvms)")  # fmt: skip
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default ppo)")
     p.add_argument("--residual", action="store_true", help="learn a correction on top of the adaptive law")
     p.add_argument("--config", help="YAML file or shipped config name (default: ALGO_ENV[-residual])")
@@ -81,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _cli_overrides(args: argparse.Namespace, residual_default: bool | None) -> list[str]:
     cli = [] if residual_default is None else [f"residual={str(residual_default).lower()}"]
     for key, value in (("n_timesteps", args.timesteps), ("n_envs", args.n_envs), ("seed", args.seed),
-                       ("scenario", args.scenario)):  # fmt: skip
+                       ("env", args.env), ("scenario", args.scenario)):  # fmt: skip
         if value is not None:
             cli.append(f"{key}={value}")
     return cli + list(args.set)
@@ -120,7 +122,7 @@ def _new_config(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
                                                                   args.residual))  # fmt: skip
         residual = bool(args.residual or config.get("residual")) if args.config is None or args.residual else None
         config = apply_overrides(config, _cli_overrides(args, residual))
-        prefix = ""
+        prefix = "" if config.get("env", "union-boundary") == "union-boundary" else f"{config['env']}-"
     name = f"{prefix}{config['algo']}{'-residual' if config.get('residual') else ''}-{config.get('seed', 0)}"
     return config, args.out or str(Path("runs") / name)
 

@@ -3,9 +3,12 @@
 A configuration has these top-level keys (all validated, unknown keys rejected)::
 
     algo            ppo | sac | td3
-    env             union-boundary (the batched VecEnv with parameter sharing)
-    scenario        scenario name (shoal.envs.tasks.scenarios), e.g. ismail2012-disturbed
-    residual        learn a correction on top of the analytic controller
+    env             union-boundary (the batched multi-AUV VecEnv with parameter sharing) or
+                    uvms (the batched vehicle-manipulator VecEnv); shoal.envs.training_envs
+    scenario        scenario name of that env: shoal.envs.tasks.scenarios (e.g.
+                    ismail2012-disturbed) or a UVMS scenario (e.g. uvms-robust-disturbed)
+    residual        learn a correction on top of the analytic controller (uvms: the
+                    adaptive-robust law, action_mode residual; else direct forces)
     n_envs          environments B stepped together (B * N policy slots)
     n_timesteps     total agent-steps (SB3 counts one step per slot)
     seed            training seed; env b is seeded seed + b
@@ -37,8 +40,10 @@ from typing import Any
 
 import yaml
 
+from shoal.envs.training_envs import TRAINING_ENVS, training_env
+
 ALGOS = ("ppo", "sac", "td3")
-ENVS = ("union-boundary",)
+ENVS = tuple(TRAINING_ENVS)
 TOP_LEVEL_KEYS = (
     "algo",
     "env",
@@ -200,11 +205,9 @@ def check_section(config: dict[str, Any], section: str, keys: tuple[str, ...]) -
 
 def check_common(config: dict[str, Any]) -> None:
     """The keys the SB3 and RLlib configs share: scenario, residual, seed and eval."""
-    from shoal.envs.tasks.scenarios import get_scenario
-
     if not isinstance(config.get("scenario"), str):
         raise ValueError(f"config.scenario: expected a scenario name, got {config.get('scenario')!r}")
-    get_scenario(config["scenario"])
+    training_env(config.get("env")).check_scenario(config["scenario"])
     if not isinstance(config.get("residual", False), bool):
         raise ValueError(f"config.residual: expected true or false, got {config.get('residual')!r}")
     check_integer("config.seed", config.get("seed", 0), 0, _MAX_SEED)
@@ -249,13 +252,17 @@ def check_hyperparam(key: str, value: Any, default: Any, section: str = "hyperpa
 
 def check_env(config: dict[str, Any]) -> None:
     """Build the config's env once: scenario fields and env options in ``env_kwargs``."""
-    from shoal.envs.vec_env import UnionBoundaryVecEnv
-
     try:
-        UnionBoundaryVecEnv(n_envs=1, scenario=config["scenario"], residual=bool(config.get("residual")),
-                            **config.get("env_kwargs", {})).close()  # fmt: skip
+        make_training_vec_env(config, 1).close()
     except (TypeError, ValueError) as exc:
         raise ValueError(f"config.env_kwargs: {exc}") from None
+
+
+def make_training_vec_env(config: dict[str, Any], n_envs: int, env_kwargs: dict[str, Any] | None = None):
+    """The config's bare VecEnv of ``n_envs`` environments (:data:`~shoal.envs.training_envs.TRAINING_ENVS`);
+    ``env_kwargs`` (default the config's) reach the env."""
+    kwargs = dict(config.get("env_kwargs", {}) if env_kwargs is None else env_kwargs)
+    return training_env(config.get("env")).make(n_envs, config["scenario"], bool(config.get("residual")), kwargs)
 
 
 def validate_run_options(torch_threads: Any = 1, max_seconds: Any = None) -> None:

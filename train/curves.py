@@ -19,14 +19,14 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from shoal.baselines.plots import save_figure
-from shoal.envs.tasks.scenarios import get_scenario
+from shoal.envs.training_envs import training_env
 
 
 def _vehicles_per_episode(run: Path) -> int:
-    """Vehicles of the run's scenario (its ``config.yaml``); 1 when unknown."""
+    """Policy slots (vehicles) of the run's scenario (its ``config.yaml``); 1 when unknown."""
     try:
         config = yaml.safe_load((run / "config.yaml").read_text())
-        return get_scenario(config["scenario"]).n_vehicles
+        return training_env(config.get("env")).slots(config["scenario"])
     except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
         return 1
 

@@ -31,21 +31,15 @@ from shoal.baselines.sb3_files import (
 )
 
 from . import checkpoints, run_state
-from .config import validate_config, validate_run_options
+from .config import make_training_vec_env, validate_config, validate_run_options
 
 
 def make_vec_env(config: dict[str, Any], n_envs: int, seed: int, training: bool = True):
-    """The batched VecEnv (parameter sharing), wrapped in VecNormalize if configured."""
+    """The config's batched VecEnv (:data:`~shoal.envs.training_envs.TRAINING_ENVS`), wrapped in
+    VecNormalize if configured."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from shoal.envs.vec_env import UnionBoundaryVecEnv
-
-    venv = UnionBoundaryVecEnv(
-        n_envs=n_envs,
-        scenario=config["scenario"],
-        residual=bool(config.get("residual")),
-        **config.get("env_kwargs", {}),
-    )
+    venv = make_training_vec_env(config, n_envs)
     venv.seed(seed)
     venv = VecMonitor(venv)
     norm = config.get("normalize", {})
@@ -86,7 +80,7 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
     one printed line per evaluation) and the wall-clock limit."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 
-    from shoal.envs.tasks.scenarios import get_scenario
+    from shoal.envs.training_envs import training_env
 
     freq = int(config["checkpoint_freq"])
 
@@ -120,17 +114,18 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
             return True
 
     ev = config.get("eval", {})
-    # Model selection on the dense reward: its undiscounted episode sum is minus the
-    # integrated region error (plus bonus and penalties). The undiscounted sum of a
-    # potential-based shaping reward is not a selection criterion: its (gamma - 1) sum(Phi)
-    # term grows the longer a policy stays far from the target.
-    eval_config = dict(config, env_kwargs=dict(config.get("env_kwargs", {}), reward="dense"))
+    # Model selection on the env's evaluation reward (multi-AUV: the dense reward, whose
+    # undiscounted episode sum is minus the integrated region error plus bonus and penalties;
+    # the undiscounted sum of a potential-based shaping reward is not a selection criterion:
+    # its (gamma - 1) sum(Phi) term grows the longer a policy stays far from the target).
+    kind = training_env(config.get("env"))
+    eval_config = dict(config, env_kwargs=dict(config.get("env_kwargs", {}), **kind.eval_env_kwargs))
     # One team per evaluation episode, stepped as one batch; every evaluation re-seeds it
     # to the same seeds (eval.seed .. eval.seed + episodes - 1), so successive evaluations
     # compare policies on the same episodes (common random numbers).
     n_episodes, eval_seed = int(ev.get("episodes", 2)), int(ev.get("seed", 1_000_000))
     eval_env = make_vec_env(eval_config, n_envs=n_episodes, seed=eval_seed, training=False)
-    n_vehicles = get_scenario(config["scenario"]).n_vehicles
+    n_vehicles = kind.slots(config["scenario"])
     n_envs = int(config["n_envs"]) * n_vehicles
 
     class SameSeedsEval(EvalCallback):
