@@ -40,6 +40,9 @@ UVMS_METRICS: dict[str, str] = {
     "ee_final_outside": "m, the same at the end",
     "vehicle_fraction_inside": "fraction of recorded steps with the vehicle inside its intersection",
     "ee_fraction_inside": "fraction of recorded steps with the end-effector inside its intersection",
+    "vehicle_fraction_inside_final": "fraction of the recorded steps of the last final_window (30 s) with the "
+    "vehicle inside its intersection (the whole episode if shorter)",
+    "ee_fraction_inside_final": "the same for the end-effector",
     "vehicle_exits": "count of inside -> outside transitions of the vehicle (hysteresis 1 mm)",
     "vehicle_reentries": "count of outside -> inside transitions of the vehicle after an exit",
     "ee_exits": "count of inside -> outside transitions of the end-effector (hysteresis 1 mm)",
@@ -67,6 +70,10 @@ UVMS_METRICS: dict[str, str] = {
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("vehicle_entry_time", "t_in_v[s]", ".2f"),
     ("ee_entry_time", "t_in_ee[s]", ".2f"),
+    ("vehicle_fraction_inside", "v_in", ".3f"),
+    ("vehicle_fraction_inside_final", "v_in_30s", ".3f"),
+    ("vehicle_max_outside", "v_out_max[m]", ".3g"),
+    ("ee_fraction_inside", "ee_in", ".3f"),
     ("vehicle_mean_distance", "d_v_mean[m]", ".3f"),
     ("vehicle_final_distance", "d_v_end[m]", ".3f"),
     ("ee_final_distance", "d_ee_end[m]", ".4f"),
@@ -110,6 +117,7 @@ def uvms_episode_metrics(
     record: Mapping[str, Any],
     q_limits: tuple[Any, Any] = (-2.10, 2.10),
     hysteresis: float = 1e-3,
+    final_window: float = 30.0,
 ) -> dict[str, float]:
     """The :data:`UVMS_METRICS` of one :func:`~shoal.envs.uvms_sim.simulate_uvms` record.
 
@@ -119,7 +127,10 @@ def uvms_episode_metrics(
             ``summary`` with ``energy_vehicle``, ``energy_arm`` and ``diverged``.
         q_limits: ``(q_min, q_max)`` (rad, scalars or per joint) for ``joint_limit_margin``.
         hysteresis: metres outside needed to count an exit (avoids counting boundary chatter).
+        final_window: length (s) of the end of the episode of the ``*_fraction_inside_final`` metrics.
     """
+    if not (math.isfinite(final_window) and final_window > 0):
+        raise ValueError(f"uvms_episode_metrics.final_window: must be positive and finite, got {final_window!r}")
     t = np.asarray(record["t"], dtype=float)
     if t.size == 0:
         raise ValueError("uvms_episode_metrics: empty record")
@@ -135,6 +146,7 @@ def uvms_episode_metrics(
         out[f"{who}_max_outside"] = float(np.max(outside))
         out[f"{who}_final_outside"] = float(outside[-1])
         out[f"{who}_fraction_inside"] = float(np.mean(inside))
+        out[f"{who}_fraction_inside_final"] = float(np.mean(inside[t >= t[-1] - final_window]))
         exits, reentries = _transitions(outside, hysteresis)
         out[f"{who}_exits"] = float(exits)
         out[f"{who}_reentries"] = float(reentries)

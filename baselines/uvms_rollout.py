@@ -16,11 +16,20 @@ the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means 
 * ``uvms-robust-stable``: [B 54] with the stabilising sign (``robust_sign=+1``);
 * ``uvms-robust-current-ff``: a documented variant, not the paper's robust simulation: the
   controller measures the current and puts it in the regressor (the dynamic compensation of
-  [B 96]), the exact coupled regressor, and ``Phi_lower`` = the nominal vehicle parameters.
+  [B 96]), the exact coupled regressor, and ``Phi_lower`` = the nominal vehicle parameters;
+* ``sb3:RUN_DIR`` (a ``shoal-train --env uvms --residual`` run folder) and the shipped trained
+  policies of :data:`~.uvms_policy.UVMS_SHIPPED`: the scenario's law plus the trained residual
+  (:class:`~.uvms_policy.UVMSTrainedPolicy`).
+
+Disturbed scenarios (``uvms-robust-disturbed``): episode ``e`` draws its current, the
+controller's nominal model and the force limits from ``numpy.random.default_rng(seed + e)``
+(:meth:`~shoal.envs.uvms_randomization.UVMSDisturbance.draw`), the draws an env seeded
+``seed + e`` makes, so every policy meets the same episodes.
 """
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,10 +38,11 @@ from typing import Any
 import numpy as np
 
 from shoal.envs.uvms_registry import UVMS_EVAL_SCENARIOS, UVMS_OVERRIDES, build_scenario, scenario_config
-from shoal.envs.uvms_scenarios import UVMSScenario
+from shoal.envs.uvms_scenarios import UVMSScenario, episode_scenario
 from shoal.envs.uvms_sim import simulate_uvms
 
 from .uvms_eval import plot_uvms_episode, uvms_episode_metrics
+from .uvms_policy import UVMSTrainedPolicy, is_trained_policy, resolve_trained_policy, shipped_uvms
 
 __all__ = ["UVMS_POLICIES", "UVMSCase", "evaluate_episode", "format_episode", "listing", "plot_files",
            "resolve", "resolve_policy"]  # fmt: skip
@@ -70,12 +80,17 @@ class UVMSCase:
 
 
 def resolve_policy(name: Any) -> str:
-    """Canonical policy name (``adaptive`` -> ``uvms-adaptive``); ``ValueError`` listing the valid ones."""
+    """Canonical policy name (``adaptive`` -> ``uvms-adaptive``; trained policies as given, their folder
+    checked); ``ValueError`` listing the valid ones."""
+    if is_trained_policy(name):
+        resolve_trained_policy(name)
+        return name
     if not isinstance(name, str):
         raise ValueError(f"UVMS scenarios take a policy name out of {list(UVMS_POLICIES)}, got {name!r}")
     full = name if name in UVMS_POLICIES else f"uvms-{name}"
     if full not in UVMS_POLICIES:
-        raise ValueError(f"unknown UVMS policy {name!r}; known UVMS policies: {list(UVMS_POLICIES)}")
+        known = [*UVMS_POLICIES, *shipped_uvms(), "sb3:RUN_DIR"]
+        raise ValueError(f"unknown UVMS policy {name!r}; known UVMS policies: {known}")
     return full
 
 
@@ -106,18 +121,38 @@ def evaluate_episode(
     case: UVMSCase, policy: str, episode: int, seed: int, record: bool = False
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One episode: ``(entry, rec)``, the ``results.json`` episode entry and the simulation record.
-    The plant is perturbed from ``seed`` when ``model_mismatch > 0``."""
+    The plant is perturbed from ``seed`` when ``model_mismatch > 0``; a disturbed scenario draws
+    the episode from ``seed`` (module docstring)."""
     sc = case.scenario
-    over = {**UVMS_POLICIES[policy][0], **case.controller_overrides}
+    trained = is_trained_policy(policy)
+    over = {**({} if trained else UVMS_POLICIES[policy][0]), **case.controller_overrides}
     mismatch = case.model_mismatch
     plant = None if mismatch == 0 else sc.params.perturbed(np.random.default_rng(seed), mismatch)
+    options: dict[str, Any] = {}
+    run = sc
     t0 = time.perf_counter()
-    rec = simulate_uvms(sc, controller_overrides=over, plant=plant)
+    if sc.disturbance is not None:
+        run = episode_scenario(sc, 1)
+        draw = sc.disturbance.draw(np.random.default_rng(seed), sc.params, run.current.duration)
+        run.current.set_envs([0], [draw])
+        over["tau_max"] = draw.tau_max
+        options["nominal"] = draw.nominal
+    if trained:
+        agent = _trained(policy)
+        agent.start(sc, seed, case.controller_overrides)
+        options["tau_extra"] = agent
+    rec = simulate_uvms(run, controller_overrides=over, plant=plant, **options)
     wall = time.perf_counter() - t0
     m = uvms_episode_metrics(rec, (sc.subtask.q_min, sc.subtask.q_max))
     entry = {"scenario": case.name, "policy": policy, "episode": episode, "seed": seed,
              "diverged": bool(rec["summary"]["diverged"]), "wall_s": round(wall, 3), **m}  # fmt: skip
     return entry, rec
+
+
+@functools.lru_cache(maxsize=4)
+def _trained(name: str) -> UVMSTrainedPolicy:
+    """The loaded trained policy of ``name`` (once per process)."""
+    return UVMSTrainedPolicy(resolve_trained_policy(name), name=name)
 
 
 def plot_files(rec: dict[str, Any], case: UVMSCase, pname: str, out_dir: Path) -> list[str]:
@@ -127,7 +162,8 @@ def plot_files(rec: dict[str, Any], case: UVMSCase, pname: str, out_dir: Path) -
 
 def format_episode(m: dict[str, Any]) -> str:
     """The progress line of one episode."""
-    return (f"d_v_end={m['vehicle_final_distance']:.3f}m d_ee_end={m['ee_final_distance']:.4f}m "
+    return (f"v_in={m['vehicle_fraction_inside']:.3f} v_in_30s={m['vehicle_fraction_inside_final']:.3f} "
+            f"d_v_end={m['vehicle_final_distance']:.3f}m d_ee_end={m['ee_final_distance']:.4f}m "
             f"det_min={m['min_manipulability']:.4f} E_v={m['energy_vehicle']:.4g} "
             f"dV_max={m['lyapunov_max_increase']:.3g}")  # fmt: skip
 
@@ -136,7 +172,12 @@ def listing() -> list[str]:
     """Lines for ``shoal-eval --list``."""
     keys = sorted({k for v in UVMS_OVERRIDES.values() for k in v} | {"model_mismatch"})
     lines = ["uvms scenarios (--set keys: " + ", ".join(keys) + "):"]
-    lines += [f"  {name}: {desc}" for name, (_, _, desc) in UVMS_EVAL_SCENARIOS.items()]
+    for name, (_, _, desc) in UVMS_EVAL_SCENARIOS.items():
+        lines.append(f"  {name}: {desc}")
+        drawn = build_scenario(name)[0].disturbance
+        lines.append("    randomises: " + ("; ".join(drawn.describe()) if drawn else "nothing (deterministic)"))
     lines.append("uvms policies (for uvms-* scenarios; the uvms- prefix is optional):")
     lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_POLICIES.items()]
+    lines += [f"  {name}: shipped residual PPO on the adaptive-robust law" for name in shipped_uvms()]
+    lines.append("  sb3:RUN_DIR: a shoal-train --env uvms --residual run folder (train extra)")
     return lines

@@ -61,7 +61,7 @@ from shoal.controllers.uvms import UVMSSubRegionController
 from .physics import arm
 from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
-from .uvms_scenarios import episode_scenario, make_uvms_scenario
+from .uvms_scenarios import UVMSScenario, episode_scenario, make_uvms_scenario
 from .uvms_world import UVMSWorld
 
 Array = NDArray[np.float64]
@@ -86,7 +86,7 @@ class UVMSCore:
 
     def __init__(
         self,
-        scenario: str = "uvms-sim1",
+        scenario: str | UVMSScenario = "uvms-sim1",
         n_envs: int = 1,
         action_mode: str = "residual",
         duration: float | None = None,
@@ -103,9 +103,14 @@ class UVMSCore:
     ) -> None:
         if action_mode not in ("residual", "force"):
             raise ValueError(f"UVMSSubRegionEnv.action_mode: expected 'residual' or 'force', got {action_mode!r}")
-        if not isinstance(scenario, str):
+        if isinstance(scenario, UVMSScenario):
+            if scenario_options:
+                raise ValueError("UVMSSubRegionEnv.scenario_options: only with a scenario name")
+            self.scenario = scenario
+        elif isinstance(scenario, str):
+            self.scenario = make_uvms_scenario(scenario, **(scenario_options or {}))
+        else:
             raise ValueError(f"UVMSSubRegionEnv.scenario: expected a UVMS scenario name, got {scenario!r}")
-        self.scenario = make_uvms_scenario(scenario, **(scenario_options or {}))
         self.params = self.scenario.params
         n, nd = self.params.n_links, self.params.n_dof
         self.action_mode = action_mode

@@ -96,6 +96,9 @@ def _split_overrides(base: str, overrides: Mapping[str, Any] | None) -> tuple[di
     mismatch = 0.0
     for key, value in (overrides or {}).items():
         if key == "model_mismatch":
+            if base == "uvms-robust-disturbed":
+                raise ValueError("--set model_mismatch: uvms-robust-disturbed draws the controller's nominal model "
+                                 "per episode (--set nominal_mismatch=...); a perturbed plant is not combined with it")
             mismatch = _parse_value(key, value)
             if not 0.0 <= mismatch < 1.0:
                 raise ValueError(f"--set model_mismatch: expected 0 <= value < 1, got {value!r}")

@@ -59,8 +59,11 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         scenario_name: a name of ``UVMS_SCENARIOS`` or a built :class:`UVMSScenario`.
         duration: simulated time (s); default the scenario's (60 s).
         **options: passed to :func:`make_uvms_scenario` (e.g. ``manipulability=False``),
-            except ``controller_overrides`` (dict for :meth:`UVMSScenario.make_controller`)
-            and ``plant`` (a :class:`UVMSParams` to simulate instead of the nominal model).
+            except ``controller_overrides`` (dict for :meth:`UVMSScenario.make_controller`),
+            ``plant`` (a :class:`UVMSParams` to simulate instead of the nominal model),
+            ``nominal`` (the controller's nominal :class:`UVMSParams`, ``UVMSWorld.reset(nominal=[...])``)
+            and ``tau_extra`` (a callable ``tau_extra(world) -> (1, 6 + n) | None`` called before every
+            environment step: the force added to the controller's over that step, e.g. a residual policy's).
 
     Returns:
         dict of arrays over the recording times ``t (T,)``: ``vehicle_position (T, 3)`` (NED),
@@ -78,11 +81,13 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     """
     controller_overrides = options.pop("controller_overrides", {})
     plant = options.pop("plant", None)
+    nominal = options.pop("nominal", None)
+    tau_extra = options.pop("tau_extra", None)
     sc = scenario_name if isinstance(scenario_name, UVMSScenario) else make_uvms_scenario(scenario_name, **options)
     duration = sc.duration if duration is None else float(duration)
     n_env = round(duration / sc.env_dt)
     world = UVMSWorld(sc, 1, plant=plant, controller_overrides=controller_overrides)
-    world.reset()
+    world.reset(nominal=None if nominal is None else [nominal])
     params = world.plant
     rec: dict[str, list] = {k: [] for k in _RECORDED}
     wall = time.perf_counter()
@@ -119,7 +124,7 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     ev = ea = 0.0
     for _ in range(n_env):
         rec["lyapunov"].append(lyapunov())
-        newly = world.step()
+        newly = world.step(None if tau_extra is None else tau_extra(world))
         t0, x0, tau0, d0 = world.step_start
         record(float(t0[0]), x0[0], tau0[0], {k: v[0] for k, v in d0.items()})
         ev, ea = float(world.energy_vehicle[0]), float(world.energy_arm[0])

@@ -1,0 +1,128 @@
+"""Trained SB3 policies on the vehicle-manipulator as evaluation policies (``--policy sb3:RUN_DIR``).
+
+A :class:`UVMSTrainedPolicy` is the UVMS counterpart of :class:`~.sb3_policy.SB3Policy`: a
+``shoal-train --env uvms`` run folder (or a shipped name of :data:`UVMS_SHIPPED`) whose model
+drives one episode of :func:`~shoal.envs.uvms_sim.simulate_uvms` through its ``tau_extra``
+hook, so it is measured by exactly the recording and metrics of the analytic UVMS policies.
+Residual policies only (``residual: true``): the recording is the analytic law's.
+
+It owns a one-environment :class:`~shoal.envs.uvms_core.UVMSCore` (the env it was trained on,
+``env_kwargs`` of its config, on the evaluated scenario, seeded with the episode's seed): the
+core draws the same episode (current, nominal model, force limits) as the rollout's world,
+both worlds receive the same forces, and they stay bit-identical (checked at every step);
+the core provides the observation (with its measurement noise) and the residual scale.
+The core does not end the episode early (``max_vehicle_distance = 1e9`` m, no ``init_noise``):
+the rollout runs the scenario's whole duration. Nothing in a policy folder is unpickled.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shoal.envs.uvms_core import UVMSCore
+from shoal.envs.uvms_scenarios import UVMSScenario
+
+from .sb3_files import find_normalization, load_model, load_vecnormalize
+from .sb3_policy import model_file, read_policy_config, resolve_policy_dir
+
+__all__ = ["UVMS_SHIPPED", "UVMSTrainedPolicy", "is_trained_policy", "resolve_trained_policy"]
+
+#: Trained UVMS policies shipped with the package: name -> folder under ``shoal/baselines/models``
+#: (listed and accepted once the folder holds a model).
+UVMS_SHIPPED = {"uvms-residual-ppo": "uvms_residual_ppo"}
+#: Options of the training env that the evaluation replaces (the episode is the evaluated scenario's).
+_EVAL_FIXED = {"init_noise": 0.0, "max_vehicle_distance": 1e9}
+
+
+def shipped_uvms() -> list[str]:
+    """The shipped UVMS policy names whose folder holds a model in this install."""
+    return [n for n, d in UVMS_SHIPPED.items() if model_file(_shipped_dir(n)) is not None]
+
+
+def _shipped_dir(name: str) -> Path:
+    return Path(str(resources.files("shoal.baselines") / "models" / UVMS_SHIPPED[name]))
+
+
+def is_trained_policy(name: Any) -> bool:
+    """Whether ``name`` names a trained policy (``sb3:PATH`` or a shipped UVMS name)."""
+    return isinstance(name, str) and (name.startswith("sb3:") or name in UVMS_SHIPPED)
+
+
+def resolve_trained_policy(name: str) -> Path:
+    """The folder of a trained UVMS policy; ``ValueError`` naming what is wrong (no folder, no
+    model, not a ``--env uvms`` run, a shipped name without its model in this install)."""
+    if name in UVMS_SHIPPED:
+        folder = _shipped_dir(name)
+        if model_file(folder) is None:
+            raise ValueError(f"policy {name!r}: not shipped with this install yet (no model in {folder}); "
+                             "train one with shoal-train --env uvms --residual and use sb3:RUN_DIR")  # fmt: skip
+    else:
+        folder = resolve_policy_dir(name)
+    config = read_policy_config(folder, name)
+    if config.get("env") != "uvms":
+        raise ValueError(f"policy {name!r}: {folder} was trained on env {config.get('env', 'union-boundary')!r}, "
+                         "not on the UVMS (env: uvms); evaluate it on a multi-AUV scenario")  # fmt: skip
+    if not config.get("residual"):
+        raise ValueError(f"policy {name!r}: a direct-force UVMS policy (residual: false); the UVMS evaluation "
+                         "records the analytic law it corrects, so it evaluates residual policies only")  # fmt: skip
+    return folder
+
+
+class UVMSTrainedPolicy:
+    """A trained UVMS policy driving one :func:`~shoal.envs.uvms_sim.simulate_uvms` episode.
+
+    Args:
+        folder: a ``shoal-train --env uvms`` run folder (``config.yaml``, a model, its statistics).
+        deterministic: the policy's mean action (default) or samples.
+    """
+
+    def __init__(self, folder: str | Path, name: str = "sb3", deterministic: bool = True) -> None:
+        self.folder = Path(folder)
+        self.name = name
+        self.config = read_policy_config(self.folder, name)
+        self.deterministic = deterministic
+        # the spaces come from the config's env, never from the files
+        from shoal.envs.uvms_vec_env import UVMSVecEnv
+
+        venv = UVMSVecEnv(n_envs=1, scenario=self.config["scenario"], action_mode="residual", **self._core_kwargs())
+        model = model_file(self.folder)
+        if model is None:
+            raise ValueError(f"policy {name!r}: no model file in {self.folder}")
+        self.model = load_model(self.config["algo"], model, env=venv, config=self.config)
+        norm = find_normalization(model)
+        self.obs_normalizer = None if norm is None else load_vecnormalize(norm, venv)
+        self.core: UVMSCore | None = None
+
+    def _core_kwargs(self) -> dict[str, Any]:
+        kwargs = dict(self.config.get("env_kwargs", {}))
+        for key in ("scenario_options", "duration", "controller_overrides"):  # the evaluated scenario's
+            kwargs.pop(key, None)
+        return kwargs
+
+    def start(self, scenario: UVMSScenario, seed: int, controller_overrides: dict[str, Any] | None = None) -> None:
+        """Begin an episode of ``scenario`` seeded ``seed`` (the rollout's world draws from the same seed)
+        with the rollout's ``controller_overrides`` (the law the residual corrects)."""
+        self.core = UVMSCore(scenario, 1, "residual", duration=scenario.duration,
+                             controller_overrides=controller_overrides or None,
+                             **{**self._core_kwargs(), **_EVAL_FIXED})  # fmt: skip
+        self._obs = self.core.reset_all([np.random.default_rng(seed)])[0]
+
+    def __call__(self, world: Any) -> np.ndarray:
+        """The force ``(1, 6 + n)`` added to ``world``'s controller over its next step (the ``tau_extra``
+        hook of :func:`~shoal.envs.uvms_sim.simulate_uvms`); steps the policy's own core alike."""
+        core = self.core
+        if core is None:
+            raise RuntimeError(f"{self.name}: call start(scenario, seed) first")
+        if not np.array_equal(core.world.state, world.state):
+            raise RuntimeError(f"{self.name}: its environment diverged from the rollout's world")
+        obs = self._obs
+        if self.obs_normalizer is not None:
+            obs = self.obs_normalizer.normalize_obs(obs)
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        a = np.clip(np.asarray(action, dtype=float).reshape(1, -1), -1.0, 1.0)
+        self._obs = core.step(a)["obs"]
+        return core.residual_scale * a
