@@ -52,11 +52,16 @@ def check_policy(policy: Any) -> None:
 
         resolve_checkpoint(policy)
     elif isinstance(policy, str) and policy not in POLICIES:
-        from .sb3_policy import SHIPPED, resolve_policy_dir
+        from .sb3_policy import SHIPPED, read_policy_config, resolve_policy_dir
 
-        if resolve_policy_dir(policy) is None:
+        folder = resolve_policy_dir(policy)
+        if folder is None:
             known = [*POLICIES, *SHIPPED, "sb3:RUN_DIR", "rllib:CHECKPOINT"]
             raise ValueError(f"unknown policy {policy!r}; known policies: {known}")
+        env = read_policy_config(folder, policy).get("env", "union-boundary")
+        if env != "union-boundary":
+            raise ValueError(f"policy {policy!r}: trained on env {env!r}, not on the multi-AUV union-boundary env; "
+                             "evaluate it on a scenario of its system (e.g. uvms-robust-disturbed)")  # fmt: skip
 
 
 def policy_fingerprint(policy: Any) -> str | None:

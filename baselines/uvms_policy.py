@@ -27,7 +27,7 @@ from shoal.envs.uvms_core import UVMSCore
 from shoal.envs.uvms_scenarios import UVMSScenario
 
 from .sb3_files import find_normalization, load_model, load_vecnormalize
-from .sb3_policy import model_file, read_policy_config, resolve_policy_dir
+from .sb3_policy import SHIPPED, model_file, read_policy_config, resolve_policy_dir
 
 __all__ = ["UVMS_SHIPPED", "UVMSTrainedPolicy", "is_trained_policy", "resolve_trained_policy"]
 
@@ -48,8 +48,9 @@ def _shipped_dir(name: str) -> Path:
 
 
 def is_trained_policy(name: Any) -> bool:
-    """Whether ``name`` names a trained policy (``sb3:PATH`` or a shipped UVMS name)."""
-    return isinstance(name, str) and (name.startswith("sb3:") or name in UVMS_SHIPPED)
+    """Whether ``name`` names a trained SB3 policy (``sb3:PATH`` or a shipped name; the multi-AUV ones are
+    refused by :func:`resolve_trained_policy` with their env named)."""
+    return isinstance(name, str) and (name.startswith("sb3:") or name in UVMS_SHIPPED or name in SHIPPED)
 
 
 def resolve_trained_policy(name: str) -> Path:
