@@ -15,7 +15,10 @@ env, the SB3 ``VecEnv`` or ``shoal-eval``):
    changes neither the other draws nor the first knots);
 3. the controller's nominal model ``UVMSParams.perturbed(rng, nominal_mismatch)``: the
    vehicle's mass (with its volume), inertia, added mass and damping, the links' mass and
-   damping, each group scaled by ``U[1 - m, 1 + m]`` (the *plant* stays the scenario's model);
+   damping, each group scaled by ``U[1 - m, 1 + m]`` (the *plant* stays the scenario's model).
+   It is the controller's ``Phi_hat(0)`` (``UVMSWorld.reset(nominal=...)``); under the printed
+   robust law (``Phi_lower = 0``) only the arm's part matters: the vehicle block is the
+   estimate of [B 54], which does not start from the nominal model;
 4. the vehicle's thruster limits: per axis ``thruster_limit * U[1 - thruster_limit_spread, 1]``
    (N for X, Y, Z; N m for K, M, N); the joints are not limited.
 
