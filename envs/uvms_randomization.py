@@ -240,18 +240,28 @@ class EpisodeCurrent(Current):
             self.gauss_markov[b] = d.gauss_markov
 
     def __call__(self, t: Any) -> tuple[Array, Array]:
+        """``(v_c, v_c_dot)`` at ``t``: a float or ``(B,)`` / ``(B, 1)`` gives ``(B, 3)``; ``(B, k)``
+        (e.g. every RK4 stage time of a step in one call) gives ``(B, k, 3)``."""
         t = np.asarray(t, dtype=float)
-        t = np.full(self.n_envs, float(t)) if t.ndim == 0 else t.reshape(self.n_envs)
+        if t.ndim == 0:
+            t = np.full(self.n_envs, float(t))
+        if t.shape[0] != self.n_envs or t.ndim > 2:
+            raise ValueError(f"EpisodeCurrent: expected a float or times (B,), (B, k) with B = {self.n_envs}, "
+                             f"got shape {t.shape}")  # fmt: skip
+        many = t.ndim == 2 and t.shape[1] != 1
+        tt = t.reshape(self.n_envs, -1)  # (B, k)
         sp = self.spec
-        arg = sp.current_omega * t[:, None]
-        v = (self.mean + sp.current_amplitude * np.sin(arg)) * self.direction
-        vd = sp.current_amplitude * sp.current_omega * np.cos(arg) * self.direction
+        arg = (sp.current_omega * tt)[..., None]  # (B, k, 1)
+        direction = self.direction[:, None, :]
+        v = (self.mean[:, None, :] + sp.current_amplitude * np.sin(arg)) * direction
+        vd = sp.current_amplitude * sp.current_omega * np.cos(arg) * direction
         h = sp.gauss_markov_knot_dt
         last = self.gauss_markov.shape[1] - 1
-        u = np.clip(t / h, 0.0, float(last))
+        u = np.clip(tt / h, 0.0, float(last))
         k = np.minimum(np.floor(u).astype(int), last - 1)
-        frac = (u - k)[:, None]
-        rows = np.arange(self.n_envs)
+        frac = (u - k)[..., None]
+        rows = np.arange(self.n_envs)[:, None]
         g0, g1 = self.gauss_markov[rows, k], self.gauss_markov[rows, k + 1]
-        slope = np.where((t < last * h)[:, None], (g1 - g0) / h, 0.0)
-        return v + g0 + frac * (g1 - g0), vd + slope
+        slope = np.where((tt < last * h)[..., None], (g1 - g0) / h, 0.0)
+        v, vd = v + g0 + frac * (g1 - g0), vd + slope
+        return (v, vd) if many else (v[:, 0], vd[:, 0])

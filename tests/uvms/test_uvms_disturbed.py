@@ -83,6 +83,14 @@ def test_current_rate_is_the_derivative_of_the_current():
     fd = (cur(t + h)[0] - cur(t - h)[0]) / (2 * h)
     np.testing.assert_allclose(cur(t)[1], fd, atol=1e-6)
     assert cur(0.0)[0].shape == (3, 3)  # a float time: every environment at t
+    stages = np.stack([t, t + 0.00025, t + 0.0005], axis=1)  # every stage of a step in one call
+    many = cur(stages)
+    assert many[0].shape == (3, 3, 3)
+    for j in range(3):
+        np.testing.assert_array_equal(many[0][:, j], cur(stages[:, j])[0])
+        np.testing.assert_array_equal(many[1][:, j], cur(stages[:, j])[1])
+    with pytest.raises(ValueError, match="EpisodeCurrent"):
+        cur(np.zeros(2))
     np.testing.assert_array_equal(cur(0.0)[0], cur(np.zeros(3))[0])
     # the mean part points along the drawn heading
     spec = replace(SPEC, gauss_markov_sigma=(0.0, 0.0, 0.0), current_amplitude=0.0)
