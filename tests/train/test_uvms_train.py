@@ -14,6 +14,7 @@ from shoal.envs.uvms_registry import build_scenario
 from shoal.envs.uvms_vec_env import UVMSVecEnv
 from shoal.train.cli import main, make_vec_env
 from shoal.train.config import apply_overrides, load_config
+from shoal.train.curves import learning_curve
 
 TINY = [
     "n_envs=2",
@@ -64,6 +65,8 @@ def test_tiny_run_writes_the_run_folder(run):
         assert np.all(log["ep_lengths"] == 5)  # 0.25 s of 0.05 s steps
     state = json.loads((run / "checkpoints" / "state.json").read_text())
     assert state["num_timesteps"] >= 32
+    curve = learning_curve(run)  # one slot per UVMS environment
+    assert curve["n_episodes"].tolist() == [2, 2] and np.all(curve["low"] <= curve["mean"])
 
 
 def test_resume_continues_and_refuses_changes(run, tmp_path):
