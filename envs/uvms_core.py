@@ -37,11 +37,13 @@ Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of th
     termination = -termination_penalty          when the episode terminates, else 0
 
 Disturbed scenarios (``uvms-robust-disturbed``, a scenario with a ``disturbance``,
-:mod:`.uvms_randomization`): every reset draws each environment's current, the controller's
-nominal model and the law's force limits from that environment's generator (before the
-``init_noise``), and the observation is computed from the state with measurement noise drawn
-per step from the same generator (``P_v``, ``P_m``, the reward and the episode ends use the true
-state). ``controller_overrides`` (residual mode) replace arguments of the scenario's controller.
+:mod:`.uvms_randomization`): every reset draws each environment's current and the controller's
+nominal model from that environment's generator (before the ``init_noise``); the law's force
+limits are the scenario's ``thruster_limit`` (one for the batch, for now); the observation is
+computed from the state with measurement noise drawn per step from the same generator
+(``P_v``, ``P_m``, the reward and the episode ends use the true state). In ``"force"`` mode
+(no law) the limits do not apply: ``force_scale`` bounds the action. ``controller_overrides``
+(residual mode) replace arguments of the scenario's controller.
 
 Termination: the plant diverged (non-finite state; the state is held at the last finite
 one) or the vehicle is more than ``max_vehicle_distance`` (2 m) from its reference.
@@ -141,8 +143,8 @@ class UVMSCore:
         overrides = dict(controller_overrides or {})
         if controller is None and overrides:
             raise ValueError("UVMSSubRegionEnv.controller_overrides: only with action_mode='residual'")
-        if controller is not None and self.disturbance is not None:
-            overrides["tau_max"] = np.full((self.n_envs, nd), np.inf)  # rows drawn at every reset
+        if controller is not None and self.disturbance is not None:  # one limit per batch (uvms_randomization)
+            overrides["tau_max"] = np.concatenate((self.disturbance.thruster_limit, np.full(nd - 6, np.inf)))
         self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller,
                                controller_overrides=overrides or None)  # fmt: skip
         self._rngs: list[np.random.Generator | None] = [None] * self.n_envs
@@ -170,8 +172,8 @@ class UVMSCore:
         return x
 
     def _draw(self, env_ids: Array, rngs: list[np.random.Generator]) -> bool:
-        """Draw the episodes of ``env_ids`` (disturbed scenarios): their currents, force limits and
-        nominal models; ``False`` (nothing drawn) for a scenario without disturbance."""
+        """Draw the episodes of ``env_ids`` (disturbed scenarios): their currents and nominal models (the
+        force limits are the batch's); ``False`` (nothing drawn) for a scenario without disturbance."""
         if self.disturbance is None:
             return False
         current = self.scenario.current
@@ -179,8 +181,6 @@ class UVMSCore:
         current.set_envs(env_ids, draws)
         for b, d in zip(env_ids, draws, strict=True):
             self._nominals[b] = d.nominal
-            if self.world.controller is not None:
-                self.world.controller.tau_max[b] = d.tau_max
         return True
 
     def reset_all(self, rngs: list[np.random.Generator]) -> tuple[np.ndarray, int]:

@@ -20,7 +20,11 @@ env, the SB3 ``VecEnv`` or ``shoal-eval``):
    robust law (``Phi_lower = 0``) only the arm's part matters: the vehicle block is the
    estimate of [B 54], which does not start from the nominal model;
 4. the vehicle's thruster limits: per axis ``thruster_limit * U[1 - thruster_limit_spread, 1]``
-   (N for X, Y, Z; N m for K, M, N); the joints are not limited.
+   (N for X, Y, Z; N m for K, M, N); the joints are not limited. The compiled law of
+   :class:`~shoal.envs.uvms_world.UVMSWorld` takes one limit for the whole batch, so for now
+   ``thruster_limit_spread`` must be 0 (refused otherwise, naming the missing per-environment
+   limit) and every episode has the nominal ``thruster_limit``; the uniform numbers are drawn
+   all the same, so a spread changes no other draw once the loop takes per-environment limits.
 
 The current of an episode is ``v_c(t) = (U + a sin(omega t)) [cos psi, sin psi, 0] + v_gm(t)``
 (NED, m/s): the sinusoid of [B 98] (``a = 0.03`` m/s, ``omega = 0.5`` rad/s, phase 0) along the
@@ -28,8 +32,8 @@ drawn heading (:class:`EpisodeCurrent`, a function of each environment's time, s
 and restarted environments sample it like any other current). With the printed values
 (``U = 0.3``, ``psi = 0``, no Gauss-Markov part) it is the current of ``uvms-robust``.
 
-Thruster limits [choice]: they saturate the analytic law's force (the controller's ``tau_max``,
-one row per environment); an RL residual adds at most its ``residual_scale`` on top, so the
+Thruster limits [choice]: they saturate the analytic law's force (the controller's ``tau_max``);
+an RL residual adds at most its ``residual_scale`` on top, so the
 vehicle's total force stays within ``tau_max + residual_scale`` per axis. (A saturation of the
 sum belongs to the simulation loop, :class:`~shoal.envs.uvms_world.UVMSWorld`.)
 
@@ -100,7 +104,8 @@ class UVMSDisturbance:
         gauss_markov_knot_dt: spacing of its exact samples (s); linear in between.
         nominal_mismatch: ``m`` in ``[0, 1)``: the controller's nominal model per group x ``U[1 - m, 1 + m]``.
         thruster_limit: nominal per-axis limit of the vehicle ``(X, Y, Z, K, M, N)`` (N, N m).
-        thruster_limit_spread: ``w`` in ``[0, 1)``: each episode's limit is ``thruster_limit * U[1 - w, 1]``.
+        thruster_limit_spread: ``w``: each episode's limit is ``thruster_limit * U[1 - w, 1]``; only 0 for now
+            (the simulation loop takes one limit per batch).
         sensor_noise: multiplier of :data:`SENSOR_STD` (0: exact measurements).
     """
 
@@ -113,7 +118,7 @@ class UVMSDisturbance:
     gauss_markov_knot_dt: float = 0.25
     nominal_mismatch: float = 0.2
     thruster_limit: tuple[float, float, float, float, float, float] = (40.0, 40.0, 40.0, 15.0, 15.0, 15.0)
-    thruster_limit_spread: float = 0.25
+    thruster_limit_spread: float = 0.0
     sensor_noise: float = 1.0
 
     def __post_init__(self) -> None:
@@ -138,6 +143,10 @@ class UVMSDisturbance:
         for name in ("nominal_mismatch", "thruster_limit_spread"):
             if not 0 <= getattr(self, name) < 1:
                 raise ValueError(f"{o}.{name}: must be in [0, 1), got {getattr(self, name)}")
+        if self.thruster_limit_spread != 0:
+            raise ValueError(f"{o}.thruster_limit_spread: per-episode force limits need one limit per environment "
+                             "in UVMSWorld's compiled law, which takes one per batch; only 0 is accepted for now, "
+                             f"got {self.thruster_limit_spread}")  # fmt: skip
         if min(self.thruster_limit) <= 0:
             raise ValueError(f"{o}.thruster_limit: expected six positive limits, got {self.thruster_limit}")
 
@@ -210,7 +219,8 @@ class UVMSDisturbance:
             m = self.nominal_mismatch
             out.append(f"controller's nominal model: each parameter group x U[{1 - m:g}, {1 + m:g}] (not the plant)")
         w = self.thruster_limit_spread
-        out.append(f"vehicle force limits {list(self.thruster_limit)} N / N m x U[{1 - w:g}, 1] per axis")
+        spread = f" x U[{1 - w:g}, 1] per axis" if w else " (the same every episode)"
+        out.append(f"vehicle force limits {list(self.thruster_limit)} N / N m{spread}")
         if self.sensor_noise > 0:
             out.append(f"measurement noise x {self.sensor_noise:g} on the RL observation (per step)")
         return out
@@ -240,16 +250,19 @@ class EpisodeCurrent(Current):
             self.gauss_markov[b] = d.gauss_markov
 
     def __call__(self, t: Any) -> tuple[Array, Array]:
-        """``(v_c, v_c_dot)`` at ``t``: a float or ``(B,)`` / ``(B, 1)`` gives ``(B, 3)``; ``(B, k)``
-        (e.g. every RK4 stage time of a step in one call) gives ``(B, k, 3)``."""
+        """``(v_c, v_c_dot)`` at ``t``: a float (every environment at ``t``), ``(B,)`` / ``(B, 1)``
+        (one time per environment) give ``(B, 3)``; ``(B k,)`` / ``(B k, 1)`` times in environment-major
+        order (``k`` per environment, as :class:`~shoal.envs.uvms_world.UVMSWorld` samples a step's
+        periods) give ``(B k, 3)``; ``(B, k)`` gives ``(B, k, 3)``."""
         t = np.asarray(t, dtype=float)
         if t.ndim == 0:
             t = np.full(self.n_envs, float(t))
-        if t.shape[0] != self.n_envs or t.ndim > 2:
-            raise ValueError(f"EpisodeCurrent: expected a float or times (B,), (B, k) with B = {self.n_envs}, "
-                             f"got shape {t.shape}")  # fmt: skip
-        many = t.ndim == 2 and t.shape[1] != 1
-        tt = t.reshape(self.n_envs, -1)  # (B, k)
+        column = t.ndim == 1 or (t.ndim == 2 and t.shape[1] == 1)
+        if not (column or t.ndim == 2) or t.shape[0] % self.n_envs or (not column and t.shape[0] != self.n_envs):
+            raise ValueError(f"EpisodeCurrent: expected a float, times (B k,) / (B k, 1) or (B, k) with B = "
+                             f"{self.n_envs}, got shape {t.shape}")  # fmt: skip
+        many = not column
+        tt = t.reshape(self.n_envs, -1)  # (B, k), environment-major
         sp = self.spec
         arg = (sp.current_omega * tt)[..., None]  # (B, k, 1)
         direction = self.direction[:, None, :]
@@ -264,4 +277,4 @@ class EpisodeCurrent(Current):
         g0, g1 = self.gauss_markov[rows, k], self.gauss_markov[rows, k + 1]
         slope = np.where((tt < last * h)[..., None], (g1 - g0) / h, 0.0)
         v, vd = v + g0 + frac * (g1 - g0), vd + slope
-        return (v, vd) if many else (v[:, 0], vd[:, 0])
+        return (v, vd) if many else (v.reshape(-1, 3), vd.reshape(-1, 3))

@@ -36,8 +36,7 @@ def test_draws_are_seeded_and_inside_their_ranges():
     assert 0.15 <= speed.min() < 0.2 and 0.4 < speed.max() <= 0.45
     assert -45 <= heading.min() < -35 and 35 < heading.max() <= 45
     limits = np.array([d.tau_max for d in draws])
-    ratio = limits[:, :6] / np.array(SPEC.thruster_limit)
-    assert ratio.min() >= 0.75 and ratio.max() <= 1.0 and ratio.min() < 0.77
+    np.testing.assert_array_equal(limits[:, :6], np.broadcast_to(SPEC.thruster_limit, (200, 6)))  # no spread yet
     assert np.all(np.isinf(limits[:, 6:]))  # joints not limited
     mass = np.array([d.nominal.vehicle.mass for d in draws]) / SC.params.vehicle.mass
     links = np.array([d.nominal.link_mass for d in draws]) / np.asarray(SC.params.link_mass)
@@ -89,8 +88,12 @@ def test_current_rate_is_the_derivative_of_the_current():
     for j in range(3):
         np.testing.assert_array_equal(many[0][:, j], cur(stages[:, j])[0])
         np.testing.assert_array_equal(many[1][:, j], cur(stages[:, j])[1])
+    flat = cur(stages.reshape(-1, 1))  # environment-major (B k, 1), the world's layout
+    np.testing.assert_array_equal(flat[0], many[0].reshape(-1, 3))
     with pytest.raises(ValueError, match="EpisodeCurrent"):
         cur(np.zeros(2))
+    with pytest.raises(ValueError, match="EpisodeCurrent"):
+        cur(np.zeros((2, 4)))
     np.testing.assert_array_equal(cur(0.0)[0], cur(np.zeros(3))[0])
     # the mean part points along the drawn heading
     spec = replace(SPEC, gauss_markov_sigma=(0.0, 0.0, 0.0), current_amplitude=0.0)
@@ -101,7 +104,7 @@ def test_current_rate_is_the_derivative_of_the_current():
     assert math.atan2(v[1], v[0]) == pytest.approx(d.heading) and np.linalg.norm(v) == pytest.approx(d.speed)
 
 
-def test_core_draws_limits_nominal_and_current_per_environment():
+def test_core_draws_nominal_and_current_per_environment():
     core = UVMSCore("uvms-robust-disturbed", 2, duration=0.2)
     rngs = [np.random.default_rng(s) for s in (4, 5)]
     core.reset_all(rngs)
@@ -109,7 +112,7 @@ def test_core_draws_limits_nominal_and_current_per_environment():
     expected = _draws(1, 4, duration=length) + _draws(1, 5, duration=length)
     ctrl = core.world.controller
     for b, d in enumerate(expected):
-        np.testing.assert_array_equal(ctrl.tau_max[b], d.tau_max)
+        np.testing.assert_array_equal(ctrl.tau_max, d.tau_max)  # the batch's limit
         np.testing.assert_array_equal(ctrl.phi_hat[b], theta_from_params(d.nominal, "paper"))
         assert core.scenario.current.mean[b, 0] == d.speed
     # a restart of env 1 draws a new episode for it alone; env 0 keeps its estimate
@@ -120,11 +123,11 @@ def test_core_draws_limits_nominal_and_current_per_environment():
     core.reset_some(np.array([False, True]), [rng])
     np.testing.assert_array_equal(ctrl.phi_hat[0], phi0)
     np.testing.assert_array_equal(ctrl.phi_hat[1], theta_from_params(fresh.nominal, "paper"))
-    np.testing.assert_array_equal(ctrl.tau_max[1], fresh.tau_max)
+    assert core.scenario.current.mean[1, 0] == fresh.speed and core.scenario.current.mean[0, 0] == expected[0].speed
 
 
 def test_force_limits_saturate_the_law():
-    opts = {"disturbance": replace(SPEC, thruster_limit=(1.0, 1.0, 1.0, 0.5, 0.5, 0.5), thruster_limit_spread=0.0)}
+    opts = {"disturbance": replace(SPEC, thruster_limit=(1.0, 1.0, 1.0, 0.5, 0.5, 0.5))}
     core = UVMSCore("uvms-robust-disturbed", 1, duration=0.1, scenario_options=opts)
     core.reset_all([np.random.default_rng(0)])
     core.step(np.zeros((1, 9)))
@@ -192,6 +195,7 @@ def test_gymnasium_checker_on_the_disturbed_env():
         ({"thruster_limit": "[10, 10]"}, "thruster_limit"),
         ({"thruster_limit": "[10, 10, 10, 0, 1, 1]"}, "thruster_limit"),
         ({"gauss_markov_time_constant": "0"}, "gauss_markov_time_constant"),
+        ({"thruster_limit_spread": "0.2"}, "one limit per environment"),
         ({"model_mismatch": "0.1"}, "nominal_mismatch"),
         ({"current_speeds": "0.2"}, "unknown"),
     ],
