@@ -144,6 +144,9 @@ class UVMSCore:
         if controller is None and overrides:
             raise ValueError("UVMSSubRegionEnv.controller_overrides: only with action_mode='residual'")
         if controller is not None and self.disturbance is not None:  # one limit per batch (uvms_randomization)
+            if "tau_max" in overrides:
+                raise ValueError("UVMSSubRegionEnv.controller_overrides: tau_max is the disturbed scenario's "
+                                 "thruster_limit (set that instead)")  # fmt: skip
             overrides["tau_max"] = np.concatenate((self.disturbance.thruster_limit, np.full(nd - 6, np.inf)))
         self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller,
                                controller_overrides=overrides or None)  # fmt: skip

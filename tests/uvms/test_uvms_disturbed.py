@@ -216,3 +216,5 @@ def test_overrides_reach_the_draws_and_the_config():
         UVMSCore(SC, 1, scenario_options={"duration": 1.0})
     with pytest.raises(ValueError, match="controller_overrides"):
         UVMSCore("uvms-robust-disturbed", 1, action_mode="force", controller_overrides={"rho": 1.0})
+    with pytest.raises(ValueError, match="thruster_limit"):
+        UVMSCore("uvms-robust-disturbed", 1, controller_overrides={"tau_max": [1.0] * 9})
