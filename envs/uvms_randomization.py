@@ -192,21 +192,24 @@ class UVMSDisturbance:
         x = np.array(states, dtype=float)
         if self.sensor_noise == 0:
             return x
-        s = {k: v * self.sensor_noise for k, v in SENSOR_STD.items()}
-        view = UVMSState.of(params, x)
         n = params.n_links
-        for b, rng in enumerate(rngs):
-            if rng is None:
-                continue
-            z = rng.standard_normal(12 + 2 * n)
-            view.position[b] += s["position"] * z[:3]
-            half = 0.5 * s["attitude"] * z[3:6]
-            dq = np.concatenate(([1.0], half))
-            view.quaternion[b] = quat_normalize(quat_multiply(view.quaternion[b], dq))
-            view.linear_velocity[b] += s["linear_velocity"] * z[6:9]
-            view.angular_velocity[b] += s["angular_velocity"] * z[9:12]
-            view.q[b] += s["q"] * z[12 : 12 + n]
-            view.q_dot[b] += s["q_dot"] * z[12 + n :]
+        z = np.zeros((x.shape[0], 12 + 2 * n))
+        for b, rng in enumerate(rngs):  # each environment's own generator, in order
+            if rng is not None:
+                z[b] = rng.standard_normal(12 + 2 * n)
+        std = np.array([SENSOR_STD[k] for k in ("position", "attitude", "linear_velocity", "angular_velocity")])
+        std = np.concatenate((np.repeat(std, 3), [SENSOR_STD["q"]] * n, [SENSOR_STD["q_dot"]] * n))
+        z *= self.sensor_noise * std
+        view = UVMSState.of(params, x)
+        view.position[...] += z[:, :3]
+        dq = np.concatenate((np.ones((x.shape[0], 1)), 0.5 * z[:, 3:6]), axis=-1)
+        view.quaternion[...] = quat_normalize(quat_multiply(view.quaternion, dq))
+        view.linear_velocity[...] += z[:, 6:9]
+        view.angular_velocity[...] += z[:, 9:12]
+        view.q[...] += z[:, 12 : 12 + n]
+        view.q_dot[...] += z[:, 12 + n :]
+        exact = np.array([rng is None for rng in rngs])
+        x[exact] = np.asarray(states, dtype=float)[exact]
         return x
 
     def describe(self) -> list[str]:

@@ -218,3 +218,24 @@ def test_overrides_reach_the_draws_and_the_config():
         UVMSCore("uvms-robust-disturbed", 1, action_mode="force", controller_overrides={"rho": 1.0})
     with pytest.raises(ValueError, match="thruster_limit"):
         UVMSCore("uvms-robust-disturbed", 1, controller_overrides={"tau_max": [1.0] * 9})
+
+
+def test_measurement_noise_has_its_standard_deviations_and_spares_unlisted_envs():
+    from shoal.envs.physics.rotations import quat_conjugate, quat_multiply
+    from shoal.envs.physics.uvms_state import UVMSState
+    from shoal.envs.uvms_randomization import SENSOR_STD
+
+    n = 2000
+    x = SC.initial_state((n,))
+    rngs = [np.random.default_rng(k) for k in range(n)]
+    rngs[5] = None
+    y = replace(SPEC, sensor_noise=2.0).measurement_noise(SC.params, x, rngs)
+    np.testing.assert_array_equal(y[5], x[5])
+    keep = np.arange(n) != 5
+    a, b = UVMSState.of(SC.params, x[keep]), UVMSState.of(SC.params, y[keep])
+    for name in ("position", "linear_velocity", "angular_velocity", "q", "q_dot"):
+        spread = np.std(getattr(b, name) - getattr(a, name), axis=0)
+        np.testing.assert_allclose(spread, 2.0 * SENSOR_STD[name], rtol=0.08, err_msg=name)
+    np.testing.assert_allclose(np.linalg.norm(b.quaternion, axis=-1), 1.0, atol=1e-12)
+    rel = quat_multiply(quat_conjugate(a.quaternion), b.quaternion)  # body-frame rotation: ~ [1, delta / 2]
+    np.testing.assert_allclose(np.std(2.0 * rel[:, 1:], axis=0), 2.0 * SENSOR_STD["attitude"], rtol=0.08)
