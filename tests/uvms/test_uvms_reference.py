@@ -28,6 +28,12 @@ def _close(prefix: str, rec: dict) -> None:
         np.testing.assert_allclose(rec[k], ref, rtol=0, atol=1e-9 * max(1.0, float(np.max(np.abs(ref)))), err_msg=k)
 
 
+#: Scenarios added after the reference was written, and the recorded run they must equal: the
+#: disturbed scenario without its per-episode draws (applied by the env and the evaluation, not by
+#: ``simulate_uvms``) is ``uvms-robust``.
+RECORDED_AS = {"uvms-robust-disturbed": "uvms-robust"}
+
+
 def _cases():
     for name in uvms_registry.UVMS_EVAL_SCENARIOS:
         for pol in uvms_rollout.UVMS_POLICIES:
@@ -40,7 +46,7 @@ def test_short_runs_match_reference(name: str, policy: str) -> None:
     over = dict(uvms_rollout.UVMS_POLICIES[policy][0])
     if over.get("current") == "measured":
         over["current"] = sc.current
-    _close(f"{name}__{policy}", simulate_uvms(sc, duration=0.25, controller_overrides=over))
+    _close(f"{RECORDED_AS.get(name, name)}__{policy}", simulate_uvms(sc, duration=0.25, controller_overrides=over))
 
 
 def test_sim1_10s_matches_reference() -> None:
