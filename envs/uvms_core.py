@@ -32,6 +32,7 @@ entries)::
 Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of the step)::
 
     region      = -reward_scale (P_v + P_m)     sub-region potentials sum_j b_j/2 max(0, f_j)^2 [B 45]-[B 48]
+                  - outside_weight (o_v + o_m)  o = max_j max(0, f_j): metres outside each intersection
     effort      = -action_cost |a|^2            (clipped action)
     attitude    = -attitude_weight (1 - e~0)
     termination = -termination_penalty          when the episode terminates, else 0
@@ -97,6 +98,7 @@ class UVMSCore:
         reward_scale: float = 100.0,
         action_cost: float = 1e-3,
         attitude_weight: float = 1.0,
+        outside_weight: float = 0.0,
         max_vehicle_distance: float = 2.0,
         termination_penalty: float = 100.0,
         init_noise: float = 0.0,
@@ -130,7 +132,8 @@ class UVMSCore:
             if v.shape != (nd,) or not np.all(np.isfinite(v)) or np.any(v < 0):
                 raise ValueError(f"UVMSSubRegionEnv.{name}: expected {nd} finite non-negative entries")
         for name, value in (("reward_scale", reward_scale), ("action_cost", action_cost),
-                            ("attitude_weight", attitude_weight), ("max_vehicle_distance", max_vehicle_distance),
+                            ("attitude_weight", attitude_weight), ("outside_weight", outside_weight),
+                            ("max_vehicle_distance", max_vehicle_distance),
                             ("termination_penalty", termination_penalty), ("init_noise", init_noise)):  # fmt: skip
             v = float(value)
             if not np.isfinite(v) or v < 0:
@@ -248,11 +251,11 @@ class UVMSCore:
         diverged = self.world.step(scale * a)
         self.env_steps += 1
         obs, obs_clipped = self.observe()
-        pot_v, pot_m, dist, e0 = self._measures()
+        pot_v, pot_m, dist, e0, out = self._measures()
         terminated = diverged | (dist > self.max_vehicle_distance)
         truncated = (self.env_steps >= self.max_steps) & ~terminated
         terms = {
-            "region": -self.reward_scale * (pot_v + pot_m),
+            "region": -self.reward_scale * (pot_v + pot_m) - self.outside_weight * out,
             "effort": -self.action_cost * np.sum(a * a, axis=-1),
             "attitude": -self.attitude_weight * (1.0 - e0),
             "termination": np.where(terminated, -self.termination_penalty, 0.0),
@@ -301,11 +304,17 @@ class UVMSCore:
         rngs = [r if envs is None or envs[b] else None for b, r in enumerate(self._rngs)]
         return self.disturbance.measurement_noise(self.params, self.world.state, rngs)
 
-    def _measures(self) -> tuple[Array, Array, Array, Array]:
-        """``(P_v, P_m, |p_v - p_vd|, e~0)`` per environment at the current (true) state."""
+    def _measures(self) -> tuple[Array, Array, Array, Array, Array]:
+        """``(P_v, P_m, |p_v - p_vd|, e~0, o_v + o_m)`` per environment at the current (true) state, ``o`` the
+        metres outside the vehicle's and the end-effector's intersections (0 unless ``outside_weight``)."""
         s, ref = self._errors(self.world.state)
         view = self.world.view
-        return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"]
+        out = np.zeros(self.n_envs)
+        if self.outside_weight > 0:
+            sc = self.scenario
+            pm = arm.end_effector_position(self.params, view.q)
+            out = sc.vehicle_region.outside(view.position - ref.p_v) + sc.ee_region.outside(pm - ref.p_m)
+        return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"], out
 
     def observe(self, envs: Array | None = None) -> tuple[np.ndarray, Array]:
         """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment;

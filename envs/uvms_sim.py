@@ -22,12 +22,6 @@ from .uvms_world import UVMSWorld
 __all__ = ["simulate_uvms"]
 
 
-def _outside(pot, d: np.ndarray) -> np.ndarray:
-    """Largest region-function value ``max_j max(0, f_j(d))`` (~ metres outside, normalized regions)."""
-    vals = [np.max(r.components(d - c)[0], axis=-1) for (_, r), c in zip(pot.terms, pot._c, strict=True)]
-    return np.maximum(np.max(np.stack(vals), axis=0), 0.0)
-
-
 _RECORDED = (
     "t",
     "vehicle_position",
@@ -103,12 +97,12 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         rec["quaternion"].append(s.quaternion)
         rec["vehicle_centre"].append(ref.p_v)
         rec["vehicle_distance"].append(np.linalg.norm(pv - ref.p_v))
-        rec["vehicle_outside"].append(_outside(sc.vehicle_region, pv - ref.p_v))
+        rec["vehicle_outside"].append(sc.vehicle_region.outside(pv - ref.p_v))
         rec["vehicle_error"].append(np.linalg.norm(d["e_pv"]))
         rec["ee_position"].append(pm)
         rec["ee_centre"].append(ref.p_m)
         rec["ee_distance"].append(np.linalg.norm((pm - ref.p_m)[[0, 2]]))
-        rec["ee_outside"].append(_outside(sc.ee_region, pm - ref.p_m))
+        rec["ee_outside"].append(sc.ee_region.outside(pm - ref.p_m))
         rec["ee_error"].append(np.linalg.norm(d["e_pm"]))
         rec["e0"].append(d["e0"])
         rec["e1_norm"].append(np.linalg.norm(d["e1"]))

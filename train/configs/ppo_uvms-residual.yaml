@@ -9,12 +9,13 @@ algo: ppo
 env: uvms
 scenario: uvms-robust-disturbed
 residual: true
-n_envs: 128
-n_timesteps: 2000000     # 100 000 simulated seconds (env steps of 0.05 s)
+n_envs: 64
+n_timesteps: 2000000     # 100 000 simulated seconds (env steps of 0.05 s); the shipped run stops on --max-minutes
 seed: 0
 env_kwargs:
   residual_scale: [20.0, 20.0, 20.0, 5.0, 5.0, 5.0, 2.0, 2.0, 2.0]   # N, N m per unit action
   reward_scale: 100.0
+  outside_weight: 10.0   # per metre outside the vehicle's / end-effector's intersection: a signal up to the boundary
   action_cost: 0.001
 normalize:
   obs: true
@@ -22,9 +23,9 @@ normalize:
 policy: MlpPolicy
 hyperparams:
   learning_rate: 0.0003
-  n_steps: 64            # 128 envs x 64 = 8192 steps per update
-  batch_size: 2048
-  n_epochs: 5
+  n_steps: 64            # 64 envs x 64 = 4096 steps per update
+  batch_size: 1024
+  n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
@@ -34,7 +35,7 @@ hyperparams:
     net_arch: [64, 64]
     log_std_init: -1.5
 eval:
-  freq: 100000
+  freq: 50000
   episodes: 8            # one batched environment per episode, the same seeds at every evaluation
   seed: 1000000
 checkpoint_freq: 100000
