@@ -11,6 +11,7 @@ it corrects). Subclasses only map observations to normalised actions.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -38,32 +39,45 @@ class EnvBackedPolicy(Controller):
         self.config = config
         self.core: UnionBoundaryCore | None = None
         self._scenario: Scenario | None = None
-        self._seed: int | None = None
+        self._seeds: list[int | None] | None = None
 
-    def attach(self, scenario: Scenario, seed: int | None) -> None:
-        """Called by the rollout before :meth:`reset`: the episode's scenario and seed."""
-        self._scenario, self._seed = scenario, seed
+    def attach(self, scenario: Scenario, seed: int | Sequence[int | None] | None) -> None:
+        """Called by the rollout before :meth:`reset`: the episode's scenario and seed (a
+        list of seeds for a batch of episodes, :func:`~.rollout.rollouts`)."""
+        seeds = list(seed) if isinstance(seed, Sequence) else [seed]
+        self._scenario, self._seeds = scenario, seeds
 
     def reset(self, batch_shape, rng=None, nominal=None) -> None:
         super().reset(batch_shape, rng, nominal)
-        if batch_shape[0] != 1 or self._scenario is None:
+        if self._scenario is None or self._seeds is None or batch_shape[0] != len(self._seeds):
             raise ValueError(
-                f"{type(self).__name__} drives one environment of a rollout (attach(scenario, seed) first)"
+                f"{type(self).__name__} drives the environments of a rollout: attach(scenario, seeds) with one "
+                f"seed per environment first (batch shape {tuple(batch_shape)})"
             )
         env_kwargs, _ = split_kwargs(self.config.get("env_kwargs", {}))
         env_kwargs.pop("info_level", None)  # a VecEnv option, not the core's
-        self.core = UnionBoundaryCore(self._scenario, 1, residual=bool(self.config.get("residual")), **env_kwargs)
-        self.core.reset([self._seed])
+        residual = bool(self.config.get("residual"))
+        self.core = UnionBoundaryCore(self._scenario, len(self._seeds), residual=residual, **env_kwargs)
+        self.core.reset(self._seeds)
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
-        """Normalised actions ``(N, 6)`` in ``[-1, 1]`` for the observations ``obs (N, d)``."""
+        """Normalised actions ``(N, 6)`` in ``[-1, 1]`` for the observations ``obs (N, d)``
+        of one environment."""
         raise NotImplementedError
+
+    def batch_actions(self, obs: np.ndarray) -> np.ndarray:
+        """Actions ``(B, N, 6)`` for the observations ``obs (B, N, d)`` of ``B``
+        environments: :meth:`actions` per environment (a subclass whose policy is the same
+        for every row may evaluate them at once)."""
+        return np.stack([np.asarray(self.actions(o), dtype=float).reshape(-1, 6) for o in obs])
 
     def compute(self, state: VehicleState, reference: PoseReference, t: float) -> np.ndarray:
         core = self.core
         if not np.array_equal(core.measured, state.data):
             raise RuntimeError(f"{type(self).__name__}: its environment diverged from the rollout's world")
-        a = np.clip(np.asarray(self.actions(core.observation[0]), dtype=float).reshape(1, -1, 6), -1.0, 1.0)
+        obs = core.observation
+        a = np.asarray(self.batch_actions(obs), dtype=float).reshape(obs.shape[0], -1, 6)
+        a = np.clip(a, -1.0, 1.0)
         tau = core.force_for(a)
         core.step(a)
         return tau

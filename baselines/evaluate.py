@@ -74,10 +74,13 @@ from .systems import (  # noqa: F401 - re-exported: the grid pieces callers know
     _fmt_episode,
     _or_na,
     _policy_name,
+    check_batch,
     check_grid_arguments,
     evaluate_episode,
+    evaluate_episodes,
     plot_files,
     resolve,
+    run_episodes,
     system_of,
 )
 from .trust import KINDS as TRUST_KINDS
@@ -96,19 +99,26 @@ def run(
     out: str | os.PathLike | None = None,
     plots: bool = True,
     progress: bool = True,
+    batch: int = 1,
 ) -> dict[str, Any]:
     """Evaluate every policy on every scenario for ``episodes`` seeds (see the module
     docstring for the result layout and the files written into ``out``; ``out=None``
-    writes nothing). The system (multi-AUV or UVMS) comes from :func:`~.systems.system_of`."""
+    writes nothing). The system (multi-AUV or UVMS) comes from :func:`~.systems.system_of`.
+
+    ``batch``: episodes of a (scenario, policy) pair stepped together as one batched
+    world (:func:`~.systems.evaluate_episodes`; the multi-AUV system, the UVMS one runs
+    them one by one). Every number but ``wall_s`` is the same for any ``batch`` (tested
+    bit for bit); ``wall_s`` is then the batch's time divided by its episodes."""
     check_grid_arguments(episodes, seed)
+    check_batch(batch)
     system_of(scenario).resolve(scenario, policy, overrides)  # every name and value checked before the folder
     with contextlib.ExitStack() as stack:
         if out is not None:
             stack.enter_context(output_folder(out, "shoal-eval"))
-        return _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress)
+        return _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch)
 
 
-def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress) -> dict[str, Any]:
+def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch=1) -> dict[str, Any]:
     """The one grid loop of both systems (the Ray backend runs the same episodes as tasks)."""
     system = system_of(scenario)
     scenarios, policies = system.resolve(scenario, policy, overrides)
@@ -120,14 +130,17 @@ def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progres
     for sc in scenarios:
         for pol in policies:
             pname = _policy_name(pol)
-            for e in range(episodes):
-                want_plot = plots and out_dir is not None and e == 0
-                entry, rec = system.episode(sc, pol, e, seed + e, record=want_plot)
-                per_episode.append(entry)
-                done += 1
-                if progress:
-                    print(f"[{done}/{total}] {sc.name} {pname} seed={seed + e}: {system.describe(entry)} "
-                          f"({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
+            for first in range(0, episodes, batch):
+                chunk = list(range(first, min(first + batch, episodes)))
+                want_plot = plots and out_dir is not None and first == 0
+                results = run_episodes(system, sc, pol, chunk, [seed + e for e in chunk], record=want_plot)
+                for e, (entry, _) in zip(chunk, results, strict=True):
+                    per_episode.append(entry)
+                    done += 1
+                    if progress:
+                        print(f"[{done}/{total}] {sc.name} {pname} seed={seed + e}: {system.describe(entry)} "
+                              f"({entry['wall_s']:.1f} s)", file=sys.stderr, flush=True)  # fmt: skip
+                rec = results[0][1]
                 if want_plot:
                     try:
                         files += system.plot(rec, sc, pname, out_dir)
@@ -168,6 +181,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default="results/", help="output folder (default results/)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a scenario field (repeatable), e.g. --set duration=30")  # fmt: skip
+    parser.add_argument("--batch", type=int, default=1, help="episodes of a scenario x policy pair stepped as one "
+                        "batched world (default 1; the numbers are the same for any batch, only faster)")  # fmt: skip
     parser.add_argument("--list", action="store_true", help="list scenarios and policies, then exit")
     parser.add_argument("--no-plots", action="store_true", help="do not write PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no per-episode progress on stderr")
@@ -188,6 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.backend not in BACKENDS:
         parser.error(f"--backend: unknown backend {args.backend!r}; known backends: {list(BACKENDS)}")
+    if args.batch < 1:
+        parser.error(f"--batch: must be a positive integer, got {args.batch}")
     if args.backend == "local" and (args.address is not None or args.num_cpus is not None):
         parser.error("--address and --num-cpus apply to --backend ray only")
     try:
@@ -200,6 +217,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             out=args.out,
             plots=not args.no_plots,
             progress=not args.quiet,
+            batch=args.batch,
         )
         trust = [k for k in TRUST_KINDS if getattr(args, f"trust_{k}")]
         with trusting(*trust):

@@ -46,7 +46,7 @@ from shoal.envs.tasks.scenarios import Scenario
 from .results import assemble_results, jsonable
 from .results_io import output_folder, safe_name
 from .rollout import policy_fingerprint
-from .systems import SYSTEMS, _policy_name, check_grid_arguments, system_of
+from .systems import SYSTEMS, _policy_name, check_batch, check_grid_arguments, run_episodes, system_of
 from .trust import granted, trusting
 
 #: Version of the per-task files under ``OUT/tasks``.
@@ -147,11 +147,34 @@ class Task:
 
 
 def _episode_task(task: Task) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """The body of a Ray task: the episode entry and, for a plotted episode, its record."""
-    with trusting(*task.trust):
-        episode = SYSTEMS[task.system].episode
-        entry, rec = episode(task.scenario, task.policy, task.episode, task.seed, record=task.record)
-    return entry, rec if task.record else None
+    """The body of a Ray task of one episode: its entry and, for a plotted episode, its record."""
+    return _batch_task([task])[0]
+
+
+def _batch_task(tasks: list[Task]) -> list[tuple[dict[str, Any], dict[str, Any] | None]]:
+    """The body of a Ray task of several episodes of one (scenario, policy) pair, stepped
+    as one batched world (:func:`~.systems.run_episodes`): per task its entry and, for a
+    plotted episode, its record."""
+    first = tasks[0]
+    with trusting(*first.trust):
+        system = SYSTEMS[first.system]
+        results = run_episodes(system, first.scenario, first.policy, [t.episode for t in tasks],
+                               [t.seed for t in tasks], record=any(t.record for t in tasks))  # fmt: skip
+    return [(entry, rec if t.record else None) for t, (entry, rec) in zip(tasks, results, strict=True)]
+
+
+def chunks(todo: Sequence[int], tasks: Sequence[Task], batch: int) -> list[list[int]]:
+    """The task indices ``todo`` cut into runs of at most ``batch`` consecutive tasks of the
+    same (scenario, policy) pair: the episodes one Ray task steps together."""
+    out: list[list[int]] = []
+    for i in todo:
+        pair = (tasks[i].scenario.name, tasks[i].policy_name)
+        last = out[-1] if out else None
+        if last and len(last) < batch and (tasks[last[-1]].scenario.name, tasks[last[-1]].policy_name) == pair:
+            last.append(i)
+        else:
+            out.append([i])
+    return out
 
 
 def _plain(x: Any) -> Any:
@@ -197,22 +220,29 @@ def run_grid(
     address: str | None = None,
     num_cpus: int | None = None,
     task_cpus: float = 1.0,
+    batch: int = 1,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Evaluate the grid on Ray: ``(results, stats)``, ``results`` exactly as
     :func:`shoal.baselines.evaluate.run` returns (and writes) it, ``stats`` with
     ``executed`` / ``skipped`` (task file names) and ``tasks`` (their number).
 
+    ``batch``: up to that many episodes of one (scenario, policy) pair that still have no
+    file run in one Ray task as one batched world (:func:`chunks`); each still gets its own
+    task file, so a resumed run may use another ``batch`` and the files are the same.
+
     Raises :class:`GridError` after every task has finished or failed if any failed."""
     check_grid_arguments(episodes, seed)
+    check_batch(batch)
     system_of(scenario).resolve(scenario, policy, overrides)  # every name and value checked before the folder
     with contextlib.ExitStack() as stack:
         if out is not None:
             stack.enter_context(output_folder(out, "shoal-eval --backend ray"))
         return _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus,
-                                task_cpus)  # fmt: skip
+                                task_cpus, batch)  # fmt: skip
 
 
-def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus, task_cpus):
+def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus, task_cpus,
+                     batch=1):  # fmt: skip
     system = system_of(scenario)
     scenarios, policies = system.resolve(scenario, policy, overrides)
     out_dir = None if out is None else Path(out)
@@ -237,27 +267,30 @@ def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, pr
         print(f"{len(skipped)} of {len(tasks)} tasks already done in {task_dir}", file=sys.stderr, flush=True)
     if todo:
         with ray_session(address, num_cpus) as ray:
-            remote = ray.remote(num_cpus=task_cpus)(_episode_task)
-            pending = {remote.remote(tasks[i]): i for i in todo}
+            remote = ray.remote(num_cpus=task_cpus)(_batch_task)
+            pending = {remote.remote([tasks[i] for i in chunk]): chunk for chunk in chunks(todo, tasks, batch)}
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)
                 for ref in ready:
-                    i = pending.pop(ref)
-                    task = tasks[i]
+                    chunk = pending.pop(ref)
                     try:
-                        entry, rec = ray.get(ref)
+                        results = ray.get(ref)
                     except Exception as exc:  # a raising task or a worker that died for good
-                        failed.append((task.filename, f"{type(exc).__name__}: {exc}".splitlines()[0]))
+                        why = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                        failed += [(tasks[i].filename, why) for i in chunk]
                         continue
-                    files = system.plot(rec, task.scenario, task.policy_name, out_dir) if task.record else []
-                    if task_dir is not None:
-                        write_task(task_dir / task.filename, task, entry, files)
-                    done[i] = (entry, files)
-                    executed.append(task.filename)
-                    if progress:
-                        head = f"[{len(done)}/{len(tasks)}] {task.scenario.name} {task.policy_name} seed={task.seed}"
-                        line = f"{head}: {system.describe(entry)} ({entry['wall_s']:.1f} s)"
-                        print(line, file=sys.stderr, flush=True)
+                    for i, (entry, rec) in zip(chunk, results, strict=True):
+                        task = tasks[i]
+                        files = system.plot(rec, task.scenario, task.policy_name, out_dir) if task.record else []
+                        if task_dir is not None:
+                            write_task(task_dir / task.filename, task, entry, files)
+                        done[i] = (entry, files)
+                        executed.append(task.filename)
+                        if progress:
+                            head = f"[{len(done)}/{len(tasks)}] {task.scenario.name} {task.policy_name} "
+                            head += f"seed={task.seed}"
+                            line = f"{head}: {system.describe(entry)} ({entry['wall_s']:.1f} s)"
+                            print(line, file=sys.stderr, flush=True)
     stats = {"tasks": len(tasks), "executed": executed, "skipped": skipped, "failed": failed}
     if failed:
         where = f"; the {len(done)} finished ones are kept in {task_dir}; rerun to run the rest" if task_dir else ""

@@ -14,6 +14,7 @@ and ``"zero"`` (no force), or any object with the controller interface
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -75,8 +76,11 @@ def policy_fingerprint(policy: Any) -> str | None:
     return None
 
 
-def make_policy(policy: Any, scenario: Scenario, world: MultiAUVWorld, seed: int | None = None) -> tuple[Any, str]:
-    """The policy object and its name, reset for ``world``'s episode."""
+def make_policy(
+    policy: Any, scenario: Scenario, world: MultiAUVWorld, seed: int | list[int | None] | None = None
+) -> tuple[Any, str]:
+    """The policy object and its name, reset for ``world``'s episodes (``seed``: the
+    episode's seed, or the list of seeds of a batched world, handed to ``attach``)."""
     check_policy(policy)
     if isinstance(policy, str) and policy.startswith("rllib:"):
         from .rllib_policy import RLlibPolicy
@@ -131,15 +135,58 @@ def rollout(
     ``record=True`` also ``tau_demanded (T, N, 6)``,
     ``reference_position (T, 3)``, ``theta_hat (T, N, k)`` or ``None``,
     ``final_position (N, 3)`` and ``final_reference (3,)`` (after the last step).
+
+    The same as ``rollouts(scenario, policy, [seed], ...)[0]`` (one loop, :func:`rollouts`).
     """
+    return rollouts(scenario, policy, [seed], record, overrides)[0]
+
+
+class _Diverged(Exception):
+    """An environment of a batch of several became non-finite (:func:`rollouts` then
+    runs that batch's episodes one by one)."""
+
+
+def rollouts(
+    scenario: Scenario | str,
+    policy: Any = "adaptive",
+    seeds: Sequence[int | None] = (0,),
+    record: bool = True,
+    overrides: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
+    """The episodes of ``seeds`` stepped as one batched world, one record per seed.
+
+    Record ``b`` equals :func:`rollout` of ``seeds[b]`` bit for bit (environment ``b`` of a
+    :class:`MultiAUVWorld` batch is the single world of that seed, and the controllers and
+    the safety filter act row by row; tested): running ``B`` episodes together only
+    shares the per-step overhead of numpy. A batch in which an episode diverges (its
+    state becomes non-finite, which ends that episode early) is run again one episode at
+    a time, so its records are those of the single-episode loop as well.
+
+    A policy object is reset for the whole batch (``reset((B, N), ...)``) and, if it has
+    ``attach``, attached with the seed for one episode and with the list of seeds for
+    several (:class:`~.env_policy.EnvBackedPolicy` drives a batch of its own env cores).
+    """
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("rollouts: no seeds given")
     if isinstance(scenario, str):
         scenario = get_scenario(scenario, **(overrides or {}))
     elif overrides:
         scenario = scenario.with_overrides(**overrides)
     check_policy(policy)
-    world = MultiAUVWorld(scenario, n_envs=1)
-    world.reset([seed])
-    ctrl, name = make_policy(policy, scenario, world, seed)
+    try:
+        return _batch(scenario, policy, seeds, record)
+    except _Diverged:
+        return [_batch(scenario, policy, [seed], record)[0] for seed in seeds]
+
+
+def _batch(scenario: Scenario, policy: Any, seeds: list[int | None], record: bool) -> list[dict[str, Any]]:
+    """The loop of :func:`rollouts` (raises :class:`_Diverged` when an episode of a batch
+    of several diverges; a single episode stops there and is marked ``diverged``)."""
+    n = len(seeds)
+    world = MultiAUVWorld(scenario, n_envs=n)
+    world.reset(seeds)
+    ctrl, name = make_policy(policy, scenario, world, seeds[0] if n == 1 else seeds)
 
     keys = ["t", "union", "potential", "position", "euler", "tau", "min_separation", "V", "P_t"]
     keys += ["obstacle_distance", "filter_active", "filter_change", "filter_infeasible"]
@@ -149,6 +196,8 @@ def rollout(
     diverged = False
     for _ in range(scenario.max_steps):
         if not np.all(np.isfinite(world.state.data)):
+            if n > 1:
+                raise _Diverged
             diverged = True
             break
         # Everything at t_k is read before the step replaces world.state.
@@ -156,16 +205,16 @@ def rollout(
         ref = world.reference()
         ev = world.evaluate_task()
         series["t"].append(t)
-        series["union"].append(ev.union[0])
-        series["potential"].append(ev.potential[0])
+        series["union"].append(ev.union)
+        series["potential"].append(ev.potential)
         if ev.potential_t is not None:  # a time-varying (scaled) task
-            series["P_t"].append(float(np.sum(ev.potential_t[0])))
-        series["position"].append(world.state.position[0].copy())
-        series["euler"].append(world.state.euler[0].copy())
-        series["min_separation"].append(float(np.min(world.separations()[0])))
+            series["P_t"].append(np.sum(ev.potential_t, axis=-1))
+        series["position"].append(world.state.position.copy())
+        series["euler"].append(world.state.euler.copy())
+        series["min_separation"].append(np.min(world.separations(), axis=(1, 2)))
         geometry = world.obstacle_geometry()
         if geometry is not None:
-            series["obstacle_distance"].append(float(np.min(geometry.distance[0])))
+            series["obstacle_distance"].append(np.min(geometry.distance.reshape(n, -1), axis=1))
         measured = world.measure()
         tau = np.asarray(ctrl(measured, ref, world.time), dtype=float)
         if _has_lyapunov(ctrl):
@@ -174,43 +223,47 @@ def rollout(
                 world.plant, ctrl.structure, d["r"], d["theta_hat"], d["potential"],
                 ctrl.adaptation_gain,
             )  # fmt: skip
-            series["V"].append(float(v[0]))
+            series["V"].append(np.asarray(v, dtype=float).reshape(n))
         if record:
-            series["tau_demanded"].append(tau[0])
-            series["reference_position"].append(np.broadcast_to(ref.position, (1, 1, 3))[0, 0].copy())
+            series["tau_demanded"].append(np.broadcast_to(tau, (n, world.n_vehicles, 6)).copy())
+            series["reference_position"].append(np.broadcast_to(ref.position, (n, 1, 3))[:, 0].copy())
             th = getattr(ctrl, "diagnostics", {}).get("theta_hat")
             if th is not None:
-                series["theta_hat"].append(np.asarray(th)[0].copy())
+                series["theta_hat"].append(np.asarray(th).copy())
         result = world.step(tau, measured)
-        series["tau"].append(result.tau_applied[0])
+        series["tau"].append(result.tau_applied)
         if result.filtered is not None:
-            series["filter_active"].append(result.filtered.active[0])
-            series["filter_change"].append(result.filtered.change[0])
-            series["filter_infeasible"].append(result.filtered.infeasible[0])
+            series["filter_active"].append(result.filtered.active)
+            series["filter_change"].append(result.filtered.change)
+            series["filter_infeasible"].append(result.filtered.infeasible)
 
-    out: dict[str, Any] = {
-        "scenario": scenario.name,
-        "policy": name,
-        "seed": seed,
-        "dt": scenario.dt,
-        "settle_tolerance": scenario.settle_tolerance,
-        "safety_distance": scenario.safety_distance,
-        "hull_radius": scenario.safety_distance / 2,
-        "n_steps": len(series["t"]),
-        "diverged": diverged,
-    }
-    for k, v in series.items():
-        out[k] = np.asarray(v, dtype=float) if v else None
-    if out["V"] is not None and out["P_t"] is not None:
-        # A time-varying potential adds dP/dt to V_dot: the Lyapunov check is on
-        # V - integral(dP/dt) (trapezoid rule), which [A 29] makes non-increasing.
-        p_t = out["P_t"][: len(out["V"])]
-        work = np.concatenate(([0.0], np.cumsum(0.5 * (p_t[1:] + p_t[:-1]) * scenario.dt)))
-        out["V_raw"] = out["V"]
-        out["V"] = out["V"] - work
-    if out["t"] is None:
+    stacked = {k: np.asarray(v, dtype=float) if v else None for k, v in series.items()}
+    if stacked["t"] is None:
         raise RuntimeError(f"rollout: scenario {scenario.name!r} has no steps")
-    if record:
-        out["final_position"] = world.state.position[0].copy()
-        out["final_reference"] = np.broadcast_to(world.reference().position, (1, 1, 3))[0, 0].copy()
-    return out
+    records = []
+    for b, seed in enumerate(seeds):
+        out: dict[str, Any] = {
+            "scenario": scenario.name,
+            "policy": name,
+            "seed": seed,
+            "dt": scenario.dt,
+            "settle_tolerance": scenario.settle_tolerance,
+            "safety_distance": scenario.safety_distance,
+            "hull_radius": scenario.safety_distance / 2,
+            "n_steps": len(series["t"]),
+            "diverged": diverged,
+        }
+        for k, v in stacked.items():
+            out[k] = None if v is None else v.copy() if k == "t" else v[:, b].copy()
+        if out["V"] is not None and out["P_t"] is not None:
+            # A time-varying potential adds dP/dt to V_dot: the Lyapunov check is on
+            # V - integral(dP/dt) (trapezoid rule), which [A 29] makes non-increasing.
+            p_t = out["P_t"][: len(out["V"])]
+            work = np.concatenate(([0.0], np.cumsum(0.5 * (p_t[1:] + p_t[:-1]) * scenario.dt)))
+            out["V_raw"] = out["V"]
+            out["V"] = out["V"] - work
+        if record:
+            out["final_position"] = world.state.position[b].copy()
+            out["final_reference"] = np.broadcast_to(world.reference().position, (n, 1, 3))[b, 0].copy()
+        records.append(out)
+    return records

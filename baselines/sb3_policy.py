@@ -89,9 +89,19 @@ def policy_fingerprint(policy_dir: Path) -> str:
 class SB3Policy(EnvBackedPolicy):
     """A trained SB3 model driving one environment of a rollout."""
 
-    def __init__(self, policy_dir: str | Path, name: str = "sb3", deterministic: bool = True) -> None:
+    def __init__(
+        self, policy_dir: str | Path, name: str = "sb3", deterministic: bool = True, torch_threads: int | None = 1
+    ) -> None:
+        """``torch_threads``: torch's intra-op threads for this process (``None`` leaves them
+        as they are). One by default: the shipped policies are 64 x 64 MLPs, and with two
+        threads on the shared 2-core machine a forward pass of 4 rows took 16 ms instead
+        of 0.3 ms (as in ``shoal-train --torch-threads``, whose default is 1 as well)."""
+        if torch_threads is not None and (isinstance(torch_threads, bool) or not isinstance(torch_threads, int)
+                                          or torch_threads < 1):  # fmt: skip
+            raise ValueError(f"torch_threads: expected a positive integer or None, got {torch_threads!r}")
         try:
             import stable_baselines3  # noqa: F401
+            import torch
 
             from shoal.envs.vec_env import UnionBoundaryVecEnv
         except ImportError as exc:
@@ -99,6 +109,8 @@ class SB3Policy(EnvBackedPolicy):
                 f"policy {name!r} needs the training extra: pip install 'shoal[train]' ({exc})"
             ) from exc
 
+        if torch_threads is not None:
+            torch.set_num_threads(torch_threads)
         self.policy_dir = Path(policy_dir)
         config = read_policy_config(self.policy_dir, name)
         super().__init__(name, config)
@@ -118,3 +130,9 @@ class SB3Policy(EnvBackedPolicy):
             obs = self.obs_normalizer.normalize_obs(obs)
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
         return action
+
+    def batch_actions(self, obs: np.ndarray) -> np.ndarray:
+        """One shared (parameter-sharing) policy: every vehicle of every environment in
+        one forward pass, ``obs (B, N, d)`` as ``B N`` rows."""
+        b, n, d = obs.shape
+        return np.asarray(self.actions(obs.reshape(b * n, d)), dtype=float).reshape(b, n, 6)

@@ -25,12 +25,12 @@ from shoal.envs.uvms_registry import owns as _uvms_owns
 from . import uvms_rollout
 from .metrics import METRICS, episode_metrics
 from .results_io import safe_name
-from .rollout import POLICIES, check_policy, rollout
+from .rollout import POLICIES, check_policy, rollouts
 from .uvms_eval import TABLE_COLUMNS as UVMS_TABLE_COLUMNS
 from .uvms_eval import UVMS_METRICS
 
 __all__ = ["EPISODE_KEYS", "SYSTEMS", "TABLE_COLUMNS", "System", "auv_listing", "check_grid_arguments",
-           "evaluate_episode", "plot_files", "resolve", "system_of"]  # fmt: skip
+           "evaluate_episode", "evaluate_episodes", "plot_files", "resolve", "run_episodes", "system_of"]  # fmt: skip
 
 #: Columns of the printed table: (metric, header, format).
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -132,16 +132,51 @@ def evaluate_episode(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One episode of the grid: ``(entry, rec)``, the ``episodes`` entry of ``results.json``
     (:data:`EPISODE_KEYS` and every metric) and the rollout's record. Every backend
-    (local, Ray) calls this, so the numbers are the same for the same seed."""
+    (local, Ray) calls this or :func:`evaluate_episodes`, so the numbers are the same for
+    the same seed."""
+    return evaluate_episodes(sc, policy, [episode], [seed], record)[0]
+
+
+def evaluate_episodes(
+    sc: Scenario, policy: Any, episodes: Sequence[int], seeds: Sequence[int], record: bool = False
+) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """Episodes ``episodes`` (seeds ``seeds``) of one scenario and policy stepped as one
+    batched world (:func:`~.rollout.rollouts`): the ``(entry, rec)`` of each, equal to
+    :func:`evaluate_episode`'s except ``wall_s``, which is the batch's wall-clock time
+    divided by its episodes."""
+    if len(episodes) != len(seeds):
+        raise ValueError(f"evaluate_episodes: {len(episodes)} episodes for {len(seeds)} seeds")
     t0 = time.perf_counter()
-    rec = rollout(sc, policy, seed, record=record)
-    m = episode_metrics(rec, sc.settle_tolerance, sc.safety_distance)
-    if rec["diverged"]:
-        m["success"] = False
-    wall = time.perf_counter() - t0
-    entry = {"scenario": sc.name, "policy": _policy_name(policy), "episode": episode, "seed": seed,
-             "diverged": rec["diverged"], "wall_s": round(wall, 3), **m}  # fmt: skip
-    return entry, rec
+    recs = rollouts(sc, policy, list(seeds), record=record)
+    out = []
+    for episode, seed, rec in zip(episodes, seeds, recs, strict=True):
+        m = episode_metrics(rec, sc.settle_tolerance, sc.safety_distance)
+        if rec["diverged"]:
+            m["success"] = False
+        entry = {"scenario": sc.name, "policy": _policy_name(policy), "episode": episode, "seed": seed,
+                 "diverged": rec["diverged"], "wall_s": 0.0, **m}  # fmt: skip
+        out.append((entry, rec))
+    wall = round((time.perf_counter() - t0) / len(out), 3)
+    for entry, _ in out:
+        entry["wall_s"] = wall
+    return out
+
+
+def run_episodes(
+    system: System, sc: Any, policy: Any, episodes: Sequence[int], seeds: Sequence[int], record: bool = False
+) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """Episodes of one (scenario, policy) pair of ``system``: batched where the system can
+    (:attr:`System.episodes`), else one by one."""
+    if system.episodes is not None:
+        return system.episodes(sc, policy, episodes, seeds, record)
+    return [system.episode(sc, policy, e, s, record=record) for e, s in zip(episodes, seeds, strict=True)]
+
+
+def check_batch(batch: Any) -> int:
+    """``batch`` (episodes stepped as one world) as a positive integer, else ``ValueError``."""
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise ValueError(f"batch: must be a positive integer, got {batch!r}")
+    return batch
 
 
 def plot_files(rec: dict[str, Any], sc: Scenario, pname: str, out_dir: Path) -> list[str]:
@@ -199,12 +234,15 @@ class System:
     metrics: dict[str, str]
     columns: tuple[tuple[str, str, str], ...]
     listing: Callable[[], list[str]]
+    #: ``(sc, policy, episodes, seeds, record) -> [(entry, rec)]``: several episodes as one
+    #: batched world, identical to ``episode`` per episode (``None``: one by one).
+    episodes: Callable[..., list[tuple[dict[str, Any], dict[str, Any]]]] | None = None
 
 
 #: The systems ``shoal-eval`` evaluates (:func:`system_of` picks one per grid).
 SYSTEMS: dict[str, System] = {
     "auv": System("auv", lambda s: isinstance(s, Scenario) or s in SCENARIOS, resolve, evaluate_episode,
-                  plot_files, _fmt_episode, METRICS, TABLE_COLUMNS, auv_listing),
+                  plot_files, _fmt_episode, METRICS, TABLE_COLUMNS, auv_listing, evaluate_episodes),
     "uvms": System("uvms", _uvms_owns, uvms_rollout.resolve, uvms_rollout.evaluate_episode, uvms_rollout.plot_files,
                    uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS, uvms_rollout.listing),
 }  # fmt: skip
