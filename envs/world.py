@@ -5,7 +5,8 @@
 environment ``b`` of a batch produces exactly the numbers of a single world seeded
 the same way (the VecEnv and the evaluation rely on it). Per environment and episode:
 
-* initial positions (the scenario's, plus ``initial_position_noise`` Gaussian jitter);
+* initial positions (the scenario's, plus ``initial_position_noise`` Gaussian jitter,
+  drawn again until the starts are clear by ``start_clearance`` when it is set);
 * the nominal model given to controllers (``model_mismatch``: each parameter group
   scaled by ``U[1 - m, 1 + m]``, one draw per environment and episode);
 * the true plant (``plant_randomization``: mass, added mass, damping and buoyancy drawn
@@ -54,6 +55,9 @@ from .tasks.scenarios import Scenario, get_scenario
 from .tasks.task import PoseReference, TaskEvaluation
 
 Array = NDArray[np.float64]
+
+#: Most draws of the jittered start positions under ``start_clearance`` before the reset fails.
+MAX_START_DRAWS = 1000
 
 #: Standard deviations of the measurement noise at ``sensor_noise = 1``: position (m),
 #: attitude quaternion components (about rad/2), linear (m/s) and angular (rad/s) velocity.
@@ -190,9 +194,7 @@ class MultiAUVWorld:
             if seed is not None:
                 self.rngs[b] = np.random.default_rng(seed)
             rng = self.rngs[b]
-            pos = self._initial.copy()
-            if self.scenario.initial_position_noise > 0:
-                pos = pos + self.scenario.initial_position_noise * rng.standard_normal(pos.shape)
+            pos = self.draw_start(rng)
             euler = self._initial_euler
             if self.scenario.slot_assignment == "optimal":
                 order = self.slot_order(pos)
@@ -217,6 +219,29 @@ class MultiAUVWorld:
             else:
                 self.current.reset_envs(env_ids, [self.rngs[b] for b in env_ids])
         self._started = True
+
+    def draw_start(self, rng: np.random.Generator) -> Array:
+        """Start positions ``(N, 3)`` (m, NED): the scenario's plus ``initial_position_noise``
+        Gaussian jitter, drawn again while a pair or an obstacle is closer than
+        ``start_clearance`` allows (:mod:`~.tasks.safety_fields`; one draw without it)."""
+        noise, clearance = self.scenario.initial_position_noise, self.scenario.start_clearance
+        if noise <= 0:
+            return self._initial.copy()
+        for _ in range(1 if clearance is None else MAX_START_DRAWS):
+            pos = self._initial + noise * rng.standard_normal(self._initial.shape)
+            if clearance is None or self._start_is_clear(pos, clearance):
+                return pos
+        raise RuntimeError(f"scenario {self.scenario.name!r}: no start with start_clearance = {clearance:g} m in "
+                           f"{MAX_START_DRAWS} draws of initial_position_noise = {noise:g} m")  # fmt: skip
+
+    def _start_is_clear(self, pos: Array, clearance: float) -> bool:
+        d_s = self.scenario.safety_distance
+        gaps = np.linalg.norm(pos[:, None] - pos[None], axis=-1)[~np.eye(self.n_vehicles, dtype=bool)]
+        if gaps.size and gaps.min() < d_s + clearance:
+            return False
+        if self.obstacles is None:
+            return True
+        return bool(self.obstacles.geometry(pos[None], np.zeros(1)).distance.min() >= d_s / 2 + clearance)
 
     def slot_order(self, positions: Array) -> NDArray[np.int_]:
         """``order[i]``: which of the start ``positions (N, 3)`` vehicle ``i`` (slot ``i``)

@@ -73,7 +73,9 @@ def describe_randomization(scenario) -> list[str]:
         m = scenario.model_mismatch
         out.append(f"controller's nominal model: each parameter group x U[{1 - m:g}, {1 + m:g}] (not the plant)")
     if scenario.initial_position_noise > 0:
-        out.append(f"initial positions + N(0, {scenario.initial_position_noise:g} m)")
+        clear = scenario.start_clearance
+        cond = "" if clear is None else f", drawn again until clear of contact by {clear:g} m"
+        out.append(f"initial positions + N(0, {scenario.initial_position_noise:g} m){cond}")
     if "gauss-markov" in scenario.current:
         out.append("Gauss-Markov current (per episode and step)")
     if scenario.sensor_noise > 0:

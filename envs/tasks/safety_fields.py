@@ -16,6 +16,13 @@ every control step), ``link_latency`` (s), ``link_drop`` (packet-drop probabilit
 neighbour's acceleration that the filter's margin for stale link data assumes; 0.1 by
 default, an assumption; ``None``: the thrusters' reach ``tau_max / m``, a true bound
 but so large that with second-old data the vehicles cannot hold adjacent slots).
+Starts: ``start_clearance`` (m; ``None`` by default: the jittered starts are used as drawn)
+makes the ``initial_position_noise`` draw conditional on a start without contact: it is
+drawn again (from the same generator) until every pair of vehicles is at least
+``safety_distance + start_clearance`` apart and every vehicle at least
+``safety_distance / 2 + start_clearance`` from every obstacle's surface
+(:data:`~shoal.envs.world.MAX_START_DRAWS` tries). A start already in collision is one no
+controller or filter can undo; the nominal starts must meet the clearance themselves.
 """
 
 from __future__ import annotations
@@ -47,6 +54,9 @@ def check_safety_fields(scenario: Any) -> None:
         v = getattr(scenario, name)
         if not (isinstance(v, int | float) and math.isfinite(v) and (v > 0 if positive else v >= 0)):
             raise ValueError(f"scenario.{name}: must be finite and {'> 0' if positive else '>= 0'}, got {v}")
+    c = scenario.start_clearance
+    if c is not None and not (isinstance(c, int | float) and math.isfinite(c) and c >= 0):
+        raise ValueError(f"scenario.start_clearance: must be None or finite and >= 0, got {c}")
     for name in ("link_rate", "link_range", "link_accel_bound"):
         v = getattr(scenario, name)
         if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -62,3 +72,12 @@ def check_safety_fields(scenario: Any) -> None:
         paths = ref[:, None, :] + np.asarray(scenario.slots)[None]
         starts = np.asarray(scenario.initial_positions, dtype=float)
         check_obstacles(scenario.obstacles, scenario.safety_distance / 2, paths, times, starts)
+    if c is not None:
+        starts = np.asarray(scenario.initial_positions, dtype=float)
+        gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1) + np.diag(np.full(len(starts), np.inf))
+        if gaps.min() < scenario.safety_distance + c:
+            i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+            raise ValueError(f"scenario.start_clearance: vehicles {i} and {j} start {gaps.min():.3g} m apart, "
+                             f"closer than safety_distance + start_clearance = {scenario.safety_distance + c:g} m")
+        if scenario.obstacles:
+            check_obstacles(scenario.obstacles, scenario.safety_distance / 2 + c, paths[:0], times[:0], starts)

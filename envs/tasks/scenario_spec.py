@@ -134,6 +134,7 @@ class Scenario:
     sensor_noise: float = 0.0
     thruster_fault: str = "none"
     initial_position_noise: float = 0.0
+    start_clearance: float | None = None
     plant_randomization: PlantRandomization | None = None
     region_scaling: tuple[tuple[float, Vec3], ...] | None = None
     settle_tolerance: float = 1e-3

@@ -141,6 +141,21 @@ SCENARIOS: dict[str, Scenario] = {
         description="ismail2012 with a pile and a sphere on the transit paths of vehicles 0 and 1 and a "
         "small sphere crossing the formation between the middle slots at t = 20 s (nominal otherwise)",
     ),
+    # ismail2012-obstacles is nominal (one distinct episode for any seed). This one varies
+    # per episode: the starts (0.1 m jitter, drawn again until no vehicle is within the
+    # default safety margin 0.1 m of contact: the filter's guarantee assumes a start inside
+    # its safe set), the controller's nominal model (30 % mismatch), sensor noise, with
+    # the thrusters saturating at 25 N: ismail2012-disturbed without its current, because
+    # under any current the adaptive law itself does not settle within settle_tolerance
+    # (success 0.59 with the Gauss-Markov current and 0 with the sinusoid on 32 tuning
+    # episodes of ismail2012, seeds 1,000+, no obstacle and no filter).
+    "ismail2012-obstacles-disturbed": _ISMAIL2012.with_overrides(
+        name="ismail2012-obstacles-disturbed", obstacles=_ISMAIL2012_OBSTACLES,
+        model_mismatch=0.3, adaptation_gain=0.5, saturation=True, max_thrust=25.0, sensor_noise=1.0,
+        initial_position_noise=0.1, start_clearance=0.1, tags=("paper", "obstacles", "disturbed"),
+        description="ismail2012-obstacles with the disturbances of ismail2012-disturbed except the current "
+        "(start jitter drawn clear of contact by 0.1 m, model mismatch, sensor noise, saturation)",
+    ),
     "pipeline-inspection-supports": _PIPELINE.with_overrides(
         name="pipeline-inspection-supports", obstacles=_PIPELINE_SUPPORTS, tags=("application", "obstacles"),
         description="pipeline-inspection with pairs of piles either side of the pipe every 1.5 m, "

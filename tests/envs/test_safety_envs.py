@@ -37,11 +37,56 @@ PILE = '[{"shape": "cylinder", "radius": 0.1, "center": [1.45, -0.5, 0.0]}]'
         ({"obstacles": '[{"shape": "sphere", "radius": -1, "center": [9, 9, 9]}]'}, "obstacle.radius"),
         ({"obstacles": '[{"shape": "sphere", "radius": 0.2, "centre": [9, 9, 9]}]'}, r"obstacles\[0\]"),
         ({"obstacles": '[{"shape": "sphere", "radius": 0.2, "center": [1.35, -1.0, -1.0]}]'}, "starts inside"),
+        ({"start_clearance": -0.1}, "start_clearance"),
+        ({"start_clearance": float("inf")}, "start_clearance"),
+        ({"start_clearance": 1.5}, "start_clearance: vehicles"),
+        ({"obstacles": PILE, "start_clearance": 0.2}, r"obstacles\[0\]: vehicle 0 starts inside"),
     ],
 )
 def test_new_fields_are_validated(override: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         get_scenario("ismail2012", **override)
+
+
+def test_start_clearance_draws_starts_clear_of_contact_reproducibly() -> None:
+    sc = get_scenario("ismail2012-obstacles-disturbed")
+    assert sc.start_clearance == 0.1 and sc.initial_position_noise == 0.1
+    world = MultiAUVWorld(sc, 40)
+    world.reset(list(range(3000, 3040)))
+    pos = world.state.position
+    gaps = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1) + np.eye(4) * 9
+    assert gaps.min() >= sc.safety_distance + 0.1
+    assert world.obstacle_geometry().distance.min() >= sc.safety_distance / 2 + 0.1
+    # without the clearance some of the same draws start within 0.1 m of contact (the pile)
+    plain = MultiAUVWorld(sc.with_overrides(start_clearance=None), 40)
+    plain.reset(list(range(3000, 3040)))
+    assert plain.obstacle_geometry().distance.min() < sc.safety_distance / 2 + 0.1
+    # ... and a first draw that is clear is kept: the same start with or without the field
+    p0 = plain.state.position
+    plain_gaps = (np.linalg.norm(p0[:, :, None] - p0[:, None], axis=-1) + np.eye(4) * 9).min(axis=(1, 2))
+    clear = (plain.obstacle_geometry().distance.min(axis=(1, 2)) >= 0.4) & (plain_gaps >= 0.7)
+    assert 0 < clear.sum() < 40
+    assert np.array_equal(pos[clear], p0[clear]) and not np.array_equal(pos[~clear], p0[~clear])
+    again = MultiAUVWorld(sc, 2)
+    again.reset([3000, 3001])
+    assert np.array_equal(again.state.position, pos[:2])
+
+
+def test_start_clearance_none_keeps_the_single_draw() -> None:
+    sc = get_scenario("ismail2012", initial_position_noise=0.1)
+    world = MultiAUVWorld(sc, 1)
+    world.reset([5])
+    expected = np.asarray(sc.initial_positions) + 0.1 * np.random.default_rng(5).standard_normal((4, 3))
+    assert np.array_equal(world.state.position[0], expected)
+
+
+def test_start_clearance_fails_clearly_when_no_draw_fits(monkeypatch) -> None:
+    from shoal.envs import world as world_module
+
+    monkeypatch.setattr(world_module, "MAX_START_DRAWS", 0)
+    sc = get_scenario("ismail2012", initial_position_noise=0.1, start_clearance=0.1)
+    with pytest.raises(RuntimeError, match=r"no start with start_clearance = 0\.1 m in 0 draws"):
+        MultiAUVWorld(sc, 1).reset([0])
 
 
 def test_optimal_slot_assignment_minimises_the_summed_squared_distance() -> None:
