@@ -192,3 +192,17 @@ def test_sigterm_shuts_the_drivers_ray_down(tmp_path):
     while time.time() < deadline and any(alive(p) for p in pids):
         time.sleep(0.5)
     assert not [p for p in pids if alive(p)]
+
+
+def test_batched_ray_grid_matches_local_and_resumes_with_any_batch(tmp_path):
+    grid = dict(scenario="ismail2012", policy=["adaptive", "pd"], episodes=3, seed=5,
+                overrides={"duration": 1.0, "initial_position_noise": 0.05}, plots=False)  # fmt: skip
+    local = run(**grid, progress=False)
+    remote, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False, batch=2)
+    assert len(stats["executed"]) == stats["tasks"] == 6  # one file per episode, 4 Ray tasks
+    strip = lambda res: [{k: v for k, v in e.items() if k != "wall_s"} for e in res["episodes"]]  # noqa: E731
+    assert json.dumps(strip(remote)) == json.dumps(strip(local))
+    (tmp_path / "tasks" / "ismail2012__pd__6.json").unlink()
+    again, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False, batch=3)
+    assert stats["executed"] == ["ismail2012__pd__6.json"] and len(stats["skipped"]) == 5
+    assert json.dumps(strip(again)) == json.dumps(strip(local))
