@@ -11,6 +11,9 @@ then the UVMS (``--uvms``, or ``--uvms-only``): one control
 period of the UVMSWorld (controller + RK4 plant) at B = 1 and 256 and the UVMS VecEnv, as simulated
 seconds per wall second against the targets of issue 11 (>= 20 for one env, >= 100 at B = 256), after
 the time of the first control step (loading the compiled numba kernels, or compiling them once).
+With ``--eval`` (or ``--eval-only``): evaluation episodes of ``ismail2012-disturbed`` with the
+safety filter, one at a time and as batches of ``--eval-batch`` (:func:`~.rollout.rollouts`, the
+path of ``shoal-eval --batch``), alternately, in seconds per episode.
 Numbers only; nothing here asserts a speed.
 """
 
@@ -159,6 +162,27 @@ def bench_safety_filter(rounds: int, min_time: float, b: int = 64) -> list[str]:
         sec = _timeit(lambda f=filt: f.filter(tau, state, NeighbourEstimate.exact(state), None), min_time)
         n_act = int(filt.filter(tau, state, NeighbourEstimate.exact(state), None).active.sum())
         lines.append(f"safety filter call, {n_act} of {b * 4} vehicles active, solver {solver:10s}: {sec * 1e3:.2f} ms")
+def bench_evaluation(policies: tuple[str, ...], batch: int, rounds: int, seed: int = 1000) -> list[str]:
+    """Seconds per full-length episode of ``ismail2012-disturbed`` + CBF filter, one episode
+    alone and ``batch`` episodes as one world, alternately for ``rounds`` rounds."""
+    from .rollout import rollouts
+
+    lines = []
+    for policy in policies:
+        rollouts("ismail2012-disturbed", policy, [seed], record=False, overrides={"duration": 0.1})  # imports, loading
+        for r in range(rounds):
+            per = {}
+            for n in (1, batch):
+                start = time.perf_counter()
+                rollouts("ismail2012-disturbed", policy, list(range(seed, seed + n)), record=False,
+                         overrides={"safety_filter": "cbf"})  # fmt: skip
+                per[n] = (time.perf_counter() - start) / n
+            ratio = per[1] / per[batch]
+            lines.append(f"evaluation {policy:12s} + cbf, round {r + 1}: {per[1]:6.2f} s/episode alone, "
+                         f"{per[batch]:6.3f} s/episode in batches of {batch} ({ratio:.1f} x)")  # fmt: skip
+    return lines
+
+
 def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
     """``UVMSWorld.step`` of one control period (the paper's gains, 2 kHz) and the UVMS VecEnv step."""
     from shoal.envs.uvms_vec_env import UVMSVecEnv
@@ -201,7 +225,19 @@ def main(argv: list[str] | None = None) -> None:
                         "(needs mpe2; the machine's speed drifts, so compare within one run)")  # fmt: skip
     parser.add_argument("--safety-rounds", type=int, default=3, help="alternating rounds of the filter cost")
     parser.add_argument("--safety-only", action="store_true", help="only the safety-filter cost")
+    parser.add_argument("--eval", action="store_true", help="also time evaluation episodes alone and batched")
+    parser.add_argument("--eval-only", action="store_true", help="only the evaluation episodes")
+    parser.add_argument("--eval-batch", type=int, default=50, help="episodes per batch for --eval (default 50)")
+    parser.add_argument("--eval-rounds", type=int, default=2, help="alternating rounds for --eval (default 2)")
+    parser.add_argument("--eval-policy", default="adaptive,residual-ppo", help="policies for --eval")
     args = parser.parse_args(argv)
+    if args.eval_batch < 1 or args.eval_rounds < 1:
+        parser.error("--eval-batch and --eval-rounds: must be positive integers")
+    evaluation = lambda: bench_evaluation(tuple(args.eval_policy.split(",")), args.eval_batch, args.eval_rounds)  # noqa: E731
+    if args.eval_only:
+        for line in evaluation():
+            print(line, flush=True)
+        return
     if args.safety_only:
         for line in bench_safety_filter(args.safety_rounds, args.min_time):
             print(line, flush=True)
@@ -226,6 +262,9 @@ def main(argv: list[str] | None = None) -> None:
         print(line, flush=True)
     if args.uvms:
         for line in bench_uvms((1, 256), args.min_time):
+            print(line, flush=True)
+    if args.eval:
+        for line in evaluation():
             print(line, flush=True)
 
 
