@@ -91,7 +91,7 @@ def test_validation_before_simulation(monkeypatch, tmp_path):
         raise AssertionError("simulated before validating")
 
     monkeypatch.setattr(evaluate, "rollout", boom)
-    monkeypatch.setattr(systems, "rollout", boom)  # where the AUV episode runs
+    monkeypatch.setattr(systems, "rollouts", boom)  # where the AUV episodes run
     with pytest.raises(ValueError, match="ismail2012-mismatch"):
         run(["ismail2012", "nope"], "adaptive", out=tmp_path)
     with pytest.raises(ValueError, match="oracle"):
