@@ -125,6 +125,16 @@ class SB3Policy(EnvBackedPolicy):
         norm = find_normalization(model)
         self.obs_normalizer = None if norm is None else load_vecnormalize(norm, venv)
 
+    def reset(self, batch_shape, rng=None, nominal=None) -> None:
+        super().reset(batch_shape, rng, nominal)
+        trained, here = self.model.observation_space.shape[-1], self.core.observation.shape[-1]
+        if trained != here:
+            raise ValueError(
+                f"policy {self.name!r} was trained on observations of {trained} values (scenario "
+                f"{self.config['scenario']!r}); scenario {self._scenario.name!r} gives {here} (its obstacle or "
+                "link fields differ): evaluate it on scenarios with the observation it was trained on"
+            )
+
     def actions(self, obs: np.ndarray) -> np.ndarray:
         if self.obs_normalizer is not None:
             obs = self.obs_normalizer.normalize_obs(obs)

@@ -134,3 +134,9 @@ def test_cli_rejects_a_bad_batch(capsys) -> None:
 def test_rollouts_needs_seeds() -> None:
     with pytest.raises(ValueError, match="no seeds"):
         rollouts("ismail2012", "adaptive", [])
+
+
+def test_a_trained_policy_on_another_observation_layout_fails_clearly() -> None:
+    pytest.importorskip("stable_baselines3")
+    with pytest.raises(ValueError, match=r"trained on observations of 40 values.*'ismail2012-obstacles' gives 43"):
+        rollout("ismail2012-obstacles", "residual-ppo", 0, overrides={"duration": 0.2})
