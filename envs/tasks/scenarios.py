@@ -147,8 +147,9 @@ SCENARIOS: dict[str, Scenario] = {
     # its safe set), the controller's nominal model (30 % mismatch), sensor noise, with
     # the thrusters saturating at 25 N: ismail2012-disturbed without its current, because
     # under any current the adaptive law itself does not settle within settle_tolerance
-    # (success 0.59 with the Gauss-Markov current and 0 with the sinusoid on 32 tuning
-    # episodes of ismail2012, seeds 1,000+, no obstacle and no filter).
+    # (success 19/32 with the Gauss-Markov current on tuning episodes of ismail2012, seeds
+    # 1,000+, no obstacle and no filter; 0/32 with the sinusoid, with obstacles, with and
+    # without the filter).
     "ismail2012-obstacles-disturbed": _ISMAIL2012.with_overrides(
         name="ismail2012-obstacles-disturbed", obstacles=_ISMAIL2012_OBSTACLES,
         model_mismatch=0.3, adaptation_gain=0.5, saturation=True, max_thrust=25.0, sensor_noise=1.0,
