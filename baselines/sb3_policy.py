@@ -25,7 +25,7 @@ from .sb3_files import find_normalization, load_model, load_vecnormalize
 from .trust import require
 
 #: Policies shipped with the package: name -> folder under ``shoal/baselines/models``.
-SHIPPED = {"residual-ppo": "residual_ppo"}
+SHIPPED = {"residual-ppo": "residual_ppo", "residual-ppo-cbf": "residual_ppo_cbf"}
 _MODEL_FILES = ("best_model.zip", "final_model.zip", "model.zip")
 
 

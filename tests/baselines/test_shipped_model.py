@@ -1,4 +1,4 @@
-"""The shipped residual-PPO model, its evaluation log and its RESULTS.md tell one story:
+"""Each shipped residual-PPO model, its evaluation log and its RESULTS.md tell one story:
 the model's recorded step count is the best evaluation of the log, and RESULTS.md states
 that run's steps, evaluations and best step (no file is unpickled here)."""
 
@@ -15,57 +15,57 @@ import yaml
 from shoal.baselines.sb3_policy import shipped_dir
 from shoal.envs.tasks.scenarios import get_scenario
 
-FOLDER = shipped_dir("residual-ppo")
+NAMES = ["residual-ppo", "residual-ppo-cbf"]
 
 
-def _model_steps() -> int:
-    with zipfile.ZipFile(FOLDER / "best_model.zip") as zf:
+@pytest.fixture(params=NAMES)
+def folder(request):
+    return shipped_dir(request.param)
+
+
+def _model_steps(folder) -> int:
+    with zipfile.ZipFile(folder / "best_model.zip") as zf:
         return int(json.loads(zf.read("data"))["num_timesteps"])
 
 
-def _log():
-    with np.load(FOLDER / "evaluations.npz", allow_pickle=False) as data:
+def _log(folder):
+    with np.load(folder / "evaluations.npz", allow_pickle=False) as data:
         return data["timesteps"].astype(int), data["results"].astype(float)
 
 
-def _results_md() -> str:
-    return (FOLDER / "RESULTS.md").read_text()
-
-
-def _number(pattern: str) -> int:
-    match = re.search(pattern, _results_md())
+def _number(folder, pattern: str) -> int:
+    match = re.search(pattern, (folder / "RESULTS.md").read_text())
     assert match, f"RESULTS.md has no line matching {pattern!r}"
     return int(match.group(1).replace(",", ""))
 
 
-def test_model_is_the_best_evaluation_of_the_shipped_log():
-    steps, results = _log()
+def test_model_is_the_best_evaluation_of_the_shipped_log(folder):
+    steps, results = _log(folder)
     assert steps.ndim == 1 and results.shape[0] == len(steps) and np.all(np.diff(steps) > 0)
     best = int(np.argmax(results.mean(axis=1)))  # EvalCallback keeps the first strict maximum
-    assert steps[best] == _model_steps()
+    assert steps[best] == _model_steps(folder)
 
 
-def test_log_uses_the_configured_evaluation_episodes():
-    config = yaml.safe_load((FOLDER / "config.yaml").read_text())
+def test_log_uses_the_configured_evaluation_episodes(folder):
+    config = yaml.safe_load((folder / "config.yaml").read_text())
     n_vehicles = get_scenario(config["scenario"]).n_vehicles
-    _, results = _log()
+    _, results = _log(folder)
     assert results.shape[1] == int(config["eval"]["episodes"]) * n_vehicles
     assert int(config["eval"]["episodes"]) >= 16  # selection on more than a handful of episodes
 
 
-def test_results_md_states_the_same_run():
-    steps, results = _log()
-    assert _number(r"best model: ([\d,]+) agent-steps") == _model_steps()
-    assert _number(r"evaluations: (\d+) ") == len(steps)
-    total = _number(r"trained: ([\d,]+) agent-steps")
-    assert steps[-1] <= total < steps[-1] + int(yaml.safe_load((FOLDER / "config.yaml").read_text())["eval"]["freq"])
+def test_results_md_states_the_same_run(folder):
+    steps, results = _log(folder)
+    assert _number(folder, r"best model: ([\d,]+) agent-steps") == _model_steps(folder)
+    assert _number(folder, r"evaluations: (\d+) ") == len(steps)
+    total = _number(folder, r"trained: ([\d,]+) agent-steps")
+    assert steps[-1] <= total < steps[-1] + int(yaml.safe_load((folder / "config.yaml").read_text())["eval"]["freq"])
     n_vehicles = get_scenario("ismail2012-disturbed").n_vehicles
-    assert _number(r"(\d+) evaluation episodes per point") * n_vehicles == results.shape[1]
+    assert _number(folder, r"(\d+) evaluation episodes per point") * n_vehicles == results.shape[1]
 
 
-@pytest.mark.parametrize("name", ["training_curve.csv"])
-def test_training_curve_data_is_shipped(name):
-    rows = (FOLDER / name).read_text().splitlines()
+def test_training_curve_data_is_shipped(folder):
+    rows = (folder / "training_curve.csv").read_text().splitlines()
     assert rows[0].startswith("step,") and len(rows) > 10
     last_step = int(rows[-1].split(",")[0])
-    assert last_step >= _model_steps()
+    assert last_step >= _model_steps(folder)
