@@ -156,13 +156,23 @@ def test_rollouts_without_the_new_fields_are_bit_identical_to_before() -> None:
 
 
 def test_world_filters_any_policy_and_reports_it() -> None:
+    """A policy that drives vehicle 0 at full thrust towards vehicle 3 is stopped by the
+    filter before contact, whatever the class-K gains: the world reports where it acted."""
     world = MultiAUVWorld(get_scenario("ismail2012", safety_filter="cbf"), 2)
     world.reset([0, 1])
     tau = np.zeros((2, 4, 6))
     tau[:, 0, 2] = 300.0  # vehicle 0 (z = -1) dives towards vehicle 3 (z = -0.5) at full thrust
-    res = world.step(tau)
-    assert res.filtered is not None and res.filtered.active[:, 0].all()
-    assert (res.tau_applied[:, 0, 2] < 300.0).all()
+    acted = np.zeros(2, dtype=bool)
+    for _ in range(100):
+        res = world.step(tau)
+        assert res.filtered is not None
+        active = res.filtered.active[:, 0]
+        assert (res.tau_applied[active, 0, 2] < 300.0).all()
+        assert np.array_equal(res.tau_applied[~active, 0], tau[~active, 0])
+        acted |= active
+        p = world.state.position
+        assert (np.linalg.norm(p[:, 0] - p[:, 3], axis=-1) >= world.scenario.safety_distance).all()
+    assert acted.all()
 
 
 def test_safety_config_validates() -> None:
