@@ -315,9 +315,7 @@ class UVMSSubRegionController(Controller):
         vc, vcd = self.measured_current(ts)
         outs = self._outputs(flat)
         tau, fb, rob = np.zeros((flat, nd)), np.zeros((flat, nd)), np.zeros((flat, nd))
-        sel = self.spec.unit_sel[0]
-        y = np.zeros((flat, nd, sel.shape[0] * sel.shape[1]))
-        control_batch(xs, pack_reference(ref, batch), ts, dts, phi, vc, vcd, self.spec, outs, y, tau, fb, rob)
+        control_batch(xs, pack_reference(ref, batch), ts, dts, phi, vc, vcd, self.spec, outs, tau, fb, rob)
         self.phi_hat = phi.reshape(*batch, self._n_theta)
         self.set_diagnostics(self._named(outs, batch), tau.reshape(*batch, nd), fb.reshape(*batch, nd),
                              rob.reshape(*batch, nd))  # fmt: skip

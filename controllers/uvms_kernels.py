@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from shoal.envs.physics.arm_kernels import end_effector_xz, subtask_velocity, task_jacobian, task_jacobian_dot
-from shoal.envs.physics.uvms_kernels import JIT_OPTIONS, env_regressor, env_setup, quat_rotation
+from shoal.envs.physics.uvms_kernels import _INLINE, JIT_OPTIONS, env_regressor, env_setup, quat_rotation
 
 from .uvms_error_kernels import (
     attitude_error,
@@ -51,17 +51,32 @@ REF_SLICES = {"p_v": (0, 3), "p_v_dot": (3, 6), "p_v_ddot": (6, 9), "e_v": (9, 1
 
 
 @njit(**JIT_OPTIONS)
-def law_workspace(n):
+def law_workspace(spec):
     """Work arrays of one environment's law evaluation (allocated once per batch call): region Hessians
     ``H_v, H_m``, an offset, ``R~``, cumulative angles and rates, the sub-task's work, ``J_dot``,
     ``d/dt J^+``, ``d/dt (I - J^+ J)``, ``z_dot``, ``e~``, ``R~ omega_d``, ``p_md_dot + lambda e_pm``, a
-    3-vector, a region gradient, the model terms at ``Phi_hat`` per body (flat: ``M_RB, M_A, D_lin,
-    D_quad, restoring``), ``Y`` at those (one column per body) and the count 1 per body."""
+    3-vector, a region gradient (0-15); then the parameter sets the regressor pass pushes through the
+    model per body (:func:`regressor_pass`): set 0 the body's ``Phi_hat``, sets ``1 ... P`` the unit vectors
+    of ``spec.unit_sel``, flat ``(nb, P + 1, 36 | 36 | 6 | 6 | 18)`` (16-20: ``M_RB, M_A, D_lin, D_quad,
+    restoring``), the formed columns ``Y (6 + n, nb (P + 1))`` (21), the sets per body (22), the same five
+    arrays shaped for the model kernel (23-27) and ``Y^T r`` of the parameters (28)."""
+    n = spec.n
+    nb, width = n + 1, spec.unit_sel[0].shape[1]
+    sets = width + 1
+    flat = (np.zeros((nb, sets, 36)), np.zeros((nb, sets, 36)), np.zeros((nb, sets, 6)), np.zeros((nb, sets, 6)),
+            np.zeros((nb, sets, 18)))  # fmt: skip
+    flat[0][:, 1:, :] = spec.unit_sel[0].reshape(nb, width, 36)
+    flat[1][:, 1:, :] = spec.unit_sel[1].reshape(nb, width, 36)
+    flat[2][:, 1:, :] = spec.unit_sel[2].reshape(nb, width, 6)
+    flat[3][:, 1:, :] = spec.unit_sel[3].reshape(nb, width, 6)
+    flat[4][:, 1:, :] = spec.unit_sel[4].reshape(nb, width, 18)
+    shaped = (flat[0].reshape(nb, sets, 6, 6), flat[1].reshape(nb, sets, 6, 6), flat[2].reshape(nb, sets, 6),
+              flat[3].reshape(nb, sets, 6), flat[4].reshape(nb, sets, 6, 3))  # fmt: skip
     return (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3), np.zeros((3, 3)), np.zeros(n), np.zeros(n),
             np.zeros((8, n)), np.zeros((2, n)), np.zeros((n, 2)), np.zeros((n, n)), np.zeros(n), np.zeros(4),
-            np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(3), np.zeros((n + 1, 36)), np.zeros((n + 1, 36)),
-            np.zeros((n + 1, 6)), np.zeros((n + 1, 6)), np.zeros((n + 1, 18)), np.zeros((n + 6, n + 1)),
-            np.ones(n + 1, dtype=np.int64))  # fmt: skip
+            np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(3), flat[0], flat[1], flat[2], flat[3], flat[4],
+            np.zeros((n + 6, nb * sets)), spec.counts + 1, shaped[0], shaped[1], shaped[2], shaped[3], shaped[4],
+            np.zeros(spec.col_of.shape[0]))  # fmt: skip
 
 
 @njit(**JIT_OPTIONS)
@@ -190,34 +205,62 @@ def env_reference_velocity(x, ref, spec, ws, rv):
 
 
 @njit(**JIT_OPTIONS)
-def _scatter(phi, k, idx, val, flat):
-    """``flat[b, j] = sum_p phi[b k + p] unit_p[j]`` from the non-zeros ``(p, j) -> val`` of the unit vectors."""
-    flat[:] = 0.0
+def _scatter(phi, k, idx, val, lo, hi, flat):
+    """``flat[b, 0, j] = sum_p phi[b k + p] unit_p[j]`` from the non-zeros ``(p, j) -> val`` of the unit
+    vectors, leaving out the parameters ``b k + p`` in ``[lo, hi)``."""
+    for b in range(flat.shape[0]):
+        for j in range(flat.shape[2]):
+            flat[b, 0, j] = 0.0
     for b in range(flat.shape[0]):
         for e in range(val.shape[0]):
-            flat[b, idx[e, 1]] += phi[b * k + idx[e, 0]] * val[e]
+            c = b * k + idx[e, 0]
+            if c < lo or c >= hi:
+                flat[b, 0, idx[e, 1]] += phi[c] * val[e]
+
+
+@njit(**_INLINE)
+def formed_column(spec, c):
+    """The column of parameter ``c`` in the regressor pass's ``Y`` (``ws[21]``; -1: not formed): set
+    ``1 + i`` of its body for the ``i``-th selected parameter (:func:`law_workspace`)."""
+    col = spec.col_of[c]
+    if col < 0:
+        return -1
+    width = spec.unit_sel[0].shape[1]
+    return (col // width) * (width + 1) + col % width + 1
 
 
 @njit(**JIT_OPTIONS)
-def regressor_times(pws, ws, zr, zrd, vc, vcd, spec, phi, k, out):
-    """``Y(q, eta, zeta, zeta_r, zeta_r_dot) Phi`` ``(6 + n,)`` [B 29]-[B 30] without forming ``Y``: the model
-    kernel (:func:`~shoal.envs.physics.uvms_kernels.env_regressor`) at the parameters ``Phi_b`` of each
-    body (the model is linear in them), summed over the bodies."""
-    nb = spec.n + 1
+def regressor_pass(pws, ws, zr, zrd, vc, vcd, spec, phi):
+    """One pass of the model kernel (:func:`~shoal.envs.physics.uvms_kernels.env_regressor`) at
+    ``(q, eta, zeta, zeta_r, zeta_r_dot)`` [B 29], [B 89] over two kinds of parameter sets per body: the
+    unit vectors of the adapted and robust parameters (their regressor columns) and the body's
+    ``Phi_hat`` outside the robust block (``Y Phi_hat`` without forming ``Y``: the model is linear in its
+    parameters). The columns go to ``ws[21]`` (:func:`formed_column`, :func:`estimate_wrench`)."""
+    k = phi.shape[0] // (spec.n + 1)
     sc = spec.scatter
-    _scatter(phi, k, sc[0], sc[1], ws[16])
-    _scatter(phi, k, sc[2], sc[3], ws[17])
-    _scatter(phi, k, sc[4], sc[5], ws[18])
-    _scatter(phi, k, sc[6], sc[7], ws[19])
-    _scatter(phi, k, sc[8], sc[9], ws[20])
-    terms = (ws[16].reshape(nb, 1, 6, 6), ws[17].reshape(nb, 1, 6, 6), ws[18].reshape(nb, 1, 6),
-             ws[19].reshape(nb, 1, 6), ws[20].reshape(nb, 1, 6, 3))  # fmt: skip
-    yb = ws[21]
-    env_regressor(pws, zr, zrd, vc, vcd, spec.measured, spec.blockdiag, terms, ws[22], yb)
-    for i in range(yb.shape[0]):
+    lo, hi = spec.rob_lo, spec.rob_hi
+    _scatter(phi, k, sc[0], sc[1], lo, hi, ws[16])
+    _scatter(phi, k, sc[2], sc[3], lo, hi, ws[17])
+    _scatter(phi, k, sc[4], sc[5], lo, hi, ws[18])
+    _scatter(phi, k, sc[6], sc[7], lo, hi, ws[19])
+    _scatter(phi, k, sc[8], sc[9], lo, hi, ws[20])
+    terms = (ws[23], ws[24], ws[25], ws[26], ws[27])
+    env_regressor(pws, zr, zrd, vc, vcd, spec.measured, spec.blockdiag, terms, ws[22], ws[21])
+
+
+@njit(**JIT_OPTIONS)
+def estimate_wrench(ws, spec, phi_hat, out):
+    """``Y Phi_hat`` ``(6 + n,)`` [B 30] from the regressor pass: the ``Phi_hat`` columns of every body,
+    plus the robust block's formed columns times their (just updated) estimates [B 54]."""
+    y = ws[21]
+    sets = spec.unit_sel[0].shape[1] + 1
+    nb = spec.n + 1
+    for i in range(y.shape[0]):
         s = 0.0
         for b in range(nb):
-            s += yb[i, b]
+            s += y[i, b * sets]
+        for c in range(spec.rob_lo, spec.rob_hi):
+            s += y[i, formed_column(spec, c)] * phi_hat[c]
         out[i] = s
 
 
@@ -235,7 +278,7 @@ def feedback_torque(rot, jac, kp, kr, e_pv, e1, e_pm, r, out):
 
 
 @njit(**JIT_OPTIONS)
-def robust_terms(y, col_of, ytr, t, spec, phi_hat, v_r):
+def robust_terms(y, ytr, t, spec, phi_hat, v_r):
     """The adaptive-robust law's estimate and robust term over the block ``[lo, hi)`` (as printed)::
 
         Phi_hat = sign (2 / sigma_r) e^{-sigma_r t} Y^T r + Phi_lower          [B 54] (printed sign -1)
@@ -251,7 +294,7 @@ def robust_terms(y, col_of, ytr, t, spec, phi_hat, v_r):
     for c in range(lo, hi):
         phi_hat[c] = spec.sign * decay * ytr[c] + spec.phi_lower[c - lo]
         for i in range(v_r.shape[0]):
-            v_r[i] += y[i, col_of[c]] * (eps_scale * ytr[c])
+            v_r[i] += y[i, formed_column(spec, c)] * (eps_scale * ytr[c])
 
 
 @njit(**JIT_OPTIONS)
@@ -265,37 +308,37 @@ def adaptive_update(phi_hat, ytr, dt, spec):
 
 
 @njit(**JIT_OPTIONS)
-def env_control(x, ref, t, dt, phi_hat, vc, vcd, spec, ws, pws, rv, y, ytr, tau, tau_fb, tau_rob):
+def env_control(x, ref, t, dt, phi_hat, vc, vcd, spec, ws, pws, rv, tau, tau_fb, tau_rob):
     """``tau (6 + n)`` of [B 30] (adaptive, ``Phi_hat += dt Gamma^-1 Y^T r`` [B 31]) or [B 51]-[B 56]
     (robust) for one state at time ``t`` (s); updates ``phi_hat`` in place (``dt``: time since the
     last update, 0 for the first). ``vc, vcd``: the measured current (NED) when ``spec.measured``.
-    ``pws``: the physics workspace (:func:`shoal.envs.physics.uvms_batch_kernels.workspace`)::
+    ``ws``: :func:`law_workspace`; ``pws``: the physics workspace
+    (:func:`shoal.envs.physics.uvms_batch_kernels.workspace`)::
 
         tau = K0 Kp e + K_r r + Y Phi_hat + v_R        (v_R = 0 for the adaptive law)
 
-    Only the regressor columns that are adapted (``Gamma^-1 > 0``) or robust are formed (``y``, columns
-    ``spec.col_of``, ``ytr = Y^T r`` for those); ``Y Phi_hat`` comes from :func:`regressor_times`."""
+    Only the regressor columns that are adapted (``Gamma^-1 > 0``) or robust are formed, in the same
+    pass of the model kernel as ``Y Phi_hat`` (:func:`regressor_pass`); ``Y^T r`` for those into ``ws[28]``."""
     n = spec.n
     nd = n + 6
     env_reference_velocity(x, ref, spec, ws, rv)
     e_pv, e1, e_pm, _, jac, _, _, _, zr, zrd, r, rot, _ = rv
     feedback_torque(rot, jac, spec.kp, spec.kr, e_pv, e1, e_pm, r, tau_fb)
-    # the adapted and robust columns of Y [B 29], [B 89] (the plant's own kernel), and Y^T r
     env_setup(x, n, spec.lay, spec.geom, False, pws)
-    env_regressor(pws, zr, zrd, vc, vcd, spec.measured, spec.blockdiag, spec.unit_sel, spec.counts, y)
-    k = phi_hat.shape[0]
-    col_of = spec.col_of
-    for c in range(k):
+    regressor_pass(pws, ws, zr, zrd, vc, vcd, spec, phi_hat)
+    y, ytr = ws[21], ws[28]
+    for c in range(phi_hat.shape[0]):
         s = 0.0
-        if col_of[c] >= 0:
+        col = formed_column(spec, c)
+        if col >= 0:
             for i in range(nd):
-                s += y[i, col_of[c]] * r[i]
+                s += y[i, col] * r[i]
         ytr[c] = s
     for i in range(nd):
         tau_rob[i] = 0.0
     if spec.law == LAW_ROBUST:
-        robust_terms(y, col_of, ytr, t, spec, phi_hat, tau_rob)
-    regressor_times(pws, ws, zr, zrd, vc, vcd, spec, phi_hat, k // (n + 1), tau)  # Y Phi_hat(t), used now
+        robust_terms(y, ytr, t, spec, phi_hat, tau_rob)
+    estimate_wrench(ws, spec, phi_hat, tau)  # Y Phi_hat(t), used now
     for i in range(nd):
         tau[i] += tau_fb[i] + tau_rob[i]
     adaptive_update(phi_hat, ytr, dt, spec)

@@ -49,23 +49,21 @@ def _record(first, outs, b):
 def reference_velocity_batch(xs, refs, spec, outs):
     """:func:`.uvms_kernels.env_reference_velocity` for ``xs (B, S)``, ``refs (B, 28)`` into ``outs``
     (the arrays of :func:`.uvms_kernels.reference_outputs` with a leading batch axis)."""
-    ws = law_workspace(spec.n)
+    ws = law_workspace(spec)
     for b in range(xs.shape[0]):
         env_reference_velocity(xs[b], refs[b], spec, ws, _outputs_of(outs, b))
 
 
 @njit(**JIT_OPTIONS)
-def control_batch(xs, refs, ts, dts, phi_hat, vcs, vcds, spec, outs, ys, taus, tau_fb, tau_rob):
+def control_batch(xs, refs, ts, dts, phi_hat, vcs, vcds, spec, outs, taus, tau_fb, tau_rob):
     """:func:`.uvms_kernels.env_control` for every environment: ``ts, dts (B,)`` (s), ``phi_hat (B, K)``
     updated in place, ``vcs, vcds (B, 3)`` the measured current, outputs ``outs`` (reference velocity),
-    ``ys (B, 6 + n, P)`` (the formed regressor columns, :func:`.uvms_kernels.env_control`), ``taus``,
-    ``tau_fb``, ``tau_rob (B, 6 + n)``."""
-    ws = law_workspace(spec.n)
+    ``taus``, ``tau_fb``, ``tau_rob (B, 6 + n)``."""
+    ws = law_workspace(spec)
     pws = workspace(spec.n)
-    ytr = np.empty(phi_hat.shape[1])
     for b in range(xs.shape[0]):
         env_control(xs[b], refs[b], ts[b], dts[b], phi_hat[b], vcs[b], vcds[b], spec, ws, pws,
-                    _outputs_of(outs, b), ys[b], ytr, taus[b], tau_fb[b], tau_rob[b])  # fmt: skip
+                    _outputs_of(outs, b), taus[b], tau_fb[b], tau_rob[b])  # fmt: skip
 
 
 @njit(**JIT_OPTIONS)
@@ -76,11 +74,9 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
     size = xs.shape[1]
     n, lay, geom, terms, mass_b = plant
     nd = n + 6
-    ws = law_workspace(spec.n)
+    ws = law_workspace(spec)
     pws = workspace(n)
     outs = reference_outputs(spec.n)
-    y = np.empty((nd, spec.unit_sel[0].shape[0] * spec.unit_sel[0].shape[1]))
-    ytr = np.empty(phi_hat.shape[1])
     tau = np.empty(nd)
     fb = np.zeros(nd)
     rob = np.zeros(nd)
@@ -93,7 +89,7 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
             da = 0.0 if math.isnan(t_last[b]) else max(t - t_last[b], 0.0)
             t_last[b] = t
             env_control(x, refs[b, j], t, da, phi_hat[b], ctrl_vc[b, j], ctrl_vcd[b, j], spec, ws, pws,
-                        outs, y, ytr, tau, fb, rob)  # fmt: skip
+                        outs, tau, fb, rob)  # fmt: skip
         else:
             for i in range(nd):
                 tau[i] = 0.0

@@ -26,12 +26,13 @@ from .uvms_kernels import JIT_OPTIONS, env_lhs, env_mass, env_regressor, env_set
 def workspace(n):
     """Work arrays of one environment's model evaluation for an ``n``-link arm (allocated once per batch
     call): ``J, J_dot (nb, 6, nd)``, ``zeta``, ``R (3, 3)``, ``k_b (nb, 3)``, ``lhs``, ``M (nd, nd)``,
-    ``rhs``, ``zeta_dot``, link-kinematics work, body vectors ``(10, 12)``, Cholesky factor and vector."""
+    ``rhs``, ``zeta_dot``, link-kinematics work, body vectors ``(10, 12)`` (rows
+    :data:`.uvms_kernels.VEL` ...), Cholesky factor and vector, the mass matrix's work ``(6, nd)``."""
     nb, nd = n + 1, n + 6
     return (np.zeros((nb, 6, nd)), np.zeros((nb, 6, nd)), np.zeros(nd), np.zeros((3, 3)), np.zeros((nb, 3)),
             np.zeros(nd), np.zeros((nd, nd)), np.zeros(nd), np.zeros(nd),
             np.zeros((3, n)), np.zeros((2, n, 3)), np.zeros((2, 3, 3)), np.zeros((10, 12)),
-            np.zeros((nd, nd)), np.zeros(nd))  # fmt: skip
+            np.zeros((nd, nd)), np.zeros(nd), np.zeros((6, nd)))  # fmt: skip
 
 
 @njit(**JIT_OPTIONS)
@@ -41,7 +42,7 @@ def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, w
     jac, zeta, rot, h, mass, rhs, zd = ws[0], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
     env_setup(x, n, lay, geom, False, ws)
     env_lhs(ws, zeta, zeta, False, vc, vcd, with_current, terms, h)
-    env_mass(jac, mass_b, mass)
+    env_mass(jac, mass_b, mass, ws[15])
     for i in range(zeta.shape[0]):
         rhs[i] = tau[i] - h[i]
     solve_spd(mass, rhs, zd, ws[13], ws[14])
@@ -141,4 +142,4 @@ def mass_batch(qs, geom, mass_b, out):
     zero = np.zeros(n)
     for b in range(qs.shape[0]):
         link_kinematics(qs[b], zero, geom, ws[0], ws[1], ws[9], ws[10], ws[11])
-        env_mass(ws[0], mass_b, out[b])
+        env_mass(ws[0], mass_b, out[b], ws[15])

@@ -140,52 +140,78 @@ def link_kinematics(q, qd, geom, jac, jdot, kin_v, kin_m, kin_r):
 
 
 @njit(**_INLINE)
-def _mv6(m, x, out, acc):
-    """``out (+)= m x`` for ``m (6, 6)``, ``x (6,)`` (``acc``: accumulate; zero entries of ``m`` skipped:
-    the mass matrices are sparse and the regressor's unit parameter vectors have one entry)."""
+def _mv6(m, b, p, src, srow, dst, drow, dcol, acc):
+    """``dst[drow, dcol:dcol + 6] (+)= m[b, p] src[srow, :6]`` for ``m (nb, P, 6, 6)`` (``acc``: accumulate;
+    zero entries of ``m`` skipped: the mass matrices are sparse and the regressor's unit parameter
+    vectors have one entry). Rows and columns are addressed by index, never through views: in a
+    compiled loop a view costs more than the arithmetic of a 6-vector."""
     for r in range(6):
         s = 0.0
         for c in range(6):
-            mc = m[r, c]
+            mc = m[b, p, r, c]
             if mc != 0.0:
-                s += mc * x[c]
-        out[r] = out[r] + s if acc else s
+                s += mc * src[srow, c]
+        dst[drow, dcol + r] = dst[drow, dcol + r] + s if acc else s
 
 
 @njit(**_INLINE)
-def _spatial_cross_add(v, h, out):
-    """``out += [v2 x h1; v1 x h1 + v2 x h2]``: with ``h = M nu`` this is ``C(M, nu) v``."""
-    out[0] += v[4] * h[2] - v[5] * h[1]
-    out[1] += v[5] * h[0] - v[3] * h[2]
-    out[2] += v[3] * h[1] - v[4] * h[0]
-    out[3] += v[1] * h[2] - v[2] * h[1] + v[4] * h[5] - v[5] * h[4]
-    out[4] += v[2] * h[0] - v[0] * h[2] + v[5] * h[3] - v[3] * h[5]
-    out[5] += v[0] * h[1] - v[1] * h[0] + v[3] * h[4] - v[4] * h[3]
+def _spatial_cross_add(w, vrow, hcol, orow):
+    """``w[orow, :6] += [v2 x h1; v1 x h1 + v2 x h2]`` with ``v = w[vrow, :6]``, ``h = w[orow, hcol:hcol + 6]``:
+    with ``h = M nu`` this is ``C(M, nu) v``."""
+    v0, v1, v2, v3, v4, v5 = w[vrow, 0], w[vrow, 1], w[vrow, 2], w[vrow, 3], w[vrow, 4], w[vrow, 5]
+    h0, h1, h2 = w[orow, hcol], w[orow, hcol + 1], w[orow, hcol + 2]
+    h3, h4, h5 = w[orow, hcol + 3], w[orow, hcol + 4], w[orow, hcol + 5]
+    w[orow, 0] += v4 * h2 - v5 * h1
+    w[orow, 1] += v5 * h0 - v3 * h2
+    w[orow, 2] += v3 * h1 - v4 * h0
+    w[orow, 3] += v1 * h2 - v2 * h1 + v4 * h5 - v5 * h4
+    w[orow, 4] += v2 * h0 - v0 * h2 + v5 * h3 - v3 * h5
+    w[orow, 5] += v0 * h1 - v1 * h0 + v3 * h4 - v4 * h3
+
+
+#: Rows of the per-body work array ``bw (10, 12)`` (:func:`body_inputs`, :func:`body_wrench_at`).
+VEL, VV, ACC, NU_H, V_H, A_H, TMP, CUR, CUR_DOT, WRENCH = range(10)
 
 
 @njit(**_INLINE)
-def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h, out):
-    """One body's Kirchhoff wrench ``(6,)`` in its frame (N, N m) [A 2], [B 14], [B 95]::
+def body_wrench_at(m_rb, m_a, d_lin, d_quad, restoring, b, p, kb, bw):
+    """Body ``b``'s Kirchhoff wrench ``(6,)`` in its frame (N, N m) [A 2], [B 14], [B 95] for parameter
+    set ``p`` (arrays ``(nb, P, ...)``), into ``bw[WRENCH, :6]``::
 
         M_RB a + C_RB(nu) v + M_A a_h + C_A(nu_h) v_h + D(nu_h) v_h + g,
         D(nu_h) = diag(d_lin) + diag(d_quad) diag(|nu_h|),   g = restoring k,
 
-    ``k = R_b^T e_z`` (inertial down axis in the body frame), ``restoring (6, 3)``
-    ``-[(W - B) I3; S(W r_g - B r_b)]``; ``*_h`` the velocities relative to the current. The wrench
-    is ``out[:6]``; ``out[6:12]`` is work space (``out`` has 12 entries).
-    """
-    h = out[6:12]  # work space after the result
+    ``nu, v, a, nu_h, v_h, a_h`` the rows ``VEL ... A_H`` of ``bw`` (:func:`body_inputs`; ``*_h`` relative
+    to the current), ``k = kb[b] = R_b^T e_z`` (inertial down axis in the body frame), ``restoring
+    (6, 3)`` ``-[(W - B) I3; S(W r_g - B r_b)]``. ``bw[WRENCH, 6:12]`` is work space."""
     for r in range(6):
-        out[r] = 0.0
-    _mv6(m_rb, nu, h, False)
-    _spatial_cross_add(v, h, out)
-    _mv6(m_a, nu_h, h, False)
-    _spatial_cross_add(v_h, h, out)
+        bw[WRENCH, r] = 0.0
+    _mv6(m_rb, b, p, bw, VEL, bw, WRENCH, 6, False)
+    _spatial_cross_add(bw, VV, 6, WRENCH)
+    _mv6(m_a, b, p, bw, NU_H, bw, WRENCH, 6, False)
+    _spatial_cross_add(bw, V_H, 6, WRENCH)
+    k0, k1, k2 = kb[b, 0], kb[b, 1], kb[b, 2]
     for r in range(6):
-        out[r] += (d_lin[r] + d_quad[r] * abs(nu_h[r])) * v_h[r]
-        out[r] += restoring[r, 0] * k[0] + restoring[r, 1] * k[1] + restoring[r, 2] * k[2]
-    _mv6(m_rb, a, out, True)
-    _mv6(m_a, a_h, out, True)
+        bw[WRENCH, r] += (d_lin[b, p, r] + d_quad[b, p, r] * abs(bw[NU_H, r])) * bw[V_H, r]
+        bw[WRENCH, r] += restoring[b, p, r, 0] * k0 + restoring[b, p, r, 1] * k1 + restoring[b, p, r, 2] * k2
+    _mv6(m_rb, b, p, bw, ACC, bw, WRENCH, 0, True)
+    _mv6(m_a, b, p, bw, A_H, bw, WRENCH, 0, True)
+
+
+@njit(**JIT_OPTIONS)
+def body_wrench(m_rb, m_a, d_lin, d_quad, restoring, k, nu, v, a, nu_h, v_h, a_h, out):
+    """:func:`body_wrench_at` for one body's arrays (``m_rb, m_a (6, 6)``, ``d_lin, d_quad (6,)``,
+    ``restoring (6, 3)``, ``k (3,)``) and velocity vectors ``(6,)``: the wrench into ``out[:6]``
+    (``out`` has 12 entries). For tests and one-off use; the model's loops call :func:`body_wrench_at`."""
+    bw = np.zeros((10, 12))
+    for r in range(6):
+        bw[VEL, r], bw[VV, r], bw[ACC, r] = nu[r], v[r], a[r]
+        bw[NU_H, r], bw[V_H, r], bw[A_H, r] = nu_h[r], v_h[r], a_h[r]
+    kb = np.empty((1, 3))
+    kb[0, :] = k
+    body_wrench_at(m_rb.reshape(1, 1, 6, 6), m_a.reshape(1, 1, 6, 6), d_lin.reshape(1, 1, 6), d_quad.reshape(1, 1, 6),
+                   restoring.reshape(1, 1, 6, 3), 0, 0, kb, bw)  # fmt: skip
+    out[:] = bw[WRENCH]
 
 
 @njit(**JIT_OPTIONS)
@@ -216,20 +242,21 @@ def chain_columns(jac, b):
 
 
 @njit(**_INLINE)
-def _apply(jac, b, cols0, vec, out):
-    """``out (6,) = J_b[:, cols0:] vec`` (``vec`` indexed from ``cols0``; the columns of the joints
+def _apply(jac, b, cols0, vec, out, row):
+    """``out[row, :6] = J_b[:, cols0:] vec`` (``vec`` indexed from ``cols0``; the columns of the joints
     beyond body ``b`` are zero in a serial chain and skipped, :func:`chain_columns`)."""
     nd = chain_columns(jac, b)
     for r in range(6):
         s = 0.0
         for c in range(cols0, nd):
             s += jac[b, r, c] * vec[c]
-        out[r] = s
+        out[row, r] = s
 
 
 @njit(**_INLINE)
-def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
-    """``[R_b^T R^T v_c; 0]`` and its rate ``R_b^T R^T v_c_dot - omega_b x (R_b^T R^T v_c)`` in body ``b``."""
+def _current_in_body(jac, b, rot, vc, vcd, bw):
+    """``[R_b^T R^T v_c; 0]`` and its rate ``R_b^T R^T v_c_dot - omega_b x (R_b^T R^T v_c)`` in body ``b``
+    into the rows ``CUR``, ``CUR_DOT`` of ``bw`` (``omega_b`` from the row ``VEL``)."""
     u0 = rot[0, 0] * vc[0] + rot[1, 0] * vc[1] + rot[2, 0] * vc[2]
     u1 = rot[0, 1] * vc[0] + rot[1, 1] * vc[1] + rot[2, 1] * vc[2]
     u2 = rot[0, 2] * vc[0] + rot[1, 2] * vc[1] + rot[2, 2] * vc[2]
@@ -237,50 +264,49 @@ def _current_in_body(jac, b, rot, vel_b, vc, vcd, cb, cbd):
     d1 = rot[0, 1] * vcd[0] + rot[1, 1] * vcd[1] + rot[2, 1] * vcd[2]
     d2 = rot[0, 2] * vcd[0] + rot[1, 2] * vcd[1] + rot[2, 2] * vcd[2]
     for r in range(3):
-        cb[r] = jac[b, 3 + r, 3] * u0 + jac[b, 3 + r, 4] * u1 + jac[b, 3 + r, 5] * u2
-        cbd[r] = jac[b, 3 + r, 3] * d0 + jac[b, 3 + r, 4] * d1 + jac[b, 3 + r, 5] * d2
-        cb[3 + r] = 0.0
-        cbd[3 + r] = 0.0
-    w0, w1, w2 = vel_b[3], vel_b[4], vel_b[5]
-    c0, c1, c2 = cb[0], cb[1], cb[2]
-    cbd[0] -= w1 * c2 - w2 * c1
-    cbd[1] -= w2 * c0 - w0 * c2
-    cbd[2] -= w0 * c1 - w1 * c0
+        bw[CUR, r] = jac[b, 3 + r, 3] * u0 + jac[b, 3 + r, 4] * u1 + jac[b, 3 + r, 5] * u2
+        bw[CUR_DOT, r] = jac[b, 3 + r, 3] * d0 + jac[b, 3 + r, 4] * d1 + jac[b, 3 + r, 5] * d2
+        bw[CUR, 3 + r] = 0.0
+        bw[CUR_DOT, 3 + r] = 0.0
+    w0, w1, w2 = bw[VEL, 3], bw[VEL, 4], bw[VEL, 5]
+    c0, c1, c2 = bw[CUR, 0], bw[CUR, 1], bw[CUR, 2]
+    bw[CUR_DOT, 0] -= w1 * c2 - w2 * c1
+    bw[CUR_DOT, 1] -= w2 * c0 - w0 * c2
+    bw[CUR_DOT, 2] -= w0 * c1 - w1 * c0
 
 
 @njit(**_INLINE)
 def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joints_only, bw):
-    """The velocities and accelerations of body ``b`` for :func:`body_wrench`::
+    """The velocities and accelerations of body ``b`` for :func:`body_wrench_at`::
 
         vel = J_b zeta,  vv = J_b v,  acc = J_b a + J_b_dot v,  (nu_h, v_h, a_h) = (vel, vv, acc) - current,
 
     ``joints_only``: only the joint columns of ``J_b`` (the arm with the vehicle held still).
-    ``bw (9, 12)``: rows ``vel, vv, acc, nu_h, v_h, a_h`` (written), then work space.
+    ``bw (10, 12)``: rows ``VEL, VV, ACC, NU_H, V_H, A_H`` (written), then work space.
     """
-    vel, vv, acc, nuh, vh, ah, tmp, cb, cbd = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[6], bw[7], bw[8]
     c0 = 6 if joints_only else 0
-    _apply(jac, b, c0, zeta, vel)
+    _apply(jac, b, c0, zeta, bw, VEL)
     if v is zeta:  # forward dynamics: the same product
         for r in range(6):
-            vv[r] = vel[r]
+            bw[VV, r] = bw[VEL, r]
     else:
-        _apply(jac, b, c0, v, vv)
-    _apply(jdot, b, c0, v, acc)
+        _apply(jac, b, c0, v, bw, VV)
+    _apply(jdot, b, c0, v, bw, ACC)
     if has_a:
-        _apply(jac, b, c0, a, tmp)
+        _apply(jac, b, c0, a, bw, TMP)
         for r in range(6):
-            acc[r] = tmp[r] + acc[r]
+            bw[ACC, r] = bw[TMP, r] + bw[ACC, r]
     if with_current:
-        _current_in_body(jac, b, rot, vel, vc, vcd, cb, cbd)
+        _current_in_body(jac, b, rot, vc, vcd, bw)
         for r in range(6):
-            nuh[r] = vel[r] - cb[r]
-            vh[r] = vv[r] - cb[r]
-            ah[r] = acc[r] - cbd[r]
+            bw[NU_H, r] = bw[VEL, r] - bw[CUR, r]
+            bw[V_H, r] = bw[VV, r] - bw[CUR, r]
+            bw[A_H, r] = bw[ACC, r] - bw[CUR_DOT, r]
     else:
         for r in range(6):
-            nuh[r] = vel[r]
-            vh[r] = vv[r]
-            ah[r] = acc[r]
+            bw[NU_H, r] = bw[VEL, r]
+            bw[V_H, r] = bw[VV, r]
+            bw[A_H, r] = bw[ACC, r]
 
 
 @njit(**JIT_OPTIONS)
@@ -290,16 +316,14 @@ def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
     jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
     m_rb, m_a, d_lin, d_quad, restoring = terms
     nb = jac.shape[0]
-    vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
     out[:] = 0.0
     for b in range(nb):
         body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, False, bw)
-        body_wrench(m_rb[b, 0], m_a[b, 0], d_lin[b, 0], d_quad[b, 0], restoring[b, 0], kb[b],
-                    vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
+        body_wrench_at(m_rb, m_a, d_lin, d_quad, restoring, b, 0, kb, bw)
         for c in range(chain_columns(jac, b)):
             s = 0.0
             for r in range(6):
-                s += jac[b, r, c] * f[r]
+                s += jac[b, r, c] * bw[WRENCH, r]
             out[c] += s
 
 
@@ -318,32 +342,30 @@ def env_regressor(ws, v, a, vc, vcd, with_current, blockdiag, unit, counts, out)
     m_rb, m_a, d_lin, d_quad, restoring = unit
     nb = jac.shape[0]
     kk = m_rb.shape[1]
-    vel, vv, acc, nuh, vh, ah, f = bw[0], bw[1], bw[2], bw[3], bw[4], bw[5], bw[9]
     out[:] = 0.0
     for b in range(nb):
         still_arm = blockdiag and b > 0
         body_inputs(jac, jdot, b, zeta, v, a, True, rot, vc, vcd, with_current and not still_arm, still_arm, bw)
         c0 = 6 if still_arm else 0
         for p in range(counts[b]):
-            body_wrench(m_rb[b, p], m_a[b, p], d_lin[b, p], d_quad[b, p], restoring[b, p], kb[b],
-                        vel, vv, acc, nuh, vh, ah, f)  # fmt: skip
+            body_wrench_at(m_rb, m_a, d_lin, d_quad, restoring, b, p, kb, bw)
             col = b * kk + p
             for c in range(c0, chain_columns(jac, b)):
                 s = 0.0
                 for r in range(6):
-                    s += jac[b, r, c] * f[r]
+                    s += jac[b, r, c] * bw[WRENCH, r]
                 out[c, col] = s
 
 
 @njit(**JIT_OPTIONS)
-def env_mass(jac, mass_b, out):
-    """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body).
+def env_mass(jac, mass_b, out, mj):
+    """``M(q) = sum_b J_b^T M_b J_b`` ``(nd, nd)`` for ``mass_b (nb, 6, 6)`` (``M_RB + M_A`` per body);
+    ``mj (6, nd)`` work space.
 
     Zero entries of ``M_b`` and ``J_b`` are skipped (the body mass matrices are nearly diagonal, the
     vehicle's ``J_0 = [I6 0]``, the planar arm's Jacobians have zero rows and columns), and only the
     upper triangle is summed, then mirrored: ``M`` is symmetric by construction."""
     nb, _, nd = jac.shape
-    mj = np.empty((6, nd))  # once per call, outside the body loop
     out[:] = 0.0
     for b in range(nb):
         mj[:] = 0.0
