@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from shoal.envs.physics.arm_kernels import end_effector_xz, subtask_velocity, task_jacobian, task_jacobian_dot
-from shoal.envs.physics.uvms_kernels import _INLINE, JIT_OPTIONS, env_regressor, env_setup, quat_rotation
+from shoal.envs.physics.uvms_kernels import JIT_OPTIONS, env_regressor, env_setup, quat_rotation
 
 from .uvms_error_kernels import (
     attitude_error,
@@ -45,6 +45,7 @@ LawSpec = namedtuple(
     "law blockdiag measured sigma_r rho sign delta rob_lo rob_hi phi_lower has_tau_max tau_max",
 )
 LAW_ADAPTIVE, LAW_ROBUST = 0, 1
+_INLINE = {**JIT_OPTIONS, "inline": "always"}
 REF_SIZE = 28
 REF_SLICES = {"p_v": (0, 3), "p_v_dot": (3, 6), "p_v_ddot": (6, 9), "e_v": (9, 13), "w_v": (13, 16),
               "w_v_dot": (16, 19), "p_m": (19, 22), "p_m_dot": (22, 25), "p_m_ddot": (25, 28)}  # fmt: skip

@@ -19,7 +19,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .uvms_kernels import JIT_OPTIONS, env_lhs, env_mass, env_regressor, env_setup, link_kinematics, solve_spd
+from .uvms_kernels import JIT_OPTIONS, env_lhs, env_mass, env_regressor, env_setup, solve_spd
+from .uvms_link_kernels import link_kinematics
 
 
 @njit(**JIT_OPTIONS)
