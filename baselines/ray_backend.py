@@ -119,7 +119,7 @@ def _signals_interrupt() -> Iterator[None]:
 class Task:
     """One episode of the grid."""
 
-    scenario: Any  # a multi-AUV Scenario or a UVMSCase (name, to_dict)
+    scenario: Any  # a multi-AUV Scenario or a UVMSScenario (both have name and to_dict)
     policy: Any
     episode: int
     seed: int

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from shoal.controllers.adaptive_boundary import lyapunov_value
 from shoal.controllers.base import Controller
 from shoal.controllers.registry import CONTROLLERS, make_controller
-from shoal.envs.tasks.scenarios import Scenario, get_scenario
+from shoal.envs.tasks.scenarios import Scenario, auv_scenario
 from shoal.envs.world import MultiAUVWorld
 
 Array = NDArray[np.float64]
@@ -175,7 +175,7 @@ def rollouts(
     if not seeds:
         raise ValueError("rollouts: no seeds given")
     if isinstance(scenario, str):
-        scenario = get_scenario(scenario, **(overrides or {}))
+        scenario = auv_scenario(scenario, **(overrides or {}))
     elif overrides:
         scenario = scenario.with_overrides(**overrides)
     check_policy(policy)

@@ -18,9 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from shoal.envs.tasks.randomization import describe_randomization
-from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, get_scenario, list_scenarios
-from shoal.envs.uvms_registry import list_uvms_scenarios
-from shoal.envs.uvms_registry import owns as _uvms_owns
+from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, auv_scenario, list_scenarios, scenario_system
 
 from . import uvms_rollout
 from .metrics import METRICS, episode_metrics
@@ -83,14 +81,14 @@ def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None)
     scen_names = _names(scenario, "ismail2012")
     unknown = [s for s in scen_names if isinstance(s, str) and s not in SCENARIOS]
     if unknown:
-        raise ValueError(f"unknown scenario(s) {unknown}; known scenarios: {list_scenarios()}")
+        raise ValueError(f"unknown multi-AUV scenario(s) {unknown}; known: {list_scenarios('multi-auv')}")
     policies = policy if isinstance(policy, list | tuple) else [policy]
     policies = [p for q in policies for p in (_names(q, "adaptive") if isinstance(q, str) else [q])]
     if not policies:
         raise ValueError(f"no policy given; known policies: {list(POLICIES)}")
     for p in policies:
         check_policy(p)
-    scenarios = [get_scenario(s, **(overrides or {})) for s in scen_names]
+    scenarios = [auv_scenario(s, **(overrides or {})) for s in scen_names]
     return scenarios, policies
 
 
@@ -203,7 +201,7 @@ _DISTURBANCES: dict[str, Any] = {
 def auv_listing() -> list[str]:
     """Lines of ``shoal-eval --list`` for the multi-AUV scenarios and policies."""
     lines = ["scenarios:"]
-    for name in list_scenarios():
+    for name in list_scenarios("multi-auv"):
         sc = SCENARIOS[name]
         dist = {k: getattr(sc, k) for k in _DISTURBANCES if getattr(sc, k) != _DISTURBANCES[k]}
         extra = f" [disturbances: {', '.join(f'{k}={v}' for k, v in dist.items())}]" if dist else ""
@@ -239,11 +237,22 @@ class System:
     episodes: Callable[..., list[tuple[dict[str, Any], dict[str, Any]]]] | None = None
 
 
-#: The systems ``shoal-eval`` evaluates (:func:`system_of` picks one per grid).
+def _system(scenario: Any) -> str | None:
+    """The registry's system of a scenario or name (:func:`~shoal.envs.tasks.scenarios.scenario_system`);
+    ``None`` for an unknown one."""
+    try:
+        return scenario_system(scenario)
+    except ValueError:
+        return None
+
+
+#: The systems ``shoal-eval`` evaluates (:func:`system_of` picks one per grid from the registry's
+#: :func:`~shoal.envs.tasks.scenarios.scenario_system`).
 SYSTEMS: dict[str, System] = {
-    "auv": System("auv", lambda s: isinstance(s, Scenario) or s in SCENARIOS, resolve, evaluate_episode,
+    "auv": System("auv", lambda s: _system(s) == "multi-auv", resolve, evaluate_episode,
                   plot_files, _fmt_episode, METRICS, TABLE_COLUMNS, auv_listing, evaluate_episodes),
-    "uvms": System("uvms", _uvms_owns, uvms_rollout.resolve, uvms_rollout.evaluate_episode, uvms_rollout.plot_files,
+    "uvms": System("uvms", lambda s: _system(s) == "uvms", uvms_rollout.resolve, uvms_rollout.evaluate_episode,
+                   uvms_rollout.plot_files,
                    uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS, uvms_rollout.listing),
 }  # fmt: skip
 
@@ -257,8 +266,7 @@ def system_of(scenario: Any) -> System:
     owners = [(n, [s for s in SYSTEMS.values() if s.owns(n)]) for n in names]
     unknown = [n for n, o in owners if not o]
     if unknown:
-        raise ValueError(f"unknown scenario(s) {unknown}; known scenarios: {list_scenarios()}; "
-                         f"UVMS scenarios: {list_uvms_scenarios()}")  # fmt: skip
+        raise ValueError(f"unknown scenario(s) {unknown}; known scenarios: {list_scenarios()}")
     found = {o[0].name for _, o in owners}
     if len(found) > 1:
         raise ValueError(f"scenarios of different systems {sorted(found)} cannot be mixed in one run: {names}")

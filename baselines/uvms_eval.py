@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.envs.uvms_scenarios import UVMSScenario
+from shoal.envs.tasks.uvms_scenarios import UVMSScenario
 
 __all__ = ["TABLE_COLUMNS", "UVMS_METRICS", "plot_uvms_episode", "uvms_episode_metrics"]
 

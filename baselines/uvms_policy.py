@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from shoal.envs.tasks.uvms_scenarios import UVMSScenario
 from shoal.envs.uvms_core import UVMSCore
-from shoal.envs.uvms_scenarios import UVMSScenario
 
 from .sb3_files import find_normalization, load_model, load_vecnormalize
 from .sb3_policy import SHIPPED, model_file, read_policy_config, resolve_policy_dir

@@ -5,7 +5,7 @@ runner, local or on Ray): :func:`resolve` validates and builds the grid, :func:`
 runs one episode (:func:`~shoal.envs.uvms_sim.simulate_uvms`, the one loop of
 :class:`~shoal.envs.uvms_world.UVMSWorld`) and returns its ``results.json`` entry,
 :func:`plot_files` writes its plots. Scenarios and ``--set`` overrides:
-:mod:`shoal.envs.uvms_registry`; metrics and plots: :mod:`.uvms_eval`.
+:mod:`shoal.envs.tasks.uvms_registry`; metrics and plots: :mod:`.uvms_eval`.
 
 Policies (:data:`UVMS_POLICIES`; the analytic controllers of :mod:`shoal.controllers.uvms`;
 the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means ``uvms-adaptive``):
@@ -23,7 +23,7 @@ the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means 
 
 Disturbed scenarios (``uvms-robust-disturbed``): episode ``e`` draws its current, the
 controller's nominal model and the force limits from ``numpy.random.default_rng(seed + e)``
-(:meth:`~shoal.envs.uvms_randomization.UVMSDisturbance.draw`), the draws an env seeded
+(:meth:`~shoal.envs.tasks.uvms_randomization.UVMSDisturbance.draw`), the draws an env seeded
 ``seed + e`` makes, so every policy meets the same episodes.
 """
 
@@ -31,20 +31,20 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from shoal.envs.uvms_registry import UVMS_EVAL_SCENARIOS, UVMS_OVERRIDES, build_scenario, scenario_config
-from shoal.envs.uvms_scenarios import UVMSScenario, episode_scenario
+from shoal.envs.tasks.scenarios import list_scenarios, uvms_scenario
+from shoal.envs.tasks.uvms_registry import UVMS_OVERRIDES, UVMS_SCENARIO_TABLE
+from shoal.envs.tasks.uvms_scenarios import UVMSScenario, episode_scenario
 from shoal.envs.uvms_sim import simulate_uvms
 
 from .uvms_eval import plot_uvms_episode, uvms_episode_metrics
 from .uvms_policy import UVMSTrainedPolicy, is_trained_policy, resolve_trained_policy, shipped_uvms
 
-__all__ = ["UVMS_POLICIES", "UVMSCase", "evaluate_episode", "format_episode", "listing", "plot_files",
+__all__ = ["UVMS_POLICIES", "evaluate_episode", "format_episode", "listing", "plot_files",
            "resolve", "resolve_policy"]  # fmt: skip
 
 #: Policies: name -> (controller overrides, description).
@@ -63,20 +63,6 @@ UVMS_POLICIES: dict[str, tuple[dict[str, Any], str]] = {
     ),
 }
 
-
-
-@dataclass(frozen=True)
-class UVMSCase:
-    """One scenario of a UVMS grid: the built scenario, the controller overrides of ``--set`` and the
-    model mismatch (``name`` and :meth:`to_dict` as a multi-AUV ``Scenario`` has them)."""
-
-    name: str
-    scenario: UVMSScenario
-    controller_overrides: dict[str, Any] = field(default_factory=dict)
-    model_mismatch: float = 0.0
-
-    def to_dict(self) -> dict[str, Any]:
-        return scenario_config(self.scenario, self.controller_overrides, self.model_mismatch)
 
 
 def resolve_policy(name: Any) -> str:
@@ -105,28 +91,33 @@ def _names(value: Any) -> list[str]:
     return out
 
 
-def resolve(scenario: Any, policy: Any, overrides: dict[str, Any] | None = None) -> tuple[list[UVMSCase], list[str]]:
-    """Validate and build the grid (every scenario and policy, before anything is simulated)."""
+def resolve(
+    scenario: Any, policy: Any, overrides: dict[str, Any] | None = None
+) -> tuple[list[UVMSScenario], list[str]]:
+    """Validate and build the grid (every scenario, from the one registry with ``overrides``, and every
+    policy, before anything is simulated)."""
     names = _names(scenario)
     if not names:
         raise ValueError("no scenario given")
     policies = [resolve_policy(p) for q in ([policy] if isinstance(policy, str) else list(policy)) for p in _names(q)]
     if not policies:
         raise ValueError(f"no policy given; known UVMS policies: {list(UVMS_POLICIES)}")
-    cases = [UVMSCase(name, *build_scenario(name, overrides)) for name in names]
-    return cases, policies
+    unknown = [n for n in names if n not in UVMS_SCENARIO_TABLE]
+    if unknown:
+        raise ValueError(f"unknown UVMS scenario(s) {unknown}; known: {list_scenarios('uvms')}")
+    return [uvms_scenario(name, **(overrides or {})) for name in names], policies
 
 
 def evaluate_episode(
-    case: UVMSCase, policy: str, episode: int, seed: int, record: bool = False
+    sc: UVMSScenario, policy: str, episode: int, seed: int, record: bool = False
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One episode: ``(entry, rec)``, the ``results.json`` episode entry and the simulation record.
-    The plant is perturbed from ``seed`` when ``model_mismatch > 0``; a disturbed scenario draws
-    the episode from ``seed`` (module docstring)."""
-    sc = case.scenario
+    The policy's controller settings apply under the scenario's ``controller_overrides``; the plant is
+    perturbed from ``seed`` when ``model_mismatch > 0``; a disturbed scenario draws the episode from
+    ``seed`` (module docstring)."""
     trained = is_trained_policy(policy)
-    over = {**({} if trained else UVMS_POLICIES[policy][0]), **case.controller_overrides}
-    mismatch = case.model_mismatch
+    over = dict({} if trained else UVMS_POLICIES[policy][0])
+    mismatch = sc.model_mismatch
     plant = None if mismatch == 0 else sc.params.perturbed(np.random.default_rng(seed), mismatch)
     options: dict[str, Any] = {}
     run = sc
@@ -139,12 +130,12 @@ def evaluate_episode(
         options["nominal"] = draw.nominal
     if trained:
         agent = _trained(policy)
-        agent.start(sc, seed, case.controller_overrides)
+        agent.start(sc, seed)
         options["tau_extra"] = agent
     rec = simulate_uvms(run, controller_overrides=over, plant=plant, **options)
     wall = time.perf_counter() - t0
     m = uvms_episode_metrics(rec, (sc.subtask.q_min, sc.subtask.q_max))
-    entry = {"scenario": case.name, "policy": policy, "episode": episode, "seed": seed,
+    entry = {"scenario": sc.name, "policy": policy, "episode": episode, "seed": seed,
              "diverged": bool(rec["summary"]["diverged"]), "wall_s": round(wall, 3), **m}  # fmt: skip
     return entry, rec
 
@@ -155,9 +146,9 @@ def _trained(name: str) -> UVMSTrainedPolicy:
     return UVMSTrainedPolicy(resolve_trained_policy(name), name=name)
 
 
-def plot_files(rec: dict[str, Any], case: UVMSCase, pname: str, out_dir: Path) -> list[str]:
+def plot_files(rec: dict[str, Any], sc: UVMSScenario, pname: str, out_dir: Path) -> list[str]:
     """The two PNGs of a pair's first episode (paths as strings)."""
-    return [str(p) for p in plot_uvms_episode(rec, case.scenario, out_dir, prefix=f"{case.name}__{pname}__")]
+    return [str(p) for p in plot_uvms_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")]
 
 
 def format_episode(m: dict[str, Any]) -> str:
@@ -172,9 +163,9 @@ def listing() -> list[str]:
     """Lines for ``shoal-eval --list``."""
     keys = sorted({k for v in UVMS_OVERRIDES.values() for k in v} | {"model_mismatch"})
     lines = ["uvms scenarios (--set keys: " + ", ".join(keys) + "):"]
-    for name, (_, _, desc) in UVMS_EVAL_SCENARIOS.items():
+    for name, (_, _, desc) in UVMS_SCENARIO_TABLE.items():
         lines.append(f"  {name}: {desc}")
-        drawn = build_scenario(name)[0].disturbance
+        drawn = uvms_scenario(name).disturbance
         lines.append("    randomises: " + ("; ".join(drawn.describe()) if drawn else "nothing (deterministic)"))
     lines.append("uvms policies (for uvms-* scenarios; the uvms- prefix is optional):")
     lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_POLICIES.items()]

@@ -173,9 +173,10 @@ class UVMSSubRegionController(Controller):
 
     @classmethod
     def from_scenario(cls, scenario: Any, **overrides: Any) -> UVMSSubRegionController:
-        """The controller of a UVMS scenario (:class:`shoal.envs.uvms_scenarios.UVMSScenario`): its nominal
+        """The controller of a UVMS scenario (:class:`shoal.envs.tasks.uvms_scenarios.UVMSScenario`): its nominal
         model, sub-regions, gains, sub-task, law, regressor and ``controller_options``; ``overrides``
-        replace any constructor argument (``current="measured"`` gives it the scenario's current)."""
+        replace any constructor argument (``current="measured"`` gives it the scenario's current), and
+        the scenario's ``controller_overrides`` (what its user set) replace those in turn."""
         kwargs: dict[str, Any] = {
             "params": scenario.params,
             "vehicle_region": scenario.vehicle_region,
@@ -186,6 +187,7 @@ class UVMSSubRegionController(Controller):
             "regressor": scenario.regressor,
             **scenario.controller_options,
             **overrides,
+            **scenario.controller_overrides,
         }
         if isinstance(kwargs.get("current"), str):
             if kwargs["current"] != "measured":

@@ -28,7 +28,7 @@ from gymnasium import spaces
 
 from .infos import check_info_level, numeric_infos, numeric_reset_info
 from .rendering import RenderingMixin, UnionBoundaryRenderer
-from .tasks.scenarios import Scenario, get_scenario
+from .tasks.scenarios import Scenario, auv_scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
 
 __all__ = ["RegionTrackingGymEnv", "UnionBoundaryGymEnv", "single_vehicle_scenario"]
@@ -37,7 +37,7 @@ __all__ = ["RegionTrackingGymEnv", "UnionBoundaryGymEnv", "single_vehicle_scenar
 def single_vehicle_scenario(scenario: str | Scenario = "ismail2012", vehicle: int = 3, **overrides: Any) -> Scenario:
     """A one-vehicle variant of ``scenario`` keeping vehicle ``vehicle``'s initial pose
     and slot (and the boundaries, reference and disturbances); ``overrides`` on top."""
-    base = get_scenario(scenario)
+    base = auv_scenario(scenario)
     n = base.n_vehicles
     if not 0 <= vehicle < n:
         raise ValueError(f"vehicle: expected an index in [0, {n}), got {vehicle}")

@@ -11,7 +11,7 @@ system is one row.
   sharing), scenarios of :mod:`.tasks.scenarios`; ``residual`` is its ``residual`` flag; the
   evaluation uses ``reward="dense"`` (model selection on the integrated region error).
 * ``uvms``: :class:`~.uvms_vec_env.UVMSVecEnv` (one slot per environment), the scenarios of
-  :func:`~.uvms_scenarios.make_uvms_scenario` (``uvms-robust-disturbed`` for residual RL);
+  registry's ``list_scenarios("uvms")`` (``uvms-robust-disturbed`` for residual RL);
   ``residual`` selects ``action_mode="residual"`` (the analytic law plus the policy's
   correction), else ``"force"``; the evaluation env is the training one.
 """
@@ -32,15 +32,15 @@ def _auv_vec_env(n_envs: int, scenario: str, residual: bool, env_kwargs: dict[st
 
 
 def _auv_check(scenario: str) -> None:
-    from .tasks.scenarios import get_scenario
+    from .tasks.scenarios import auv_scenario
 
-    get_scenario(scenario)
+    auv_scenario(scenario)
 
 
 def _auv_slots(scenario: str) -> int:
-    from .tasks.scenarios import get_scenario
+    from .tasks.scenarios import auv_scenario
 
-    return get_scenario(scenario).n_vehicles
+    return auv_scenario(scenario).n_vehicles
 
 
 def _uvms_vec_env(n_envs: int, scenario: str, residual: bool, env_kwargs: dict[str, Any]):
@@ -52,10 +52,10 @@ def _uvms_vec_env(n_envs: int, scenario: str, residual: bool, env_kwargs: dict[s
 
 
 def _uvms_check(scenario: str) -> None:
-    from .uvms_scenarios import UVMS_SCENARIOS
+    from .tasks.scenarios import list_scenarios
 
-    if scenario not in UVMS_SCENARIOS:
-        raise ValueError(f"unknown UVMS training scenario {scenario!r}; known: {list(UVMS_SCENARIOS)}")
+    if scenario not in list_scenarios("uvms"):
+        raise ValueError(f"unknown UVMS training scenario {scenario!r}; known: {list_scenarios('uvms')}")
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,7 @@ from .physics.state import VehicleState
 from .physics.validation import UnknownKeywordError
 from .rewards import REWARDS, RewardTerms
 from .task_terms import finite_envs, sanitise, union_terms
-from .tasks.scenarios import Scenario, get_scenario
+from .tasks.scenarios import Scenario, auv_scenario
 from .world import MultiAUVWorld
 
 Array = NDArray[np.float64]
@@ -98,7 +98,7 @@ class UnionBoundaryCore:
         n_neighbours: int = 2,
     ) -> None:
         try:
-            self.scenario = get_scenario(scenario, **(scenario_overrides or {}))
+            self.scenario = auv_scenario(scenario, **(scenario_overrides or {}))
         except UnknownKeywordError as exc:
             raise UnknownKeywordError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
         self.rewards = RewardTerms(

@@ -64,7 +64,8 @@ from shoal.controllers.uvms import UVMSSubRegionController
 from .physics import arm
 from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
-from .uvms_scenarios import UVMSScenario, episode_scenario, make_uvms_scenario
+from .tasks.scenarios import uvms_scenario
+from .tasks.uvms_scenarios import UVMSScenario, episode_scenario
 from .uvms_world import UVMSWorld
 
 Array = NDArray[np.float64]
@@ -112,9 +113,15 @@ class UVMSCore:
                 raise ValueError("UVMSSubRegionEnv.scenario_options: only with a scenario name")
             self.scenario = scenario
         elif isinstance(scenario, str):
-            self.scenario = make_uvms_scenario(scenario, **(scenario_options or {}))
+            self.scenario = uvms_scenario(scenario, **(scenario_options or {}))
         else:
             raise ValueError(f"UVMSSubRegionEnv.scenario: expected a UVMS scenario name, got {scenario!r}")
+        if self.scenario.model_mismatch:
+            raise ValueError(
+                f"UVMSSubRegionEnv.scenario: model_mismatch={self.scenario.model_mismatch} (a plant drawn per "
+                "episode) is an evaluation setting the env does not simulate; use nominal_mismatch of "
+                "uvms-robust-disturbed for a mismatched controller model"
+            )
         self.params = self.scenario.params
         n, nd = self.params.n_links, self.params.n_dof
         self.action_mode = action_mode

@@ -1,4 +1,4 @@
-"""Closed-loop simulation of the UVMS scenarios (:mod:`shoal.envs.uvms_scenarios`).
+"""Closed-loop simulation of the UVMS scenarios (:mod:`shoal.envs.tasks.uvms_scenarios`).
 
 :func:`simulate_uvms` runs the plant (:mod:`shoal.envs.physics.uvms`, RK4) and the
 sub-region controller (:mod:`shoal.controllers.uvms`) at the scenario's ``control_dt``
@@ -16,7 +16,8 @@ import numpy as np
 
 from .physics import uvms as U
 from .physics.uvms_state import UVMSState
-from .uvms_scenarios import UVMSScenario, make_uvms_scenario
+from .tasks.scenarios import uvms_scenario
+from .tasks.uvms_scenarios import UVMSScenario
 from .uvms_world import UVMSWorld
 
 __all__ = ["simulate_uvms"]
@@ -50,10 +51,12 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     """Simulate a UVMS scenario and return time series (recorded every ``env_dt``).
 
     Args:
-        scenario_name: a name of ``UVMS_SCENARIOS`` or a built :class:`UVMSScenario`.
+        scenario_name: a registered UVMS scenario name (``list_scenarios("uvms")``) or a built
+            :class:`UVMSScenario`.
         duration: simulated time (s); default the scenario's (60 s).
-        **options: passed to :func:`make_uvms_scenario` (e.g. ``manipulability=False``),
-            except ``controller_overrides`` (dict for :meth:`UVMSScenario.make_controller`),
+        **options: overrides of the scenario (``get_scenario(name, **options)``: the registry's keys
+            such as ``manipulability=False``; for a built scenario its fields), except
+            ``controller_overrides`` (dict for ``UVMSSubRegionController.from_scenario``),
             ``plant`` (a :class:`UVMSParams` to simulate instead of the nominal model),
             ``nominal`` (the controller's nominal :class:`UVMSParams`, ``UVMSWorld.reset(nominal=[...])``)
             and ``tau_extra`` (a callable ``tau_extra(world) -> (1, 6 + n) | None`` called before every
@@ -77,7 +80,10 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     plant = options.pop("plant", None)
     nominal = options.pop("nominal", None)
     tau_extra = options.pop("tau_extra", None)
-    sc = scenario_name if isinstance(scenario_name, UVMSScenario) else make_uvms_scenario(scenario_name, **options)
+    sc = uvms_scenario(scenario_name, **options)
+    if sc.model_mismatch and plant is None:
+        raise ValueError(f"simulate_uvms: scenario {sc.name!r} has model_mismatch={sc.model_mismatch}: pass the "
+                         "perturbed plant= to simulate (shoal-eval draws it from each episode's seed)")
     duration = sc.duration if duration is None else float(duration)
     n_env = round(duration / sc.env_dt)
     world = UVMSWorld(sc, 1, plant=plant, controller_overrides=controller_overrides)

@@ -38,7 +38,8 @@ from shoal.controllers.uvms_spec import pack_reference
 from .physics.uvms_dynamics import body_mass, flat_current, geometry, layout, true_terms
 from .physics.uvms_params import UVMSParams
 from .physics.uvms_state import UVMSState
-from .uvms_scenarios import UVMSScenario, make_uvms_scenario
+from .tasks.scenarios import uvms_scenario
+from .tasks.uvms_scenarios import UVMSScenario
 
 Array = NDArray[np.float64]
 
@@ -55,7 +56,7 @@ class UVMSWorld:
     """``B`` UVMS environments of one scenario (one plant model, one batched controller).
 
     Args:
-        scenario: a :class:`UVMSScenario` or a scenario name (``make_uvms_scenario``).
+        scenario: a :class:`UVMSScenario` or a registered UVMS scenario name (``get_scenario``).
         n_envs: batch size ``B >= 1``.
         controller: ``"scenario"`` (default: :meth:`UVMSSubRegionController.from_scenario`
             with ``controller_overrides``), a built controller, or ``None`` (no controller:
@@ -77,7 +78,7 @@ class UVMSWorld:
     ) -> None:
         if isinstance(n_envs, bool) or not isinstance(n_envs, int | np.integer) or n_envs < 1:
             raise ValueError(f"UVMSWorld.n_envs: expected an integer >= 1, got {n_envs!r}")
-        self.scenario = scenario if isinstance(scenario, UVMSScenario) else make_uvms_scenario(scenario)
+        self.scenario = uvms_scenario(scenario)
         self.n_envs = int(n_envs)
         threads = (os.cpu_count() or 1) if threads is None else threads
         if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:

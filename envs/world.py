@@ -51,7 +51,7 @@ from .physics.params import VehicleParams, get_vehicle
 from .physics.state import VehicleState
 from .physics.thrusters import ThrusterFault, ThrusterLayout
 from .tasks.obstacles import ObstacleGeometry, Obstacles
-from .tasks.scenarios import Scenario, get_scenario
+from .tasks.scenarios import Scenario, auv_scenario
 from .tasks.task import PoseReference, TaskEvaluation
 
 Array = NDArray[np.float64]
@@ -143,7 +143,7 @@ class MultiAUVWorld:
 
     def __init__(self, scenario: Scenario | str, n_envs: int = 1) -> None:
         if isinstance(scenario, str):
-            scenario = get_scenario(scenario)
+            scenario = auv_scenario(scenario)
         if n_envs < 1:
             raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
         self.scenario = scenario

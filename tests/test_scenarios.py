@@ -27,7 +27,7 @@ def test_overrides_are_parsed_and_validated():
 
 
 def test_round_trip_json():
-    for name in list_scenarios():
+    for name in list_scenarios("multi-auv"):
         sc = get_scenario(name)
         again = Scenario.from_dict(json.loads(sc.to_json()))
         assert again == sc

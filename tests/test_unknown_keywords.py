@@ -63,7 +63,5 @@ def test_controller_keywords():
 
 
 def test_uvms_eval_override():
-    from shoal.envs.uvms_registry import _split_overrides
-
     with pytest.raises(TypeError, match="unexpected keyword argument 'warp'"):
-        _split_overrides("uvms-sim1", {"warp": 1})
+        get_scenario("uvms-sim1", warp=1)

@@ -157,9 +157,9 @@ def _per_agent_mapping(agent_id: str, *args: Any, **kwargs: Any) -> str:
 
 
 def module_ids(config: dict[str, Any]) -> list[str]:
-    from shoal.envs.tasks.scenarios import get_scenario
+    from shoal.envs.tasks.scenarios import auv_scenario
 
-    n = get_scenario(config["scenario"]).n_vehicles
+    n = auv_scenario(config["scenario"]).n_vehicles
     layout = config.get("policies", "shared")
     return sorted({module_for(layout, a) for a in agent_ids(n)})
 

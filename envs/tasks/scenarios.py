@@ -16,8 +16,10 @@ potential part of the reference velocity, which keeps the Lyapunov decrease).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
+from ..physics.validation import reject_unknown
 from .field_types import parse_bool  # noqa: F401 - re-exported
 from .obstacles import ObstacleSpec
 from .scenario_spec import (  # noqa: F401 - re-exported: the data type callers know from here
@@ -28,6 +30,8 @@ from .scenario_spec import (  # noqa: F401 - re-exported: the data type callers 
     Scenario,
     Vec3,
 )
+from .uvms_registry import UVMS_SCENARIO_TABLE, build_uvms_scenario
+from .uvms_scenarios import UVMSScenario
 
 # ---------------------------------------------------------------------------- registry
 _SPHERE_RADIUS = 0.5
@@ -165,25 +169,74 @@ SCENARIOS: dict[str, Scenario] = {
 }  # fmt: skip
 
 
-def list_scenarios() -> list[str]:
-    """Names of the registered scenarios."""
-    return sorted(SCENARIOS)
+#: The systems of the registry: the multi-AUV team (:data:`SCENARIOS`, :class:`Scenario`) and the
+#: vehicle-manipulator (:data:`~.uvms_registry.UVMS_SCENARIO_TABLE`, :class:`~.uvms_scenarios.UVMSScenario`).
+SYSTEMS: tuple[str, ...] = ("multi-auv", "uvms")
 
 
-def get_scenario(name: str, **overrides: Any) -> Scenario:
-    """A registered scenario by name, with optional field overrides.
+def list_scenarios(system: str | None = None) -> list[str]:
+    """Names of the registered scenarios, sorted: of every system, or of ``system`` (:data:`SYSTEMS`)."""
+    if system is not None and system not in SYSTEMS:
+        raise ValueError(f"list_scenarios: unknown system {system!r}; expected one of {list(SYSTEMS)}")
+    names = [] if system == "uvms" else list(SCENARIOS)
+    if system != "multi-auv":
+        names += list(UVMS_SCENARIO_TABLE)
+    return sorted(names)
+
+
+def scenario_system(scenario: str | Scenario | UVMSScenario) -> str:
+    """The system (:data:`SYSTEMS`) of a scenario or a registered name; ``ValueError`` listing the
+    known names for anything else."""
+    if isinstance(scenario, Scenario) or (isinstance(scenario, str) and scenario in SCENARIOS):
+        return "multi-auv"
+    if isinstance(scenario, UVMSScenario) or (isinstance(scenario, str) and scenario in UVMS_SCENARIO_TABLE):
+        return "uvms"
+    raise ValueError(f"unknown scenario {scenario!r}; known scenarios: {list_scenarios()}")
+
+
+def get_scenario(name: str | Scenario | UVMSScenario, **overrides: Any) -> Scenario | UVMSScenario:
+    """A registered scenario of any system by name, with optional overrides: a multi-AUV
+    :class:`Scenario` (overrides of its fields) or a :class:`~.uvms_scenarios.UVMSScenario` (the keys of
+    :mod:`.uvms_registry`). A built scenario is returned as it is, or, with overrides, as a copy
+    with those fields replaced.
 
     Raises ``ValueError`` listing the known names for an unknown name, and
     :class:`~shoal.envs.physics.validation.UnknownKeywordError` (a ``TypeError`` that is
-    also a ``ValueError``) listing the valid fields for an unknown override.
+    also a ``ValueError``) listing the valid fields or keys for an unknown override.
     """
     if isinstance(name, Scenario):
-        base = name
-    else:
-        try:
-            base = SCENARIOS[name]
-        except KeyError:
-            raise ValueError(
-                f"unknown scenario {name!r}; known scenarios: {list_scenarios()}"
-            ) from None
-    return base.with_overrides(**overrides) if overrides else base
+        return name.with_overrides(**overrides) if overrides else name
+    if isinstance(name, UVMSScenario):
+        if not overrides:
+            return name
+        valid = [f.name for f in dataclasses.fields(UVMSScenario)]
+        reject_unknown(f"get_scenario({name.name!r})", overrides, valid, what="fields")
+        return dataclasses.replace(name, **overrides)
+    system = scenario_system(name)
+    if system == "uvms":
+        return build_uvms_scenario(name, overrides)
+    return SCENARIOS[name].with_overrides(**overrides) if overrides else SCENARIOS[name]
+
+
+def auv_scenario(name: str | Scenario, **overrides: Any) -> Scenario:
+    """:func:`get_scenario` for the multi-AUV consumers (world, envs, rollouts): ``ValueError`` naming
+    the right entry point for a scenario of another system."""
+    sc = get_scenario(name, **overrides)
+    if not isinstance(sc, Scenario):
+        raise ValueError(
+            f"scenario {sc.name!r} is a vehicle-manipulator (uvms) scenario, not a multi-AUV one: use "
+            f"shoal/UVMSSubRegion-v0, UVMSWorld or shoal-eval; multi-AUV scenarios: {list_scenarios('multi-auv')}"
+        )
+    return sc
+
+
+def uvms_scenario(name: str | UVMSScenario, **overrides: Any) -> UVMSScenario:
+    """:func:`get_scenario` for the vehicle-manipulator consumers (``UVMSWorld``, the UVMS envs,
+    ``simulate_uvms``): ``ValueError`` naming the right entry point for a multi-AUV scenario."""
+    sc = get_scenario(name, **overrides)
+    if not isinstance(sc, UVMSScenario):
+        raise ValueError(
+            f"scenario {sc.name!r} is a multi-AUV scenario, not a vehicle-manipulator one: use "
+            f"shoal/UnionBoundary-v0 or MultiAUVWorld; vehicle-manipulator scenarios: {list_scenarios('uvms')}"
+        )
+    return sc

@@ -1,6 +1,6 @@
 """The UVMS sub-region task as plain data: desired signals, gains, null-space sub-task [B section 7].
 
-What a UVMS scenario (:mod:`shoal.envs.uvms_scenarios`) hands to its controller
+What a UVMS scenario (:mod:`shoal.envs.tasks.uvms_scenarios`) hands to its controller
 (:class:`shoal.controllers.uvms.UVMSSubRegionController`, built by its ``from_scenario``):
 
 * :class:`UVMSReference`: the desired signals at time ``t`` (NED / vehicle frame);

@@ -10,7 +10,7 @@ import yaml
 
 from shoal.baselines import uvms_rollout as UR
 from shoal.baselines.uvms_policy import UVMSTrainedPolicy, resolve_trained_policy
-from shoal.envs.uvms_registry import build_scenario
+from shoal.envs.tasks.scenarios import get_scenario
 from shoal.envs.uvms_vec_env import UVMSVecEnv
 from shoal.train.cli import main, make_vec_env
 from shoal.train.config import apply_overrides, load_config
@@ -155,4 +155,4 @@ def test_multi_auv_scenarios_keep_their_env(tmp_path):
         apply_overrides(load_config("ppo_union-boundary-residual"), ["env=uvms"])
     cases, _ = UR.resolve("uvms-robust-disturbed", "uvms-robust")
     assert cases[0].to_dict()["disturbance"]["current_speed"] == [0.15, 0.45]
-    assert build_scenario("uvms-robust")[0].disturbance is None
+    assert get_scenario("uvms-robust").disturbance is None

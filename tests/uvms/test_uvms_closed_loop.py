@@ -15,7 +15,7 @@ from shoal.controllers.uvms import UVMSSubRegionController
 from shoal.envs.physics.uvms_plant import rk4_step
 from shoal.envs.tasks.round_regions import Cylinder, Sphere
 from shoal.envs.tasks.unions import IntersectionPotential
-from shoal.envs.uvms_scenarios import make_uvms_scenario
+from shoal.envs.tasks.uvms_scenarios import make_uvms_scenario
 from shoal.envs.uvms_world import UVMSWorld
 
 

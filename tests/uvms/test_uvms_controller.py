@@ -9,7 +9,7 @@ from shoal.controllers.uvms import SubTask, UVMSGains, UVMSSubRegionController
 from shoal.controllers.uvms_error_kernels import attitude_error as _attitude_error_into
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.rotations import euler_to_quat, quat_to_rot
-from shoal.envs.uvms_scenarios import UVMS_SCENARIOS, make_uvms_scenario
+from shoal.envs.tasks.uvms_scenarios import UVMS_SCENARIOS, make_uvms_scenario
 
 
 def _off_region_state(rng: np.random.Generator) -> np.ndarray:

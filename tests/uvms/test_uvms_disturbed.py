@@ -10,11 +10,11 @@ import pytest
 
 from shoal.envs.physics.current import SinusoidalCurrent
 from shoal.envs.physics.uvms import theta_from_params
+from shoal.envs.tasks.scenarios import get_scenario
+from shoal.envs.tasks.uvms_randomization import EpisodeCurrent, UVMSDisturbance
+from shoal.envs.tasks.uvms_scenarios import make_uvms_scenario
 from shoal.envs.uvms_core import UVMSCore
 from shoal.envs.uvms_env import UVMSSubRegionEnv
-from shoal.envs.uvms_randomization import EpisodeCurrent, UVMSDisturbance
-from shoal.envs.uvms_registry import build_scenario
-from shoal.envs.uvms_scenarios import make_uvms_scenario
 from shoal.envs.uvms_vec_env import UVMSVecEnv
 
 SC = make_uvms_scenario("uvms-robust-disturbed")
@@ -202,11 +202,11 @@ def test_gymnasium_checker_on_the_disturbed_env():
 )
 def test_bad_disturbance_overrides_name_the_field(overrides, match):
     with pytest.raises(ValueError, match=match):
-        build_scenario("uvms-robust-disturbed", overrides)
+        get_scenario("uvms-robust-disturbed", **overrides)
 
 
 def test_overrides_reach_the_draws_and_the_config():
-    sc, _, _ = build_scenario("uvms-robust-disturbed", {"current_speed": "[0.2, 0.2]", "sensor_noise": "0"})
+    sc = get_scenario("uvms-robust-disturbed", current_speed="[0.2, 0.2]", sensor_noise="0")
     assert sc.disturbance.current_speed == (0.2, 0.2) and sc.disturbance.sensor_noise == 0.0
     assert SPEC.draw(np.random.default_rng(0), SC.params, 1.0).speed != 0.2
     assert sc.disturbance.draw(np.random.default_rng(0), SC.params, 1.0).speed == 0.2
@@ -223,7 +223,7 @@ def test_overrides_reach_the_draws_and_the_config():
 def test_measurement_noise_has_its_standard_deviations_and_spares_unlisted_envs():
     from shoal.envs.physics.rotations import quat_conjugate, quat_multiply
     from shoal.envs.physics.uvms_state import UVMSState
-    from shoal.envs.uvms_randomization import SENSOR_STD
+    from shoal.envs.tasks.uvms_randomization import SENSOR_STD
 
     n = 2000
     x = SC.initial_state((n,))

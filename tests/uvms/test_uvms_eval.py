@@ -12,7 +12,8 @@ import pytest
 
 from shoal.baselines import evaluate as ev
 from shoal.baselines import uvms_eval as UE
-from shoal.envs.uvms_registry import build_scenario
+from shoal.controllers.uvms import UVMSSubRegionController
+from shoal.envs.tasks.scenarios import get_scenario
 
 
 def _record(outside_v, outside_ee=None, q=None):
@@ -105,15 +106,18 @@ def test_uvms_eval_validation():
         ev.run("uvms-sim1", "adaptive", overrides={"manipulability": "maybe"}, out=None)
     with pytest.raises(ValueError, match="cannot be mixed"):
         ev.run(["uvms-sim1", "ismail2012"], "adaptive", out=None)
-    with pytest.raises(ValueError, match=r"unknown scenario.*UVMS scenarios"):
+    with pytest.raises(ValueError, match=r"unknown scenario.*uvms-sim1-nosubtask"):
         ev.run("uvms-sim9", "adaptive", out=None)
     assert "uvms-robust-stable" in ev._listing()
 
 
 def test_uvms_eval_overrides_reach_the_run():
-    sc, ctrl, mismatch = build_scenario("uvms-robust", {"duration": "0.1", "robust_sign": "1", "rho": 5})
-    assert sc.duration == pytest.approx(0.1) and ctrl == {"robust_sign": 1.0, "rho": 5.0} and mismatch == 0.0
-    sc, _, _ = build_scenario("uvms-sim1-nosubtask", {"k_sub": "3"})
+    sc = get_scenario("uvms-robust", duration="0.1", robust_sign="1", rho=5)
+    assert sc.duration == pytest.approx(0.1) and sc.controller_overrides == {"robust_sign": 1.0, "rho": 5.0}
+    assert sc.model_mismatch == 0.0
+    ctrl = UVMSSubRegionController.from_scenario(sc, robust_sign=-1.0, rho=1.0)  # the scenario's settings win
+    assert ctrl.robust_sign == 1.0 and ctrl.rho == 5.0
+    sc = get_scenario("uvms-sim1-nosubtask", k_sub="3")
     assert not sc.subtask.active and sc.gains.k_sub == 3.0 and sc.name == "uvms-sim1-nosubtask"
     res = ev.run("uvms-sim2", "adaptive", episodes=2, seed=4, overrides={"duration": 0.05, "model_mismatch": 0.2},
                  out=None, progress=False)  # fmt: skip

@@ -15,7 +15,7 @@ import pytest
 from shoal.controllers.uvms import SubTask, UVMSSubRegionController
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.rotations import euler_to_quat
-from shoal.envs.uvms_scenarios import make_uvms_scenario
+from shoal.envs.tasks.uvms_scenarios import make_uvms_scenario
 
 
 def _state(rng: np.random.Generator) -> np.ndarray:

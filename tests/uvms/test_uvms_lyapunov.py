@@ -8,7 +8,7 @@ import pytest
 from shoal.baselines.uvms_eval import uvms_episode_metrics
 from shoal.controllers.uvms import UVMSSubRegionController
 from shoal.envs.physics import uvms as U
-from shoal.envs.uvms_scenarios import make_uvms_scenario
+from shoal.envs.tasks.uvms_scenarios import make_uvms_scenario
 from shoal.envs.uvms_sim import simulate_uvms
 
 

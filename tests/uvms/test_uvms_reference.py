@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from shoal.baselines import uvms_rollout
-from shoal.envs import uvms_registry
+from shoal.envs.tasks.scenarios import get_scenario, list_scenarios
 from shoal.envs.uvms_env import UVMSSubRegionEnv
 from shoal.envs.uvms_sim import simulate_uvms
 
@@ -35,14 +35,14 @@ RECORDED_AS = {"uvms-robust-disturbed": "uvms-robust"}
 
 
 def _cases():
-    for name in uvms_registry.UVMS_EVAL_SCENARIOS:
+    for name in list_scenarios("uvms"):
         for pol in uvms_rollout.UVMS_POLICIES:
             yield pytest.param(name, pol, id=f"{name}-{pol}")
 
 
 @pytest.mark.parametrize(("name", "policy"), list(_cases()))
 def test_short_runs_match_reference(name: str, policy: str) -> None:
-    sc, _, _ = uvms_registry.build_scenario(name)
+    sc = get_scenario(name)
     over = dict(uvms_rollout.UVMS_POLICIES[policy][0])
     if over.get("current") == "measured":
         over["current"] = sc.current
@@ -50,7 +50,7 @@ def test_short_runs_match_reference(name: str, policy: str) -> None:
 
 
 def test_sim1_10s_matches_reference() -> None:
-    sc, _, _ = uvms_registry.build_scenario("uvms-sim1")
+    sc = get_scenario("uvms-sim1")
     _close("sim1_10s", simulate_uvms(sc, duration=10.0))
 
 

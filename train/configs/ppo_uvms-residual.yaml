@@ -1,6 +1,6 @@
 # Residual PPO on the vehicle-manipulator (issue 12): the policy learns a correction on top of the
 # printed adaptive-robust law [B 49]-[B 56] under the current, nominal model, force limits and
-# sensor noise drawn per episode by uvms-robust-disturbed (shoal.envs.uvms_randomization).
+# sensor noise drawn per episode by uvms-robust-disturbed (shoal.envs.tasks.uvms_randomization).
 #   shoal-train --env uvms --residual --out runs/uvms-residual
 # Any key can be overridden from the command line: --set hyperparams.learning_rate=1e-4
 # Training seeds: env b of the batch is seeded seed + b (0 .. n_envs - 1, auto-resets continue

@@ -1,6 +1,6 @@
 # PPO on the vehicle-manipulator with direct generalised-force actions (action_mode force, no analytic law):
 # a from-scratch baseline for the residual config ppo_uvms-residual.yaml, on the per-episode
-# draws of uvms-robust-disturbed (shoal.envs.uvms_randomization).
+# draws of uvms-robust-disturbed (shoal.envs.tasks.uvms_randomization).
 #   shoal-train --env uvms --out runs/uvms-force
 # Any key can be overridden from the command line: --set hyperparams.learning_rate=1e-4
 # Training seeds: env b of the batch is seeded seed + b (0 .. n_envs - 1, auto-resets continue

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from shoal.baselines import uvms_rollout
-from shoal.envs import uvms_registry
+from shoal.envs.tasks.scenarios import get_scenario, list_scenarios
 from shoal.envs.uvms_sim import simulate_uvms
 
 KEYS = ("vehicle_position", "quaternion", "q", "tau", "manipulability", "e0")
@@ -34,11 +34,11 @@ def record(scenario, duration, overrides):
 
 def main() -> None:
     data: dict[str, np.ndarray] = {}
-    sc, _, _ = uvms_registry.build_scenario("uvms-sim1")
+    sc = get_scenario("uvms-sim1")
     for k, v in record(sc, 10.0, {}).items():
         data[f"sim1_10s__{k}"] = v
-    for name in uvms_registry.UVMS_EVAL_SCENARIOS:
-        sc, _, _ = uvms_registry.build_scenario(name)
+    for name in list_scenarios("uvms"):
+        sc = get_scenario(name)
         for pol, (over, _) in uvms_rollout.UVMS_POLICIES.items():
             over = dict(over)
             if over.get("current") == "measured":

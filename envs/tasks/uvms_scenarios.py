@@ -64,13 +64,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .physics.current import Current, SinusoidalCurrent
-from .physics.uvms import UVMSParams, make_state
-from .tasks.potentials import IntersectionPotential
-from .tasks.regions import PlanarCircle, Sphere
-from .tasks.trajectories import SmoothRamp
-from .tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
+from ..physics.current import Current, SinusoidalCurrent
+from ..physics.uvms_params import UVMSParams
+from ..physics.uvms_state import make_state
+from .potentials import IntersectionPotential
+from .regions import PlanarCircle, Sphere
+from .trajectories import SmoothRamp
 from .uvms_randomization import EpisodeCurrent, UVMSDisturbance
+from .uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
 
 Array = NDArray[np.float64]
 
@@ -87,7 +88,14 @@ EE_DELTA = (0.01, 0.0, 0.18)
 
 @dataclass(frozen=True)
 class UVMSScenario:
-    """One UVMS scenario: plant, initial state, moving sub-regions, controller settings."""
+    """One UVMS scenario: plant, initial state, moving sub-regions, controller settings.
+
+    ``controller_options`` are the scenario's own controller settings (a policy may replace them);
+    ``controller_overrides`` are what a user set on the scenario (``get_scenario(name, rho=5)``,
+    ``--set rho=5``) and win over both (:meth:`UVMSSubRegionController.from_scenario
+    <shoal.controllers.uvms.UVMSSubRegionController.from_scenario>`). ``model_mismatch``: the relative
+    spread of the simulated plant drawn from each episode's seed (``UVMSParams.perturbed``; 0: nominal).
+    """
 
     name: str
     params: UVMSParams
@@ -110,9 +118,14 @@ class UVMSScenario:
     controller_options: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     disturbance: UVMSDisturbance | None = None
+    controller_overrides: dict[str, Any] = field(default_factory=dict)
+    model_mismatch: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "disturbance", UVMSDisturbance.coerce(self.disturbance))
+        mm = self.model_mismatch
+        if isinstance(mm, bool) or not isinstance(mm, int | float) or not (0.0 <= mm < 1.0):
+            raise ValueError(f"UVMSScenario.model_mismatch: expected a number in [0, 1), got {mm!r}")
         for name in ("duration", "control_dt", "env_dt"):
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0:
@@ -120,6 +133,28 @@ class UVMSScenario:
         ratio = self.env_dt / self.control_dt
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("UVMSScenario.env_dt: must be an integer multiple of control_dt")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as JSON-ready data (the ``scenario_configs`` of ``results.json``)."""
+
+        def regions(pot: Any) -> list[dict[str, Any]]:
+            return [{"weight": float(w), "region": type(r).__name__, "radius": float(getattr(r, "radius", np.nan))}
+                    for w, r in pot.terms]  # fmt: skip
+
+        st, g = self.subtask, self.gains
+        return {
+            "name": self.name, "description": self.description, "duration": self.duration,
+            "control_dt": self.control_dt, "env_dt": self.env_dt, "law": self.law, "regressor": self.regressor,
+            "kp": list(g.kp), "kr": list(g.kr), "lambda": [g.lambda_v1, g.lambda_v2, g.lambda_m1], "k_sub": g.k_sub,
+            "subtask": {"manipulability_weight": st.manipulability_weight, "joint_limit_weight": st.joint_limit_weight,
+                        "q_min": st.q_min, "q_max": st.q_max, "c": st.c},
+            "vehicle_regions": regions(self.vehicle_region), "ee_regions": regions(self.ee_region),
+            "current": None if self.current is None else repr(self.current),
+            "p0": list(self.p0), "q0": list(self.q0),
+            "controller_options": {**self.controller_options, **self.controller_overrides},
+            "model_mismatch": self.model_mismatch,
+            "disturbance": None if self.disturbance is None else self.disturbance.to_dict(),
+        }  # fmt: skip
 
     @property
     def substeps(self) -> int:

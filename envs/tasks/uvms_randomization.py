@@ -1,7 +1,7 @@
 """What the disturbed UVMS scenario draws per episode: current, nominal model, thruster limits, sensor noise.
 
 :class:`UVMSDisturbance` is the ``disturbance`` field of a
-:class:`~shoal.envs.uvms_scenarios.UVMSScenario` (``uvms-robust-disturbed``; ``None`` in the
+:class:`~shoal.envs.tasks.uvms_scenarios.UVMSScenario` (``uvms-robust-disturbed``; ``None`` in the
 printed scenarios). Every episode draws, from the environment's generator and in this order
 (:meth:`UVMSDisturbance.draw`, so a seed fixes the episode whatever runs it: the Gymnasium
 env, the SB3 ``VecEnv`` or ``shoal-eval``):
@@ -53,12 +53,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .physics.current import Current
-from .physics.rotations import quat_multiply, quat_normalize
-from .physics.uvms_params import UVMSParams
-from .physics.uvms_state import UVMSState
-from .physics.validation import reject_unknown
-from .tasks.field_types import check_field_types
+from ..physics.current import Current
+from ..physics.rotations import quat_multiply, quat_normalize
+from ..physics.uvms_params import UVMSParams
+from ..physics.uvms_state import UVMSState
+from ..physics.validation import reject_unknown
+from .field_types import check_field_types
 
 Array = NDArray[np.float64]
 
