@@ -136,8 +136,8 @@ class SafetyConfig:
 
     safety_distance: float
     margin: float = 0.1
-    k1: float = 2.0
-    k2: float = 2.0
+    k1: float = 1.0
+    k2: float = 1.0
     accel_bound: float = 1.0
     solver: str = "projection"
 

@@ -141,8 +141,8 @@ class Scenario:
     safety_distance: float = 0.6
     safety_filter: str = "none"
     safety_margin: float = 0.1
-    cbf_k1: float = 2.0
-    cbf_k2: float = 2.0
+    cbf_k1: float = 1.0
+    cbf_k2: float = 1.0
     cbf_solver: str = "projection"
     obstacles: tuple[ObstacleSpec, ...] = ()
     slot_assignment: str = "fixed"
