@@ -33,6 +33,8 @@ Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of th
 
     region      = -reward_scale (P_v + P_m)     sub-region potentials sum_j b_j/2 max(0, f_j)^2 [B 45]-[B 48]
                   - outside_weight (o_v + o_m)  o = max_j max(0, f_j): metres outside each intersection
+    inside      = inside_bonus ([o_v = 0] + [o_m = 0]) / 2   a bonus for each body inside its intersection
+                                                (positive rewards make ending the episode early a loss)
     effort      = -action_cost |a|^2            (clipped action)
     attitude    = -attitude_weight (1 - e~0)
     termination = -termination_penalty          when the episode terminates, else 0
@@ -73,7 +75,7 @@ Array = NDArray[np.float64]
 __all__ = ["REWARD_TERMS", "UVMSCore"]
 
 #: Names of ``info["reward_terms"]``, in the order they are added up.
-REWARD_TERMS = ("region", "effort", "attitude", "termination")
+REWARD_TERMS = ("region", "inside", "effort", "attitude", "termination")
 
 
 def _obs_bounds(n: int) -> tuple[Array, Array]:
@@ -100,6 +102,7 @@ class UVMSCore:
         action_cost: float = 1e-3,
         attitude_weight: float = 1.0,
         outside_weight: float = 0.0,
+        inside_bonus: float = 0.0,
         max_vehicle_distance: float = 2.0,
         termination_penalty: float = 100.0,
         init_noise: float = 0.0,
@@ -140,6 +143,7 @@ class UVMSCore:
                 raise ValueError(f"UVMSSubRegionEnv.{name}: expected {nd} finite non-negative entries")
         for name, value in (("reward_scale", reward_scale), ("action_cost", action_cost),
                             ("attitude_weight", attitude_weight), ("outside_weight", outside_weight),
+                            ("inside_bonus", inside_bonus),
                             ("max_vehicle_distance", max_vehicle_distance),
                             ("termination_penalty", termination_penalty), ("init_noise", init_noise)):  # fmt: skip
             v = float(value)
@@ -258,16 +262,17 @@ class UVMSCore:
         diverged = self.world.step(scale * a)
         self.env_steps += 1
         obs, obs_clipped = self.observe()
-        pot_v, pot_m, dist, e0, out = self._measures()
+        pot_v, pot_m, dist, e0, out_v, out_m = self._measures()
         terminated = diverged | (dist > self.max_vehicle_distance)
         truncated = (self.env_steps >= self.max_steps) & ~terminated
         terms = {
-            "region": -self.reward_scale * (pot_v + pot_m) - self.outside_weight * out,
+            "region": -self.reward_scale * (pot_v + pot_m) - self.outside_weight * (out_v + out_m),
+            "inside": self.inside_bonus * 0.5 * ((out_v == 0.0).astype(float) + (out_m == 0.0)),
             "effort": -self.action_cost * np.sum(a * a, axis=-1),
             "attitude": -self.attitude_weight * (1.0 - e0),
             "termination": np.where(terminated, -self.termination_penalty, 0.0),
         }
-        reward = terms["region"] + terms["effort"] + terms["attitude"] + terms["termination"]
+        reward = terms["region"] + terms["inside"] + terms["effort"] + terms["attitude"] + terms["termination"]
         self.done = terminated | truncated
         return {
             "obs": obs,
@@ -311,17 +316,18 @@ class UVMSCore:
         rngs = [r if envs is None or envs[b] else None for b, r in enumerate(self._rngs)]
         return self.disturbance.measurement_noise(self.params, self.world.state, rngs)
 
-    def _measures(self) -> tuple[Array, Array, Array, Array, Array]:
-        """``(P_v, P_m, |p_v - p_vd|, e~0, o_v + o_m)`` per environment at the current (true) state, ``o`` the
-        metres outside the vehicle's and the end-effector's intersections (0 unless ``outside_weight``)."""
+    def _measures(self) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """``(P_v, P_m, |p_v - p_vd|, e~0, o_v, o_m)`` per environment at the current (true) state, ``o`` the
+        metres outside the vehicle's and the end-effector's intersections (0 unless ``outside_weight`` or
+        ``inside_bonus`` is set)."""
         s, ref = self._errors(self.world.state)
         view = self.world.view
-        out = np.zeros(self.n_envs)
-        if self.outside_weight > 0:
+        out_v = out_m = np.zeros(self.n_envs)
+        if self.outside_weight > 0 or self.inside_bonus > 0:
             sc = self.scenario
             pm = arm.end_effector_position(self.params, view.q)
-            out = sc.vehicle_region.outside(view.position - ref.p_v) + sc.ee_region.outside(pm - ref.p_m)
-        return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"], out
+            out_v, out_m = sc.vehicle_region.outside(view.position - ref.p_v), sc.ee_region.outside(pm - ref.p_m)
+        return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"], out_v, out_m
 
     def observe(self, envs: Array | None = None) -> tuple[np.ndarray, Array]:
         """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment;

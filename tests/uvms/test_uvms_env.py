@@ -72,6 +72,25 @@ def test_out_of_box_action_is_clipped_and_counted():
     assert info["reward_terms"]["effort"] == pytest.approx(-1e-3 * 2.0)
 
 
+def test_inside_bonus_pays_each_body_inside_its_intersection():
+    """Half the bonus per body inside (both at the start of uvms-sim1); none for a vehicle started
+    outside; with the default 0 the term is 0 and the reward what it was."""
+    kw = {"duration": 0.1, "scenario_options": FAST}
+    rewards = {}
+    for bonus in (0.0, 2.0):
+        env = UVMSSubRegionEnv("uvms-sim1", inside_bonus=bonus, **kw)
+        env.reset(seed=0)
+        _, rewards[bonus], _, _, info = env.step(np.zeros(9))
+        assert info["reward_terms"]["inside"] == bonus
+    assert rewards[2.0] - rewards[0.0] == pytest.approx(2.0, abs=1e-12)
+    env = UVMSSubRegionEnv("uvms-sim1", inside_bonus=2.0, init_noise=0.3, **kw)  # 0.3 m off a 0.05 m sphere
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(9))
+    assert info["reward_terms"]["inside"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="inside_bonus"):
+        UVMSSubRegionEnv("uvms-sim1", inside_bonus=-1.0, **kw)
+
+
 def test_step_before_reset_and_after_the_end_raise():
     env = UVMSSubRegionEnv("uvms-sim1", duration=0.01, scenario_options=FAST)
     with pytest.raises(RuntimeError, match="reset"):
