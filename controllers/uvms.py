@@ -212,20 +212,23 @@ class UVMSSubRegionController(Controller):
         self.phi_hat = self.phi0_scale * np.array(phi, dtype=float)
         self._t_last: Array = np.full(self._batch_shape, np.nan)  # NaN: no update yet
 
-    def lyapunov(self, plant: U.UVMSParams, state: Any, reference: UVMSReference) -> dict[str, Array]:
+    def lyapunov(
+        self, plant: U.UVMSParams, state: Any, reference: UVMSReference, phi_hat: Array | None = None
+    ) -> dict[str, Array]:
         """The terms of ``V`` [B 33]-[B 42], [B 58] (:func:`~.uvms_laws.lyapunov_terms`) and their sum
-        ``"V"`` per environment, at the controller's current estimate, with the true ``plant`` (for
-        evaluation only: ``M(q)`` and ``Phi`` of the plant)."""
+        ``"V"`` per environment, at the controller's current estimate (or at ``phi_hat``, one per state:
+        a recorded history), with the true ``plant`` (for evaluation only: ``M(q)`` and ``Phi`` of the plant)."""
+        phi = self.phi_hat if phi_hat is None else np.asarray(phi_hat, dtype=float)
         s = self.reference_velocity(state, reference)
         view = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
         mass = U.mass_matrix(plant, view.q)
         tilde = gamma = None
         if self.law == "adaptive":
-            tilde, gamma = self.phi_hat - U.theta_from_params(plant, "paper"), self._gamma
+            tilde, gamma = phi - U.theta_from_params(plant, "paper"), self._gamma
         elif self.robust_block == "vehicle":  # the arm's parameters still follow [B 31]
             rest = slice(self._k_body, self._n_theta)
             gam = self._gamma if self._gamma.size == 1 else self._gamma[rest]
-            tilde, gamma = self.phi_hat[..., rest] - U.theta_from_params(plant, "paper")[rest], gam
+            tilde, gamma = phi[..., rest] - U.theta_from_params(plant, "paper")[rest], gam
         terms = lyapunov_terms(mass, s["r"], s["P_v"], s["P_m"], s["e0"], self._kp, tilde, gamma)
         terms["V"] = sum(terms.values())
         return terms

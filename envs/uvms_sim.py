@@ -23,30 +23,6 @@ from .uvms_world import UVMSWorld
 __all__ = ["simulate_uvms"]
 
 
-_RECORDED = (
-    "t",
-    "vehicle_position",
-    "quaternion",
-    "vehicle_centre",
-    "vehicle_distance",
-    "vehicle_outside",
-    "vehicle_error",
-    "ee_position",
-    "ee_centre",
-    "ee_distance",
-    "ee_outside",
-    "ee_error",
-    "e0",
-    "e1_norm",
-    "q",
-    "manipulability",
-    "tau",
-    "energy_vehicle",
-    "energy_arm",
-    "lyapunov",
-)
-
-
 def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = None, **options: Any) -> dict:
     """Simulate a UVMS scenario and return time series (recorded every ``env_dt``).
 
@@ -89,54 +65,41 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     world = UVMSWorld(sc, 1, plant=plant, controller_overrides=controller_overrides)
     world.reset(nominal=None if nominal is None else [nominal])
     params = world.plant
-    rec: dict[str, list] = {k: [] for k in _RECORDED}
     wall = time.perf_counter()
     diverged = False
-
-    def record(t: float, x: np.ndarray, tau: np.ndarray, d: dict) -> None:
-        ref = sc.reference(t)
-        s = UVMSState.of(params, x)
-        pv = s.position
-        pm = U.end_effector_position(params, s.q)
-        rec["t"].append(t)
-        rec["vehicle_position"].append(pv)
-        rec["quaternion"].append(s.quaternion)
-        rec["vehicle_centre"].append(ref.p_v)
-        rec["vehicle_distance"].append(np.linalg.norm(pv - ref.p_v))
-        rec["vehicle_outside"].append(sc.vehicle_region.outside(pv - ref.p_v))
-        rec["vehicle_error"].append(np.linalg.norm(d["e_pv"]))
-        rec["ee_position"].append(pm)
-        rec["ee_centre"].append(ref.p_m)
-        rec["ee_distance"].append(np.linalg.norm((pm - ref.p_m)[[0, 2]]))
-        rec["ee_outside"].append(sc.ee_region.outside(pm - ref.p_m))
-        rec["ee_error"].append(np.linalg.norm(d["e_pm"]))
-        rec["e0"].append(d["e0"])
-        rec["e1_norm"].append(np.linalg.norm(d["e1"]))
-        rec["q"].append(s.q.copy())
-        rec["manipulability"].append(d["manipulability"])
-        rec["tau"].append(tau)
-        rec["energy_vehicle"].append(ev)
-        rec["energy_arm"].append(ea)
-
-    def lyapunov() -> float:  # V [B 33]-[B 42], [B 58] at the current state and estimate, true plant
-        return float(world.controller.lyapunov(params, world.state, world.reference())["V"][0])
-
+    # per sample: time, state, force, the law's diagnostics, the estimate (for V) and the energies; the
+    # derived series are computed for all samples at once at the end (one batched call each)
+    ts: list[float] = []
+    xs: list[np.ndarray] = []
+    taus: list[np.ndarray] = []
+    diags: list[dict[str, np.ndarray]] = []
+    phis: list[np.ndarray] = []
+    energies: list[tuple[float, float]] = []
     ev = ea = 0.0
     for _ in range(n_env):
-        rec["lyapunov"].append(lyapunov())
+        phi = world.controller.phi_hat.copy()
         newly = world.step(None if tau_extra is None else tau_extra(world))
         t0, x0, tau0, d0 = world.step_start
-        record(float(t0[0]), x0[0], tau0[0], {k: v[0] for k, v in d0.items()})
+        ts.append(float(t0[0]))
+        xs.append(x0[0])
+        taus.append(tau0[0])
+        diags.append({k: v[0] for k, v in d0.items()})
+        phis.append(phi[0])
+        energies.append((ev, ea))
         ev, ea = float(world.energy_vehicle[0]), float(world.energy_arm[0])
         if newly[0]:
             diverged = True
             break
     if not diverged:  # final sample, without advancing the controller's internal state
-        rec["lyapunov"].append(lyapunov())
+        phi = world.controller.phi_hat.copy()
         tau = world.control(advance=False)
-        d = world.controller.diagnostics
-        record(float(world.t[0]), world.state[0], tau[0], {k: v[0] for k, v in d.items()})
-    out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
+        ts.append(float(world.t[0]))
+        xs.append(world.state[0].copy())
+        taus.append(tau[0])
+        diags.append({k: v[0] for k, v in world.controller.diagnostics.items()})
+        phis.append(phi[0])
+        energies.append((ev, ea))
+    out = _series(sc, world, np.array(ts), np.array(xs), np.array(taus), diags, np.array(phis), np.array(energies))
     q2 = out["q"][:, 1] if params.n_links > 1 else out["q"][:, 0]
     out["summary"] = {
         "scenario": sc.name,
@@ -161,3 +124,26 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         "max_abs_tau_arm": float(np.max(np.abs(out["tau"][:, 6:]))),
     }
     return out
+
+
+def _series(sc: UVMSScenario, world: UVMSWorld, t: np.ndarray, x: np.ndarray, tau: np.ndarray,
+            diags: list[dict[str, np.ndarray]], phi: np.ndarray, energy: np.ndarray) -> dict[str, Any]:
+    """The recorded series of :func:`simulate_uvms` from the raw samples ``(T, ...)``: every quantity for
+    all samples in one batched call (the reference at the sample times, the region excursions, the
+    end-effector, ``V`` [B 33]-[B 42], [B 58] with the true plant at each sample's estimate)."""
+    params = world.plant
+    ref = sc.reference(t)
+    s = UVMSState.of(params, x)
+    pv, pm = s.position, U.end_effector_position(params, s.q)
+    p_v, p_m = np.broadcast_to(ref.p_v, pv.shape), np.broadcast_to(ref.p_m, pm.shape)
+    d = {k: np.array([di[k] for di in diags]) for k in ("e_pv", "e_pm", "e0", "e1", "manipulability")}
+    lyap = world.controller.lyapunov(params, x, ref, phi_hat=phi)["V"]
+    return {
+        "t": t, "vehicle_position": pv.copy(), "quaternion": s.quaternion.copy(), "vehicle_centre": p_v.copy(),
+        "vehicle_distance": np.linalg.norm(pv - p_v, axis=-1), "vehicle_outside": sc.vehicle_region.outside(pv - p_v),
+        "vehicle_error": np.linalg.norm(d["e_pv"], axis=-1), "ee_position": pm, "ee_centre": p_m.copy(),
+        "ee_distance": np.linalg.norm((pm - p_m)[:, [0, 2]], axis=-1), "ee_outside": sc.ee_region.outside(pm - p_m),
+        "ee_error": np.linalg.norm(d["e_pm"], axis=-1), "e0": d["e0"], "e1_norm": np.linalg.norm(d["e1"], axis=-1),
+        "q": s.q.copy(), "manipulability": d["manipulability"], "tau": tau,
+        "energy_vehicle": energy[:, 0], "energy_arm": energy[:, 1], "lyapunov": np.asarray(lyap, dtype=float),
+    }  # fmt: skip
