@@ -68,7 +68,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+from scipy.special import stdtrit  # Student-t quantile (what scipy.stats.t.ppf calls), lighter to import
 
 Array = NDArray[np.float64]
 
@@ -233,7 +233,7 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95) -> dict[str, floa
         return {"mean": mean, "ci95": math.nan, "low": math.nan, "high": math.nan,
                 "std": math.nan, "n": 1}  # fmt: skip
     std = float(np.std(x, ddof=1))
-    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * std / math.sqrt(n))
+    half = float(stdtrit(n - 1, 0.5 + confidence / 2) * std / math.sqrt(n))
     return {"mean": mean, "ci95": half, "low": mean - half, "high": mean + half, "std": std, "n": n}
 
 
