@@ -75,7 +75,7 @@ from .uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, 
 
 Array = NDArray[np.float64]
 
-__all__ = ["GAMMA_RESTORING", "UVMS_SCENARIOS", "UVMSScenario", "episode_scenario", "make_uvms_scenario",
+__all__ = ["BASE_SCENARIOS", "GAMMA_RESTORING", "UVMSScenario", "episode_scenario", "make_uvms_scenario",
            "restoring_gamma"]  # fmt: skip
 
 #: Printed initial conditions [B section 7].
@@ -297,8 +297,9 @@ def make_uvms_scenario(name: str, **options: Any) -> UVMSScenario:
         return _sim(name, (-0.22, 0.0, 0.01), options)
     if name in ("uvms-robust", "uvms-robust-disturbed"):
         return _robust(options, name)
-    raise ValueError(f"unknown UVMS scenario {name!r}; expected one of {UVMS_SCENARIOS}")
+    raise ValueError(f"unknown UVMS scenario {name!r}; expected one of {BASE_SCENARIOS}")
 
 
-#: Names of the UVMS scenarios.
-UVMS_SCENARIOS = ("uvms-sim1", "uvms-sim2", "uvms-robust", "uvms-robust-disturbed")
+#: The base scenarios :func:`make_uvms_scenario` builds; the registry's named scenarios
+#: (:data:`~.uvms_registry.UVMS_SCENARIO_TABLE`, ``get_scenario``) are these with options.
+BASE_SCENARIOS = ("uvms-sim1", "uvms-sim2", "uvms-robust", "uvms-robust-disturbed")

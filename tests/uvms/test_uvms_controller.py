@@ -9,7 +9,7 @@ from shoal.controllers.uvms import SubTask, UVMSGains, UVMSSubRegionController
 from shoal.controllers.uvms_error_kernels import attitude_error as _attitude_error_into
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.rotations import euler_to_quat, quat_to_rot
-from shoal.envs.tasks.uvms_scenarios import UVMS_SCENARIOS, make_uvms_scenario
+from shoal.envs.tasks.uvms_scenarios import BASE_SCENARIOS, make_uvms_scenario
 
 
 def _off_region_state(rng: np.random.Generator) -> np.ndarray:
@@ -160,7 +160,7 @@ def test_gains_validation():
 
 
 def test_scenarios_build():
-    for name in UVMS_SCENARIOS:
+    for name in BASE_SCENARIOS:
         sc = make_uvms_scenario(name)
         x = sc.initial_state()
         assert x.shape == (19,)
