@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from shoal.baselines import uvms_rollout as UR
-from shoal.baselines.uvms_policy import UVMSTrainedPolicy, resolve_trained_policy
+from shoal.baselines.uvms_policy import UVMS_SHIPPED, UVMSTrainedPolicy, resolve_trained_policy
 from shoal.envs.tasks.scenarios import get_scenario
 from shoal.envs.uvms_vec_env import UVMSVecEnv
 from shoal.train.cli import main, make_vec_env
@@ -106,9 +106,17 @@ def test_other_seeds_are_other_episodes():
     assert again["energy_vehicle"] == a["energy_vehicle"]
 
 
-def test_trained_policy_errors(run, tmp_path):
+def test_shipped_policy_runs_and_a_missing_one_is_named(monkeypatch):
+    sc = UR.resolve("uvms-robust-disturbed", "uvms-robust", {"duration": "0.5"})[0][0]
+    base, _ = UR.evaluate_episode(sc, "uvms-robust", 0, 2_000_000)
+    ours, _ = UR.evaluate_episode(sc, "uvms-residual-ppo", 0, 2_000_000)  # raises if the worlds drift apart
+    assert ours["energy_vehicle"] != base["energy_vehicle"] and np.isfinite(ours["vehicle_final_distance"])
+    monkeypatch.setitem(UVMS_SHIPPED, "uvms-missing", "no_such_folder")
     with pytest.raises(ValueError, match="not shipped"):
-        resolve_trained_policy("uvms-residual-ppo")
+        resolve_trained_policy("uvms-missing")
+
+
+def test_trained_policy_errors(run, tmp_path):
     with pytest.raises(ValueError, match=r"config\.yaml"):
         UR.resolve_policy(f"sb3:{tmp_path}")
     with pytest.raises(ValueError, match="trained on env 'union-boundary'"):

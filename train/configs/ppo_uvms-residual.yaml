@@ -10,12 +10,14 @@ env: uvms
 scenario: uvms-robust-disturbed
 residual: true
 n_envs: 64
-n_timesteps: 2000000     # 100 000 simulated seconds (env steps of 0.05 s); the shipped run stops on --max-minutes
+n_timesteps: 2000000     # 100 000 simulated seconds (env steps of 0.05 s); the shipped run: 1.47 M in 60 min
 seed: 0
 env_kwargs:
-  residual_scale: [20.0, 20.0, 20.0, 5.0, 5.0, 5.0, 2.0, 2.0, 2.0]   # N, N m per unit action
-  reward_scale: 100.0
-  outside_weight: 10.0   # per metre outside the vehicle's / end-effector's intersection: a signal up to the boundary
+  residual_scale: [40.0, 40.0, 40.0, 5.0, 5.0, 5.0, 2.0, 2.0, 2.0]   # N, N m per unit action
+  reward_scale: 0.0      # the squared-hinge potentials give almost no signal near the boundary
+  outside_weight: 1.0    # per metre outside the vehicle's / end-effector's intersection
+  inside_bonus: 1.0      # per step, half per body inside its intersection: ending early costs reward
+  termination_penalty: 1000.0   # leaving 2 m: more than any stretch of the episode outside
   action_cost: 0.001
 normalize:
   obs: true
