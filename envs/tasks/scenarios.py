@@ -218,25 +218,33 @@ def get_scenario(name: str | Scenario | UVMSScenario, **overrides: Any) -> Scena
     return SCENARIOS[name].with_overrides(**overrides) if overrides else SCENARIOS[name]
 
 
-def auv_scenario(name: str | Scenario, **overrides: Any) -> Scenario:
-    """:func:`get_scenario` for the multi-AUV consumers (world, envs, rollouts): ``ValueError`` naming
-    the right entry point for a scenario of another system."""
+#: Per system: its scenario type, what it is called, and the entry points that take its scenarios.
+_CONSUMERS: dict[str, tuple[type, str, str]] = {
+    "multi-auv": (Scenario, "multi-AUV", "shoal/UnionBoundary-v0 or MultiAUVWorld"),
+    "uvms": (UVMSScenario, "vehicle-manipulator (uvms)", "shoal/UVMSSubRegion-v0, UVMSWorld or shoal-eval"),
+}
+
+
+def _scenario_for(system: str, name: Any, overrides: dict[str, Any]) -> Any:
+    """:func:`get_scenario` for the consumers of ``system``: ``ValueError`` naming the right entry
+    point for a scenario of the other system."""
     sc = get_scenario(name, **overrides)
-    if not isinstance(sc, Scenario):
+    kind, what, _ = _CONSUMERS[system]
+    if not isinstance(sc, kind):
+        other = scenario_system(sc)
         raise ValueError(
-            f"scenario {sc.name!r} is a vehicle-manipulator (uvms) scenario, not a multi-AUV one: use "
-            f"shoal/UVMSSubRegion-v0, UVMSWorld or shoal-eval; multi-AUV scenarios: {list_scenarios('multi-auv')}"
+            f"scenario {sc.name!r} is a {_CONSUMERS[other][1]} scenario, not a {what} one: use "
+            f"{_CONSUMERS[other][2]}; {what} scenarios: {list_scenarios(system)}"
         )
     return sc
+
+
+def auv_scenario(name: str | Scenario, **overrides: Any) -> Scenario:
+    """:func:`get_scenario` for the multi-AUV consumers (world, envs, rollouts)."""
+    return _scenario_for("multi-auv", name, overrides)
 
 
 def uvms_scenario(name: str | UVMSScenario, **overrides: Any) -> UVMSScenario:
     """:func:`get_scenario` for the vehicle-manipulator consumers (``UVMSWorld``, the UVMS envs,
-    ``simulate_uvms``): ``ValueError`` naming the right entry point for a multi-AUV scenario."""
-    sc = get_scenario(name, **overrides)
-    if not isinstance(sc, UVMSScenario):
-        raise ValueError(
-            f"scenario {sc.name!r} is a multi-AUV scenario, not a vehicle-manipulator one: use "
-            f"shoal/UnionBoundary-v0 or MultiAUVWorld; vehicle-manipulator scenarios: {list_scenarios('uvms')}"
-        )
-    return sc
+    ``simulate_uvms``)."""
+    return _scenario_for("uvms", name, overrides)
