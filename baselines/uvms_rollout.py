@@ -22,9 +22,10 @@ the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means 
   (:class:`~.uvms_policy.UVMSTrainedPolicy`).
 
 Disturbed scenarios (``uvms-robust-disturbed``): episode ``e`` draws its current, the
-controller's nominal model and the force limits from ``numpy.random.default_rng(seed + e)``
-(:meth:`~shoal.envs.tasks.uvms_randomization.UVMSDisturbance.draw`), the draws an env seeded
-``seed + e`` makes, so every policy meets the same episodes.
+controller's nominal model and the thruster limits from ``numpy.random.default_rng(seed + e)``
+(:meth:`~shoal.envs.tasks.uvms_randomization.UVMSDisturbance.draw`), then one measurement-noise
+draw per step from the same generator (the law's measurement error, when ``law_sensor_noise``):
+the draws an env seeded ``seed + e`` makes, so every policy meets the same episodes.
 """
 
 from __future__ import annotations
@@ -122,12 +123,17 @@ def evaluate_episode(
     options: dict[str, Any] = {}
     run = sc
     t0 = time.perf_counter()
-    if sc.disturbance is not None:
+    if sc.disturbance is not None:  # the draws of an env seeded ``seed`` (UVMSCore), in its order
+        dist = sc.disturbance
         run = episode_scenario(sc, 1)
-        draw = sc.disturbance.draw(np.random.default_rng(seed), sc.params, run.current.duration)
+        rng = np.random.default_rng(seed)
+        draw = dist.draw(rng, sc.params, run.current.duration)
         run.current.set_envs([0], [draw])
-        over["tau_max"] = draw.tau_max
+        over["tau_max"] = np.concatenate((dist.thruster_limit, np.full(sc.params.n_dof - 6, np.inf)))
         options["nominal"] = draw.nominal
+        options["force_limit"] = draw.tau_max
+        if dist.sensor_noise > 0 and dist.law_sensor_noise:
+            options["measurement"] = lambda world: dist.measurement_noise(sc.params, world.state, [rng]) - world.state
     if trained:
         agent = _trained(policy)
         agent.start(sc, seed)

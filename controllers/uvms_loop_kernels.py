@@ -3,7 +3,7 @@
 * :func:`reference_velocity_batch`, :func:`control_batch`: the law of :mod:`.uvms_kernels` for every
   environment of a batch (what :class:`~shoal.controllers.uvms.UVMSSubRegionController` calls);
 * :func:`closed_loop`: ``substeps`` control periods of every live environment, each
-  ``tau = law(x, t) + tau_extra`` followed by one RK4 step of the plant
+  ``tau = sat(law(x + offset, t) + tau_extra)`` followed by one RK4 step of the plant
   (:func:`shoal.envs.physics.uvms_batch_kernels.rk4_env`): the inner loop of
   :meth:`shoal.envs.uvms_world.UVMSWorld.step`, compiled so that a control period costs
   microseconds instead of a round of numpy calls.
@@ -67,8 +67,8 @@ def control_batch(xs, refs, ts, dts, phi_hat, vcs, vcds, spec, outs, taus, tau_f
 
 
 @njit(**JIT_OPTIONS)
-def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra, plant,
-             plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x, first_tau, first_out,
+def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra, sensing,
+             plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x, first_tau, first_out,
              first_fb, first_rob, newly):  # fmt: skip
     """The periods of environment ``b`` (see :func:`closed_loop`), with work arrays of its own."""
     size = xs.shape[1]
@@ -82,19 +82,33 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
     rob = np.zeros(nd)
     work = np.empty((5, size))
     new = np.empty(size)
+    seen = np.empty(size)
     x = xs[b]
+    offset, has_offset, limit, has_limit = sensing
+    e0 = lay[1]
     for j in range(substeps):
         t = steps[b] * dt
         if has_law:
             da = 0.0 if math.isnan(t_last[b]) else max(t - t_last[b], 0.0)
             t_last[b] = t
-            env_control(x, refs[b, j], t, da, phi_hat[b], ctrl_vc[b, j], ctrl_vcd[b, j], spec, ws, pws,
+            measured = x
+            if has_offset:  # the measurement error held over the step; the quaternion renormalised
+                for i in range(size):
+                    seen[i] = x[i] + offset[b, i]
+                norm = math.sqrt(seen[e0] ** 2 + seen[e0 + 1] ** 2 + seen[e0 + 2] ** 2 + seen[e0 + 3] ** 2)
+                for i in range(e0, e0 + 4):
+                    seen[i] = seen[i] / norm
+                measured = seen
+            env_control(measured, refs[b, j], t, da, phi_hat[b], ctrl_vc[b, j], ctrl_vcd[b, j], spec, ws, pws,
                         outs, tau, fb, rob)  # fmt: skip
         else:
             for i in range(nd):
                 tau[i] = 0.0
         for i in range(nd):
             tau[i] += extra[b, i]
+        if has_limit:  # the thrusters saturate the applied force, whatever asked for it
+            for i in range(nd):
+                tau[i] = min(max(tau[i], -limit[b, i]), limit[b, i])
         if j == 0:
             first_x[b, :] = x
             first_tau[b, :] = tau
@@ -123,15 +137,18 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
 
 
 @njit(**JIT_OPTIONS)
-def closed_loop(xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra, plant,
-                plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x, first_tau, first_out,
-                first_fb, first_rob, newly):  # fmt: skip
+def closed_loop(xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra, sensing,
+                plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x, first_tau,
+                first_out, first_fb, first_rob, newly):  # fmt: skip
     """``substeps`` control periods of every environment of ``xs (B, S)`` (updated in place; the GIL is
     released, so disjoint slices of a batch can run on threads of their own).
 
     Per environment ``b`` and period ``j`` (time ``t = steps[b] dt``): ``tau = law(x, refs[b, j], t)``
     (when ``has_law``; adaptive time step ``t - t_last[b]``, 0 after a reset, where ``t_last`` is NaN)
-    plus ``extra[b]``, the energies ``energy[b] += dt [|tau_v|^2, |tau_m|^2]``, then one RK4 step of
+    plus ``extra[b]``, saturated per axis at ``limit[b]``; ``sensing = (offset (B, S), has_offset,
+    limit (B, 6 + n), has_limit)``: the law sees ``x + offset[b]`` (quaternion renormalised) when
+    ``has_offset``, and the sum is clipped to ``[-limit[b], limit[b]]`` when ``has_limit``; the
+    energies ``energy[b] += dt [|tau_v|^2, |tau_m|^2]`` of the applied force, then one RK4 step of
     ``plant = (n, lay, geom, terms, mass_b)`` with the current ``plant_vc[b, j], plant_vcd[b, j] (3, 3)``
     at the stage times (every input batch-first, so a slice ``[lo:hi]`` of each is a sub-batch). The
     state, the law's inputs and outputs at period 0 go to ``first_*``. An
@@ -139,6 +156,6 @@ def closed_loop(xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
     and ``newly`` and is not advanced again; ``steps`` counts each environment's periods."""
     for b in range(xs.shape[0]):
         if not diverged[b]:
-            _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra, plant,
-                     plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x, first_tau,
-                     first_out, first_fb, first_rob, newly)  # fmt: skip
+            _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra,
+                     sensing, plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x,
+                     first_tau, first_out, first_fb, first_rob, newly)  # fmt: skip

@@ -35,8 +35,12 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
             ``controller_overrides`` (dict for ``UVMSSubRegionController.from_scenario``),
             ``plant`` (a :class:`UVMSParams` to simulate instead of the nominal model),
             ``nominal`` (the controller's nominal :class:`UVMSParams`, ``UVMSWorld.reset(nominal=[...])``)
-            and ``tau_extra`` (a callable ``tau_extra(world) -> (1, 6 + n) | None`` called before every
-            environment step: the force added to the controller's over that step, e.g. a residual policy's).
+            ``tau_extra`` (a callable ``tau_extra(world) -> (1, 6 + n) | None`` called before every
+            environment step: the force added to the controller's over that step, e.g. a residual policy's),
+            ``force_limit`` (the thrusters' per-axis limits ``(6 + n,)`` on the applied force,
+            ``UVMSWorld.set_force_limits``) and ``measurement`` (a callable ``measurement(world) ->
+            (1, 13 + 2 n) | None`` called before every step: the error of what the controller measures
+            over that step, ``UVMSWorld.step(measurement_offset=)``).
 
     Returns:
         dict of arrays over the recording times ``t (T,)``: ``vehicle_position (T, 3)`` (NED),
@@ -56,6 +60,8 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     plant = options.pop("plant", None)
     nominal = options.pop("nominal", None)
     tau_extra = options.pop("tau_extra", None)
+    force_limit = options.pop("force_limit", None)
+    measurement = options.pop("measurement", None)
     sc = uvms_scenario(scenario_name, **options)
     if sc.model_mismatch and plant is None:
         raise ValueError(f"simulate_uvms: scenario {sc.name!r} has model_mismatch={sc.model_mismatch}: pass the "
@@ -64,6 +70,8 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     n_env = round(duration / sc.env_dt)
     world = UVMSWorld(sc, 1, plant=plant, controller_overrides=controller_overrides)
     world.reset(nominal=None if nominal is None else [nominal])
+    if force_limit is not None:
+        world.set_force_limits(force_limit)
     params = world.plant
     wall = time.perf_counter()
     diverged = False
@@ -78,7 +86,8 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     ev = ea = 0.0
     for _ in range(n_env):
         phi = world.controller.phi_hat.copy()
-        newly = world.step(None if tau_extra is None else tau_extra(world))
+        extra = None if tau_extra is None else tau_extra(world)
+        newly = world.step(extra, measurement_offset=None if measurement is None else measurement(world))
         t0, x0, tau0, d0 = world.step_start
         ts.append(float(t0[0]))
         xs.append(x0[0])

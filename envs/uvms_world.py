@@ -4,8 +4,11 @@ The counterpart of :class:`~shoal.envs.world.MultiAUVWorld`: every simulation of
 (:func:`~shoal.envs.uvms_sim.simulate_uvms`, the Gymnasium env, the SB3 ``VecEnv`` and
 ``shoal-eval``) calls :meth:`UVMSWorld.step`. One environment step lasts the scenario's
 ``env_dt`` and runs ``substeps = env_dt / control_dt`` control periods; in each the
-controller (if any) is evaluated at the current state and time, the extra generalised force
-``tau_extra`` (the agent's residual, or the whole force without a controller) is added, and
+controller (if any) is evaluated at the current state as measured (the true state plus the
+step's ``measurement_offset``, zero by default) and time, the extra generalised force
+``tau_extra`` (the agent's residual, or the whole force without a controller) is added, the sum is
+saturated per axis at each environment's thruster limits (:meth:`UVMSWorld.set_force_limits`,
+none by default: the thrusters act on the total, whatever asked for it), and
 the plant (RK4, the kernel of :func:`~shoal.envs.physics.uvms_plant.rk4_step`, the scenario's current
 sampled at the RK4 stages) advances ``control_dt``; the periods of a step run in one compiled loop
 (:func:`shoal.controllers.uvms_loop_kernels.closed_loop`).
@@ -109,11 +112,14 @@ class UVMSWorld:
         self.dt = self.scenario.control_dt
         self.substeps = self.scenario.substeps
         self.state = np.zeros((self.n_envs, self.plant.state_size))
+        self._zero_offset = np.zeros_like(self.state)
         self.steps = np.zeros(self.n_envs, dtype=np.int64)  # control periods since each env's reset
         self.diverged = np.zeros(self.n_envs, dtype=bool)
         self.energy_vehicle = np.zeros(self.n_envs)
         self.energy_arm = np.zeros(self.n_envs)
         self.last_tau = np.zeros((self.n_envs, self.n_dof))
+        #: Per-axis limits of the applied force ``(B, 6 + n)`` (N, N m; ``inf``: none), see :meth:`set_force_limits`.
+        self.force_limit = np.full((self.n_envs, self.n_dof), np.inf)
         #: ``(t, state, tau, diagnostics)`` at the first control period of the last :meth:`step`.
         self.step_start: tuple[float, Array, Array, dict[str, Array]] | None = None
 
@@ -167,6 +173,24 @@ class UVMSWorld:
                 saved["t_last"][mask] = np.nan
             self.controller.set_state(saved)
 
+    def set_force_limits(self, limits: ArrayLike, mask: ArrayLike | None = None) -> None:
+        """Per-axis limits ``(6 + n,)`` or ``(k, 6 + n)`` (N, N m; ``inf`` for an axis without one) of the
+        force applied to the environments of ``mask (B,)`` (default all, ``k`` = their count): the sum of
+        the controller's force and ``tau_extra`` is clipped to ``[-limit, limit]`` every control period
+        (the thrusters). They persist across resets until set again."""
+        rows = np.ones(self.n_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if rows.shape != (self.n_envs,):
+            raise ValueError(f"UVMSWorld.set_force_limits: mask must have shape {(self.n_envs,)}, got {rows.shape}")
+        lim = np.asarray(limits, dtype=float)
+        try:
+            lim = np.broadcast_to(lim, (int(rows.sum()), self.n_dof))
+        except ValueError:
+            raise ValueError(f"UVMSWorld.set_force_limits: expected limits of shape ({self.n_dof},) or "
+                             f"({int(rows.sum())}, {self.n_dof}), got {lim.shape}") from None  # fmt: skip
+        if np.any(np.isnan(lim)) or np.any(lim <= 0):
+            raise ValueError("UVMSWorld.set_force_limits: limits must be positive (inf for none), not NaN")
+        self.force_limit[rows] = lim
+
     def reference(self, t: ArrayLike | None = None):
         """The scenario's desired signals at ``t`` ``(B,)`` (default every environment's time)."""
         return self.scenario.reference(self.t if t is None else t)  # centres (B, 3), constants broadcast
@@ -206,13 +230,21 @@ class UVMSWorld:
                 pvcd[:, :, i] = vcd.reshape(b, sub, 3)
         return refs, cvc.reshape(b, sub, 3), cvcd.reshape(b, sub, 3), pvc, pvcd, current is not None
 
-    def step(self, tau_extra: ArrayLike | None = None, substeps: int | None = None) -> Array:
+    def step(
+        self,
+        tau_extra: ArrayLike | None = None,
+        substeps: int | None = None,
+        measurement_offset: ArrayLike | None = None,
+    ) -> Array:
         """Advance every live environment by ``substeps`` control periods (default one ``env_dt``).
 
         ``tau_extra`` ``(B, 6 + n)`` (N, N m), held over the step, is added to the controller's
-        force. Returns the newly diverged mask ``(B,)``. The periods run in the compiled closed loop
-        (:func:`shoal.controllers.uvms_loop_kernels.closed_loop`): per period the law at the current
-        state and time, then one RK4 step of the plant.
+        force; ``measurement_offset`` ``(B, 13 + 2 n)`` (state units), held over the step, is the
+        error of what the controller measures: it sees ``x + offset`` (quaternion renormalised)
+        at every period, a sensor sampled once per step. Returns the newly diverged mask ``(B,)``.
+        The periods run in the compiled closed loop (:func:`shoal.controllers.uvms_loop_kernels.closed_loop`):
+        per period the law at the measured state and time, the sum saturated at :attr:`force_limit`,
+        then one RK4 step of the plant.
         """
         sub = self.substeps if substeps is None else int(substeps)
         if sub < 1:
@@ -225,6 +257,16 @@ class UVMSWorld:
                 raise ValueError(f"tau_extra: expected shape {(nb, nd)}, got {extra.shape}")
             if not np.all(np.isfinite(extra)):
                 raise ValueError("tau_extra: contains non-finite values")
+        offset = self._zero_offset
+        if measurement_offset is not None:
+            offset = np.ascontiguousarray(measurement_offset, dtype=float)
+            if offset.shape != self.state.shape:
+                raise ValueError(f"measurement_offset: expected shape {self.state.shape}, got {offset.shape}")
+            if not np.all(np.isfinite(offset)):
+                raise ValueError("measurement_offset: contains non-finite values")
+        has_offset = measurement_offset is not None and bool(np.any(offset != 0))
+        limit = np.ascontiguousarray(self.force_limit)
+        has_limit = bool(np.any(np.isfinite(limit)))
         refs, cvc, cvcd, pvc, pvcd, with_current = self._stage_inputs(sub)
         ctrl = self.controller
         if ctrl is not None:
@@ -244,10 +286,12 @@ class UVMSWorld:
 
         def run(lo: int, hi: int) -> None:
             cut = slice(lo, hi)
+            sensing = (offset[cut], has_offset, limit[cut], has_limit)
             closed_loop(self.state[cut], self.steps[cut], self.diverged[cut], t_last[cut], phi[cut], ctrl is not None,
-                        spec, refs[cut], cvc[cut], cvcd[cut], extra[cut], self._plant_data, pvc[cut], pvcd[cut],
-                        with_current, self.dt, sub, energy[cut], self.last_tau[cut], first_x[cut], first_tau[cut],
-                        tuple(o[cut] for o in first_out), first_fb[cut], first_rob[cut], newly[cut])  # fmt: skip
+                        spec, refs[cut], cvc[cut], cvcd[cut], extra[cut], sensing, self._plant_data, pvc[cut],
+                        pvcd[cut], with_current, self.dt, sub, energy[cut], self.last_tau[cut], first_x[cut],
+                        first_tau[cut], tuple(o[cut] for o in first_out), first_fb[cut], first_rob[cut],
+                        newly[cut])  # fmt: skip
 
         bounds = np.linspace(0, nb, min(self.threads, nb) + 1).astype(int)
         if len(bounds) == 2:

@@ -20,11 +20,9 @@ env, the SB3 ``VecEnv`` or ``shoal-eval``):
    robust law (``Phi_lower = 0``) only the arm's part matters: the vehicle block is the
    estimate of [B 54], which does not start from the nominal model;
 4. the vehicle's thruster limits: per axis ``thruster_limit * U[1 - thruster_limit_spread, 1]``
-   (N for X, Y, Z; N m for K, M, N); the joints are not limited. The compiled law of
-   :class:`~shoal.envs.uvms_world.UVMSWorld` takes one limit for the whole batch, so for now
-   ``thruster_limit_spread`` must be 0 (refused otherwise, naming the missing per-environment
-   limit) and every episode has the nominal ``thruster_limit``; the uniform numbers are drawn
-   all the same, so a spread changes no other draw once the loop takes per-environment limits.
+   (N for X, Y, Z; N m for K, M, N); the joints are not limited. The uniform numbers are drawn
+   whatever the spread (0 by default: every episode has the nominal ``thruster_limit``), so a
+   spread changes no other draw.
 
 The current of an episode is ``v_c(t) = (U + a sin(omega t)) [cos psi, sin psi, 0] + v_gm(t)``
 (NED, m/s): the sinusoid of [B 98] (``a = 0.03`` m/s, ``omega = 0.5`` rad/s, phase 0) along the
@@ -32,16 +30,19 @@ drawn heading (:class:`EpisodeCurrent`, a function of each environment's time, s
 and restarted environments sample it like any other current). With the printed values
 (``U = 0.3``, ``psi = 0``, no Gauss-Markov part) it is the current of ``uvms-robust``.
 
-Thruster limits [choice]: they saturate the analytic law's force (the controller's ``tau_max``);
-an RL residual adds at most its ``residual_scale`` on top, so the
-vehicle's total force stays within ``tau_max + residual_scale`` per axis. (A saturation of the
-sum belongs to the simulation loop, :class:`~shoal.envs.uvms_world.UVMSWorld`.)
+Thruster limits [choice]: the episode's drawn limits saturate the force the vehicle gets, per
+axis, whatever asked for it (the analytic law plus an RL residual: ``UVMSWorld.set_force_limits``,
+applied in the compiled loop every control period); the law's own output is limited at the
+nominal ``thruster_limit`` (its ``tau_max``: what the controller knows of its thrusters).
 
 Sensor noise: :meth:`UVMSDisturbance.measurement_noise` perturbs a state the way a measurement
 would (Gaussian, standard deviations :data:`SENSOR_STD` times ``sensor_noise``, drawn per step):
-position, attitude (a small rotation), body velocities, joint angles and rates. It is applied to
-what the RL policy observes; the analytic law measures the true state (its measurement hook is
-part of the simulation loop).
+position, attitude (a small rotation), body velocities, joint angles and rates. One measurement
+is drawn per environment step and the RL policy observes it. By default the analytic law measures
+the true state; with ``law_sensor_noise = True`` it sees the same measurement error, held over the
+step's control periods (a navigation solution sampled at ``env_dt``;
+``UVMSWorld.step(measurement_offset=)``). That variant is much harder for the residual policies
+(README, issue 12), so it is opt-in.
 """
 
 from __future__ import annotations
@@ -104,9 +105,10 @@ class UVMSDisturbance:
         gauss_markov_knot_dt: spacing of its exact samples (s); linear in between.
         nominal_mismatch: ``m`` in ``[0, 1)``: the controller's nominal model per group x ``U[1 - m, 1 + m]``.
         thruster_limit: nominal per-axis limit of the vehicle ``(X, Y, Z, K, M, N)`` (N, N m).
-        thruster_limit_spread: ``w``: each episode's limit is ``thruster_limit * U[1 - w, 1]``; only 0 for now
-            (the simulation loop takes one limit per batch).
+        thruster_limit_spread: ``w`` in ``[0, 1)``: each episode's limit is ``thruster_limit * U[1 - w, 1]``.
         sensor_noise: multiplier of :data:`SENSOR_STD` (0: exact measurements).
+        law_sensor_noise: whether the analytic law sees the measurement noise too (held over each
+            environment step), not only the RL observation (default ``False``).
     """
 
     current_speed: tuple[float, float] = (0.15, 0.45)
@@ -120,6 +122,7 @@ class UVMSDisturbance:
     thruster_limit: tuple[float, float, float, float, float, float] = (40.0, 40.0, 40.0, 15.0, 15.0, 15.0)
     thruster_limit_spread: float = 0.0
     sensor_noise: float = 1.0
+    law_sensor_noise: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "current_speed", tuple(self.current_speed))
@@ -143,10 +146,6 @@ class UVMSDisturbance:
         for name in ("nominal_mismatch", "thruster_limit_spread"):
             if not 0 <= getattr(self, name) < 1:
                 raise ValueError(f"{o}.{name}: must be in [0, 1), got {getattr(self, name)}")
-        if self.thruster_limit_spread != 0:
-            raise ValueError(f"{o}.thruster_limit_spread: per-episode force limits need one limit per environment "
-                             "in UVMSWorld's compiled law, which takes one per batch; only 0 is accepted for now, "
-                             f"got {self.thruster_limit_spread}")  # fmt: skip
         if min(self.thruster_limit) <= 0:
             raise ValueError(f"{o}.thruster_limit: expected six positive limits, got {self.thruster_limit}")
 
@@ -225,7 +224,8 @@ class UVMSDisturbance:
         spread = f" x U[{1 - w:g}, 1] per axis" if w else " (the same every episode)"
         out.append(f"vehicle force limits {list(self.thruster_limit)} N / N m{spread}")
         if self.sensor_noise > 0:
-            out.append(f"measurement noise x {self.sensor_noise:g} on the RL observation (per step)")
+            seen = "the RL observation and the law" if self.law_sensor_noise else "the RL observation only"
+            out.append(f"measurement noise x {self.sensor_noise:g}, drawn per step, seen by {seen}")
         return out
 
 

@@ -76,3 +76,45 @@ def test_world_validates_inputs():
         w.step(np.zeros((2, 8)))
     with pytest.raises(ValueError, match="n_envs"):
         UVMSWorld("uvms-sim1", 0)
+    with pytest.raises(ValueError, match="measurement_offset: expected shape"):
+        w.step(measurement_offset=np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="measurement_offset: contains non-finite"):
+        w.step(measurement_offset=np.full(w.state.shape, np.nan))
+    for bad, match in (([1.0] * 8, "shape"), ([np.nan] * 9, "positive"), ([0.0] * 9, "positive")):
+        with pytest.raises(ValueError, match=match):
+            w.set_force_limits(bad)
+    np.testing.assert_array_equal(w.force_limit, np.inf)  # nothing changed by the refused calls
+
+
+def test_no_limits_and_a_zero_offset_leave_the_loop_bit_identical():
+    def run(**kw):
+        w = UVMSWorld("uvms-robust", 2)
+        w.reset()
+        if kw.pop("limits", False):
+            w.set_force_limits([1e9] * 9)
+        for _ in range(2):
+            w.step(np.ones((2, 9)), substeps=20, **kw)
+        return w.state.copy(), w.last_tau.copy()
+
+    base = run()
+    for kw in ({"measurement_offset": np.zeros((2, 19))}, {"limits": True}):
+        got = run(**kw)
+        assert np.array_equal(got[0], base[0]) and np.array_equal(got[1], base[1]), kw
+
+
+def test_force_limits_clip_the_applied_force_per_env_and_the_offset_moves_the_law():
+    w = UVMSWorld("uvms-robust", 2)
+    w.reset()
+    w.set_force_limits([2.0] * 6 + [np.inf] * 3, mask=[True, False])
+    w.step(np.full((2, 9), 50.0), substeps=1)
+    np.testing.assert_array_equal(w.last_tau[0, :6], 2.0)
+    assert np.all(w.last_tau[1, :6] > 40.0) and np.all(w.last_tau[0, 6:] > 40.0)  # env 1 and the joints: free
+    a, b = UVMSWorld("uvms-robust", 1), UVMSWorld("uvms-robust", 1)
+    a.reset()
+    b.reset()
+    offset = np.zeros((1, 19))
+    offset[0, 0] = 1.0  # 1 m of position error in north: outside the vehicle's sub-regions
+    a.step(substeps=1)
+    b.step(substeps=1, measurement_offset=offset)
+    assert np.array_equal(a.step_start[1], b.step_start[1])  # the same true state ...
+    assert a.step_start[2][0, 0] - b.step_start[2][0, 0] > 0.1  # ... and the law pushes back against the error
