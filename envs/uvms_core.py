@@ -16,7 +16,8 @@ Action (``Box(-1, 1, (6 + n,))``, float32), by ``action_mode``:
 An action of the wrong shape, or with NaN or inf, raises ``ValueError``; finite components
 outside ``[-1, 1]`` are clipped and counted (``info["clipped_actions"]``).
 
-Observation (``Box(low, high, (17 + 2 n,))``, float32; 23 entries for 3 links), each field
+Observation (``Box(low, high, (17 + 2 n,))``, float32; 23 entries for 3 links, 3 more with
+``offset_integral_time``), each field
 clipped to the finite bounds in brackets (``info["clipped_observations"]`` counts clipped
 entries)::
 
@@ -28,6 +29,10 @@ entries)::
     det(J J^T)          (1)  manipulability [B 91] (m^4)                                   [0, 1]
     e~0                 (1)  attitude-error scalar part                                    [0, 1]
     t / duration        (1)  episode progress                                              [0, 1]
+    I_o                 (3)  only with ``offset_integral_time`` T > 0: leaky integral of the     [-5 T, 5 T]
+                             measured vehicle offset (first entry), ``I <- I + env_dt (o - I / T)``
+                             after each step, 0 at a reset (m s): it lets a memoryless policy
+                             act like an integral controller against a steady current
 
 Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of the step)::
 
@@ -41,11 +46,14 @@ Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of th
 
 Disturbed scenarios (``uvms-robust-disturbed``, a scenario with a ``disturbance``,
 :mod:`.uvms_randomization`): every reset draws each environment's current and the controller's
-nominal model from that environment's generator (before the ``init_noise``); the law's force
-limits are the scenario's ``thruster_limit`` (one for the batch, for now); the observation is
-computed from the state with measurement noise drawn per step from the same generator
-(``P_v``, ``P_m``, the reward and the episode ends use the true state). In ``"force"`` mode
-(no law) the limits do not apply: ``force_scale`` bounds the action. ``controller_overrides``
+nominal model and thruster limits from that environment's generator (before the ``init_noise``).
+The thrusters saturate the applied force (law plus residual, or the whole force in ``"force"``
+mode) per axis at the episode's drawn limits (``UVMSWorld.set_force_limits``); the law's own
+output is limited at the nominal ``thruster_limit`` (what the controller knows of its thrusters).
+Measurement noise is drawn once per step from the same generator: the observation is computed
+from the measured state, and with ``law_sensor_noise`` (opt-in) the law sees that same
+measurement's error, held over the step (``UVMSWorld.step(measurement_offset=)``); ``P_v``,
+``P_m``, the reward and the episode ends use the true state. ``controller_overrides``
 (residual mode) replace arguments of the scenario's controller.
 
 Termination: the plant diverged (non-finite state; the state is held at the last finite
@@ -78,12 +86,14 @@ __all__ = ["REWARD_TERMS", "UVMSCore"]
 REWARD_TERMS = ("region", "inside", "effort", "attitude", "termination")
 
 
-def _obs_bounds(n: int) -> tuple[Array, Array]:
+def _obs_bounds(n: int, integral_time: float = 0.0) -> tuple[Array, Array]:
     high = np.concatenate(
         ([5.0] * 3, [1.0] * 3, [5.0] * 3, [10.0] * 3, [3.0] * 2, [2 * np.pi] * n, [20.0] * n, [1.0, 1.0, 1.0])
     )
     low = -high
     low[-3:] = 0.0
+    if integral_time > 0:
+        low, high = np.concatenate((low, [-5.0 * integral_time] * 3)), np.concatenate((high, [5.0 * integral_time] * 3))
     return low.astype(np.float32), high.astype(np.float32)
 
 
@@ -106,6 +116,7 @@ class UVMSCore:
         max_vehicle_distance: float = 2.0,
         termination_penalty: float = 100.0,
         init_noise: float = 0.0,
+        offset_integral_time: float = 0.0,
         scenario_options: dict[str, Any] | None = None,
         controller_overrides: dict[str, Any] | None = None,
     ) -> None:
@@ -145,7 +156,8 @@ class UVMSCore:
                             ("attitude_weight", attitude_weight), ("outside_weight", outside_weight),
                             ("inside_bonus", inside_bonus),
                             ("max_vehicle_distance", max_vehicle_distance),
-                            ("termination_penalty", termination_penalty), ("init_noise", init_noise)):  # fmt: skip
+                            ("termination_penalty", termination_penalty), ("init_noise", init_noise),
+                            ("offset_integral_time", offset_integral_time)):  # fmt: skip
             v = float(value)
             if not np.isfinite(v) or v < 0:
                 raise ValueError(f"UVMSSubRegionEnv.{name}: must be finite and >= 0, got {value!r}")
@@ -157,7 +169,7 @@ class UVMSCore:
         overrides = dict(controller_overrides or {})
         if controller is None and overrides:
             raise ValueError("UVMSSubRegionEnv.controller_overrides: only with action_mode='residual'")
-        if controller is not None and self.disturbance is not None:  # one limit per batch (uvms_randomization)
+        if controller is not None and self.disturbance is not None:  # the law knows the nominal limits
             if "tau_max" in overrides:
                 raise ValueError("UVMSSubRegionEnv.controller_overrides: tau_max is the disturbed scenario's "
                                  "thruster_limit (set that instead)")  # fmt: skip
@@ -165,9 +177,14 @@ class UVMSCore:
         self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller,
                                controller_overrides=overrides or None)  # fmt: skip
         self._rngs: list[np.random.Generator | None] = [None] * self.n_envs
+        #: the state as last measured (what the observation and, with ``law_sensor_noise``, the law saw)
+        self._measured = self.world.state.copy()
+        d = self.disturbance
+        self._law_noise = controller is not None and d is not None and d.sensor_noise > 0 and d.law_sensor_noise
         self._nominals = [self.params] * self.n_envs
         self.n_dof = nd
-        self.obs_low, self.obs_high = _obs_bounds(n)
+        self.obs_low, self.obs_high = _obs_bounds(n, self.offset_integral_time)
+        self._offset_integral = np.zeros((self.n_envs, 3))  # I_o (m s), with offset_integral_time > 0
         self.obs_size = self.obs_low.size
         self.max_steps = round(self.duration / self.scenario.env_dt)
         self.env_steps = np.zeros(self.n_envs, dtype=np.int64)
@@ -198,6 +215,9 @@ class UVMSCore:
         current.set_envs(env_ids, draws)
         for b, d in zip(env_ids, draws, strict=True):
             self._nominals[b] = d.nominal
+        mask = np.zeros(self.n_envs, dtype=bool)
+        mask[env_ids] = True
+        self.world.set_force_limits(np.array([d.tau_max for d in draws]), mask)  # env_ids ascending
         return True
 
     def reset_all(self, rngs: list[np.random.Generator]) -> tuple[np.ndarray, int]:
@@ -206,6 +226,7 @@ class UVMSCore:
         drawn = self._draw(np.arange(self.n_envs), rngs)
         self.world.reset(self.initial_states(rngs), nominal=list(self._nominals) if drawn else None)
         self.env_steps[:] = 0
+        self._offset_integral[:] = 0.0
         self.done[:] = False
         return self.observe()
 
@@ -222,6 +243,7 @@ class UVMSCore:
         if drawn and self.world.controller is not None:
             self._restart_estimates(mask)
         self.env_steps[mask] = 0
+        self._offset_integral[mask] = 0.0
         self.done[mask] = False
 
     def _restart_estimates(self, mask: Array) -> None:
@@ -259,9 +281,10 @@ class UVMSCore:
             )
         a, clipped = self.check_actions(actions)
         scale = self.residual_scale if self.action_mode == "residual" else self.force_scale
-        diverged = self.world.step(scale * a)
+        offset = self._measured - self.world.state if self._law_noise else None
+        diverged = self.world.step(scale * a, measurement_offset=offset)
         self.env_steps += 1
-        obs, obs_clipped = self.observe()
+        obs, obs_clipped = self.observe(integrate=True)
         pot_v, pot_m, dist, e0, out_v, out_m = self._measures()
         terminated = diverged | (dist > self.max_vehicle_distance)
         truncated = (self.env_steps >= self.max_steps) & ~terminated
@@ -314,7 +337,10 @@ class UVMSCore:
         if self.disturbance is None or self.disturbance.sensor_noise == 0:
             return self.world.state
         rngs = [r if envs is None or envs[b] else None for b, r in enumerate(self._rngs)]
-        return self.disturbance.measurement_noise(self.params, self.world.state, rngs)
+        state = self.disturbance.measurement_noise(self.params, self.world.state, rngs)
+        rows = slice(None) if envs is None else np.asarray(envs, dtype=bool)
+        self._measured[rows] = state[rows]
+        return state
 
     def _measures(self) -> tuple[Array, Array, Array, Array, Array, Array]:
         """``(P_v, P_m, |p_v - p_vd|, e~0, o_v, o_m)`` per environment at the current (true) state, ``o`` the
@@ -329,9 +355,10 @@ class UVMSCore:
             out_v, out_m = sc.vehicle_region.outside(view.position - ref.p_v), sc.ee_region.outside(pm - ref.p_m)
         return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"], out_v, out_m
 
-    def observe(self, envs: Array | None = None) -> tuple[np.ndarray, Array]:
+    def observe(self, envs: Array | None = None, integrate: bool = False) -> tuple[np.ndarray, Array]:
         """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment;
-        measurement noise (if any) is drawn for the environments of the mask ``envs`` only (default all)."""
+        measurement noise (if any) is drawn for the environments of the mask ``envs`` only (default all);
+        ``integrate`` advances ``I_o`` by one step (what :meth:`step` does)."""
         state = self.measured_state(envs)
         s, ref = self._errors(state)
         view = UVMSState.of(self.params, state)
@@ -344,6 +371,11 @@ class UVMSCore:
              s["manipulability"][:, None], s["e0"][:, None], progress[:, None]),
             axis=-1,
         )  # fmt: skip
+        if self.offset_integral_time > 0:
+            if integrate:  # once per step, after it
+                leak = self._offset_integral / self.offset_integral_time
+                self._offset_integral += self.scenario.env_dt * (offset - leak)
+            obs = np.concatenate((obs, self._offset_integral), axis=-1)
         with np.errstate(over="ignore"):
             obs32 = obs.astype(np.float32)
         outside = (obs32 < self.obs_low) | (obs32 > self.obs_high) | ~np.isfinite(obs32)

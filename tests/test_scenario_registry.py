@@ -83,3 +83,18 @@ def test_uvms_envs_take_every_registered_name_and_refuse_a_drawn_plant():
     assert core.scenario.name == "uvms-sim1-nosubtask" and not core.scenario.subtask.active
     with pytest.raises(ValueError, match="model_mismatch"):
         UVMSCore("uvms-sim1", 1, scenario_options={"model_mismatch": 0.2})
+
+
+@pytest.mark.parametrize("name", ["uvms-sim1", "uvms-robust", "uvms-robust-disturbed"])
+def test_uvms_start_position_override_moves_the_start_and_nothing_else(name):
+    base, moved = get_scenario(name), get_scenario(name, p0="[2.7, 0.1, -1.5]")
+    assert moved.p0 == (2.7, 0.1, -1.5) and list(moved.initial_state()[:3]) == [2.7, 0.1, -1.5]
+    assert (moved.initial_state()[3:] == base.initial_state()[3:]).all()
+    assert moved.vehicle_centre == base.vehicle_centre and moved.name == base.name
+
+
+@pytest.mark.parametrize("bad, match", [("[1, 2]", "three numbers"), ("north", "cannot parse"),
+                                        ('[1, 2, "nan"]', r"p0\[2\]"), (True, "three numbers")])  # fmt: skip
+def test_bad_start_positions_name_the_key(bad, match):
+    with pytest.raises(ValueError, match=match):
+        get_scenario("uvms-robust", p0=bad)

@@ -14,7 +14,9 @@ plus overrides into a :class:`~.uvms_scenarios.UVMSScenario` (built by :func:`~.
 
 Overrides (keywords of ``get_scenario``, or ``--set KEY=VALUE``; :data:`UVMS_OVERRIDES`, checked
 before anything runs): ``duration``, ``control_dt``, ``env_dt`` (s), ``k_sub``, ``manipulability`` (sim
-scenarios), ``divide_by_gain`` (robust scenarios) shape the scenario; ``robust_sign``, ``sigma_r``, ``rho``,
+scenarios), ``divide_by_gain`` (robust scenarios) and ``p0`` (the vehicle's start position, NED m, a
+JSON list of three: ``p0=[2.7,0,-1.6]`` starts it 0.5 m north of the printed start) shape the scenario;
+``robust_sign``, ``sigma_r``, ``rho``,
 ``robust_delta``, ``phi0_scale`` (robust scenarios) go to the scenario's ``controller_overrides`` (they
 win over a policy's choices); ``model_mismatch`` (the relative spread of a plant drawn by
 ``UVMSParams.perturbed`` from the episode seed; 0, the default, simulates the nominal plant and every
@@ -53,9 +55,9 @@ UVMS_SCENARIO_TABLE: dict[str, tuple[str, dict[str, Any], str]] = {
 }
 
 
-_SIM_KEYS = ("duration", "control_dt", "env_dt", "k_sub", "manipulability")
+_SIM_KEYS = ("duration", "control_dt", "env_dt", "k_sub", "manipulability", "p0")
 _ROBUST_KEYS = ("duration", "control_dt", "env_dt", "k_sub", "divide_by_gain", "robust_sign", "sigma_r", "rho",
-                "robust_delta", "phi0_scale")  # fmt: skip
+                "robust_delta", "phi0_scale", "p0")  # fmt: skip
 #: Valid ``--set`` keys per base scenario (``model_mismatch`` is valid for all).
 UVMS_OVERRIDES: dict[str, tuple[str, ...]] = {
     "uvms-sim1": _SIM_KEYS,
@@ -68,7 +70,21 @@ _BOOL_KEYS = ("manipulability", "divide_by_gain")
 _CONTROLLER_KEYS = ("robust_sign", "sigma_r", "rho", "robust_delta", "phi0_scale")
 
 
+def _start_position(value: Any) -> tuple[float, float, float]:
+    """``p0``: three finite numbers (NED, m), given as a sequence or a JSON list."""
+    if isinstance(value, str):
+        try:
+            value = json.loads(value)
+        except json.JSONDecodeError:
+            raise ValueError(f"--set p0: cannot parse {value!r} (a JSON list of three numbers, m)") from None
+    if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != 3:
+        raise ValueError(f"--set p0: expected three numbers (north, east, down; m), got {value!r}")
+    return tuple(real_number("", f"--set p0[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
+
+
 def _parse_value(key: str, value: Any) -> Any:
+    if key == "p0":
+        return _start_position(value)
     if key in _DISTURBANCE_KEYS and isinstance(value, str):
         try:
             return json.loads(value)
@@ -125,5 +141,8 @@ def build_uvms_scenario(name: str, overrides: Mapping[str, Any] | None = None) -
     merged = {**options, **opts}
     if "control_dt" in merged:  # keep env_dt a multiple of control_dt
         merged.setdefault("env_dt", 0.05)
+    start = merged.pop("p0", None)
     sc = make_uvms_scenario(base, **merged)
+    if start is not None:
+        sc = replace(sc, p0=start)
     return replace(sc, name=name, description=description, controller_overrides=ctrl, model_mismatch=mismatch)

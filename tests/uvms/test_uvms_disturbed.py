@@ -135,9 +135,29 @@ def test_force_limits_saturate_the_law():
     assert np.abs(core.world.last_tau[0, 2]) == pytest.approx(1.0)  # the arm's weight needs more: saturated
 
 
-def test_measurement_noise_reaches_the_observation_not_the_reward():
+def test_thrusters_saturate_law_plus_residual_at_each_episodes_drawn_limits():
+    opts = {"disturbance": replace(SPEC, thruster_limit_spread=0.5)}
+    scale = [100.0] * 3 + [30.0] * 3 + [2.0] * 3  # past every limit
+    core = UVMSCore("uvms-robust-disturbed", 3, duration=0.2, scenario_options=opts, residual_scale=scale)
+    rngs = [np.random.default_rng(s) for s in (1, 2, 3)]
+    draws = _draws(3, seed0=1, spec=replace(SPEC, thruster_limit_spread=0.5))
+    core.reset_all(rngs)
+    limits = core.world.force_limit[:, :6]
+    np.testing.assert_array_equal(limits, [d.tau_max[:6] for d in draws])
+    nominal = np.array(SPEC.thruster_limit)
+    assert len({tuple(r) for r in limits}) == 3 and np.all(limits <= nominal) and np.all(limits >= 0.5 * nominal)
+    assert np.all(np.isinf(core.world.force_limit[:, 6:]))  # the joints are not limited
+    push = np.ones((3, 9))
+    push[:, 3:] = -1.0
+    core.step(push)  # residual 100 N / -30 N m on top of the law
+    tau = core.world.last_tau
+    np.testing.assert_array_equal(tau[:, :6], limits * [1, 1, 1, -1, -1, -1])  # each env's own limits
+
+
+@pytest.mark.parametrize("law_noise", [False, True])
+def test_measurement_noise_reaches_the_observation_and_with_law_sensor_noise_the_law(law_noise):
     def run(noise):
-        opts = {"disturbance": replace(SPEC, sensor_noise=noise)}
+        opts = {"disturbance": replace(SPEC, sensor_noise=noise, law_sensor_noise=law_noise)}
         env = UVMSSubRegionEnv(scenario="uvms-robust-disturbed", duration=0.1, scenario_options=opts)
         obs, _ = env.reset(seed=3)
         obs2, r, *_ = env.step(np.zeros(9, np.float32))
@@ -146,13 +166,37 @@ def test_measurement_noise_reaches_the_observation_not_the_reward():
     clean, noisy = run(0.0), run(1.0)
     assert not np.array_equal(clean[0], noisy[0]) and not np.array_equal(clean[1], noisy[1])
     assert np.max(np.abs(clean[0][:3] - noisy[0][:3])) < 0.1  # centimetres of position noise
-    assert clean[2] == noisy[2]  # the reward is the true state's
     assert run(1.0)[1].tolist() == noisy[1].tolist()  # seeded
+    if not law_noise:
+        assert clean[2] == noisy[2]  # the law measures the true state; the reward is the true state's
+        return
+    assert clean[2] != noisy[2]
+
+
+def _first_tau(sensor_noise, state=None):
+    """The law's force at period 0 of a core seeded 3 (optionally started from ``state``), and what it measured."""
+    opts = {"disturbance": replace(SPEC, sensor_noise=sensor_noise, law_sensor_noise=True)}
+    core = UVMSCore("uvms-robust-disturbed", 1, duration=0.1, scenario_options=opts)
+    core.reset_all([np.random.default_rng(3)])
+    if state is not None:
+        core.world.state[:] = state
+    measured = core._measured.copy()
+    core.step(np.zeros((1, 9)))
+    return core.world.step_start[2][0], measured
+
+
+def test_the_law_acts_on_the_measured_state():
+    noisy, measured = _first_tau(1.0)
+    exact, _ = _first_tau(0.0)
+    at_measured, _ = _first_tau(0.0, state=measured)  # same draws: the noise comes after them
+    assert np.max(np.abs(noisy - exact)) > 1e-3  # the noise reaches the law's force
+    np.testing.assert_allclose(noisy, at_measured, rtol=1e-9, atol=1e-9)
 
 
 def test_vec_env_matches_single_envs_bit_for_bit_through_auto_resets():
     # strong residuals and a tight distance limit end the two environments' episodes at different steps
-    kw = {"duration": 0.25, "residual_scale": [400.0] * 3 + [5.0] * 3 + [2.0] * 3, "max_vehicle_distance": 0.004}
+    kw = {"duration": 0.25, "residual_scale": [400.0] * 3 + [5.0] * 3 + [2.0] * 3, "max_vehicle_distance": 0.004,
+          "offset_integral_time": 5.0}  # the integral restarts with each auto-reset too
     venv = UVMSVecEnv(n_envs=2, scenario="uvms-robust-disturbed", **kw)
     venv.seed(20)
     obs = [venv.reset()]
@@ -195,7 +239,8 @@ def test_gymnasium_checker_on_the_disturbed_env():
         ({"thruster_limit": "[10, 10]"}, "thruster_limit"),
         ({"thruster_limit": "[10, 10, 10, 0, 1, 1]"}, "thruster_limit"),
         ({"gauss_markov_time_constant": "0"}, "gauss_markov_time_constant"),
-        ({"thruster_limit_spread": "0.2"}, "one limit per environment"),
+        ({"thruster_limit_spread": "1.0"}, "thruster_limit_spread"),
+        ({"law_sensor_noise": "2"}, "law_sensor_noise"),
         ({"model_mismatch": "0.1"}, "nominal_mismatch"),
         ({"current_speeds": "0.2"}, "unknown"),
     ],

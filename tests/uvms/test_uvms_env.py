@@ -136,3 +136,25 @@ def test_init_noise_is_seeded():
     ob, _ = b.reset(seed=3)
     oc, _ = b.reset(seed=4)
     assert np.array_equal(oa, ob) and not np.array_equal(oa, oc)
+
+
+def test_offset_integral_is_the_documented_leaky_integral_and_restarts_at_reset():
+    T = 2.0
+    env = UVMSSubRegionEnv("uvms-robust", duration=0.2, offset_integral_time=T, scenario_options=FAST)
+    base = UVMSSubRegionEnv("uvms-robust", duration=0.2, scenario_options=FAST)
+    assert env.observation_space.shape == (base.observation_space.shape[0] + 3,)
+    np.testing.assert_array_equal(env.observation_space.high[-3:], 5.0 * T)
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs[-3:], 0.0)
+    np.testing.assert_array_equal(obs[:-3], base.reset(seed=0)[0])  # the other entries unchanged
+    integral = np.zeros(3)
+    push = np.zeros(9, dtype=np.float32)
+    push[1] = 1.0  # drive the vehicle sideways so the offset grows
+    for _ in range(40):
+        obs, *_ = env.step(push)
+        integral += 0.005 * (obs[:3].astype(float) - integral / T)
+        np.testing.assert_allclose(obs[-3:], integral, rtol=1e-5, atol=1e-9)
+    assert abs(obs[-2]) > 1e-4  # it integrated something
+    np.testing.assert_array_equal(env.reset(seed=1)[0][-3:], 0.0)
+    with pytest.raises(ValueError, match="offset_integral_time"):
+        UVMSSubRegionEnv("uvms-robust", offset_integral_time=-1.0)
