@@ -132,8 +132,12 @@ def evaluate_episode(
         over["tau_max"] = np.concatenate((dist.thruster_limit, np.full(sc.params.n_dof - 6, np.inf)))
         options["nominal"] = draw.nominal
         options["force_limit"] = draw.tau_max
-        if dist.sensor_noise > 0 and dist.law_sensor_noise:
-            options["measurement"] = lambda world: dist.measurement_noise(sc.params, world.state, [rng]) - world.state
+        law = dist.law_estimator(sc.env_dt, 1)
+        if law is not None:
+            def measurement(world: Any) -> np.ndarray:  # the law's error, from the env's draws in its order
+                return law(dist.measurement_noise(sc.params, world.state, [rng]) - world.state)
+
+            options["measurement"] = measurement
     if trained:
         agent = _trained(policy)
         agent.start(sc, seed)

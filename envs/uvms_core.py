@@ -52,7 +52,8 @@ mode) per axis at the episode's drawn limits (``UVMSWorld.set_force_limits``); t
 output is limited at the nominal ``thruster_limit`` (what the controller knows of its thrusters).
 Measurement noise is drawn once per step from the same generator: the observation is computed
 from the measured state, and with ``law_sensor_noise`` (opt-in) the law sees that same
-measurement's error, held over the step (``UVMSWorld.step(measurement_offset=)``); ``P_v``,
+measurement's error, held over the step (``UVMSWorld.step(measurement_offset=)``), or with
+``law_estimate_time > 0`` that error low-passed (``LawEstimateError``); ``P_v``,
 ``P_m``, the reward and the episode ends use the true state. ``controller_overrides``
 (residual mode) replace arguments of the scenario's controller.
 
@@ -180,7 +181,9 @@ class UVMSCore:
         #: the state as last measured (what the observation and, with ``law_sensor_noise``, the law saw)
         self._measured = self.world.state.copy()
         d = self.disturbance
-        self._law_noise = controller is not None and d is not None and d.sensor_noise > 0 and d.law_sensor_noise
+        env_dt = self.scenario.env_dt
+        # what the law's measurement error is made of (None: the law measures the true state)
+        self._law_estimate = None if controller is None or d is None else d.law_estimator(env_dt, self.n_envs)
         self._nominals = [self.params] * self.n_envs
         self.n_dof = nd
         self.obs_low, self.obs_high = _obs_bounds(n, self.offset_integral_time)
@@ -227,6 +230,8 @@ class UVMSCore:
         self.world.reset(self.initial_states(rngs), nominal=list(self._nominals) if drawn else None)
         self.env_steps[:] = 0
         self._offset_integral[:] = 0.0
+        if self._law_estimate is not None:
+            self._law_estimate.restart()
         self.done[:] = False
         return self.observe()
 
@@ -244,6 +249,8 @@ class UVMSCore:
             self._restart_estimates(mask)
         self.env_steps[mask] = 0
         self._offset_integral[mask] = 0.0
+        if self._law_estimate is not None:
+            self._law_estimate.restart(mask)
         self.done[mask] = False
 
     def _restart_estimates(self, mask: Array) -> None:
@@ -281,7 +288,8 @@ class UVMSCore:
             )
         a, clipped = self.check_actions(actions)
         scale = self.residual_scale if self.action_mode == "residual" else self.force_scale
-        offset = self._measured - self.world.state if self._law_noise else None
+        law = self._law_estimate
+        offset = None if law is None else law(self._measured - self.world.state)
         diverged = self.world.step(scale * a, measurement_offset=offset)
         self.env_steps += 1
         obs, obs_clipped = self.observe(integrate=True)

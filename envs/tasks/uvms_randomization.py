@@ -43,6 +43,15 @@ the true state; with ``law_sensor_noise = True`` it sees the same measurement er
 step's control periods (a navigation solution sampled at ``env_dt``;
 ``UVMSWorld.step(measurement_offset=)``). That variant is much harder for the residual policies
 (README, issue 12), so it is opt-in.
+
+The law's navigation estimate [choice]: with ``law_estimate_time = T > 0`` the law does not see the
+raw measurement but an estimate whose error is the measurement error low-passed over the
+environment steps (:class:`LawEstimateError`), ``e_k = a e_(k-1) + (1 - a) z_k`` with
+``a = exp(-env_dt / T)``, started at its stationary spread ``z_0 sqrt((1 - a) / (1 + a))``. This is
+the error of an estimator with a motion model (position fixes fused with the vehicle's own
+velocity and attitude sensors): the noise is averaged over about ``T`` and the estimate does not
+lag the motion; its standard deviation is ``sqrt((1 - a) / (1 + a))`` of the measurement's (0.22
+at ``T = 0.5 s``, ``env_dt = 0.05 s``). ``T = 0`` (default) hands the law the raw measurement.
 """
 
 from __future__ import annotations
@@ -63,7 +72,7 @@ from .field_types import check_field_types
 
 Array = NDArray[np.float64]
 
-__all__ = ["SENSOR_STD", "EpisodeCurrent", "EpisodeDraw", "UVMSDisturbance"]
+__all__ = ["SENSOR_STD", "EpisodeCurrent", "EpisodeDraw", "LawEstimateError", "UVMSDisturbance"]
 
 #: Standard deviations of the measurement noise at ``sensor_noise = 1`` [choice]: position (m),
 #: attitude (rad, a rotation about a random axis), linear (m/s) and angular (rad/s) body
@@ -109,6 +118,8 @@ class UVMSDisturbance:
         sensor_noise: multiplier of :data:`SENSOR_STD` (0: exact measurements).
         law_sensor_noise: whether the analytic law sees the measurement noise too (held over each
             environment step), not only the RL observation (default ``False``).
+        law_estimate_time: time constant ``T`` (s) of the law's navigation estimate (module
+            docstring, :class:`LawEstimateError`); 0 (default): the law sees the raw measurement.
     """
 
     current_speed: tuple[float, float] = (0.15, 0.45)
@@ -123,6 +134,7 @@ class UVMSDisturbance:
     thruster_limit_spread: float = 0.0
     sensor_noise: float = 1.0
     law_sensor_noise: bool = False
+    law_estimate_time: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "current_speed", tuple(self.current_speed))
@@ -135,7 +147,7 @@ class UVMSDisturbance:
             raise ValueError(f"{o}.current_speed: expected 0 <= low <= high, got {self.current_speed}")
         if not 0 <= self.current_heading <= 180:
             raise ValueError(f"{o}.current_heading: expected a half-width in [0, 180] deg, got {self.current_heading}")
-        for name in ("current_amplitude", "current_omega", "sensor_noise"):
+        for name in ("current_amplitude", "current_omega", "sensor_noise", "law_estimate_time"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{o}.{name}: must be >= 0, got {getattr(self, name)}")
         if min(self.gauss_markov_sigma) < 0:
@@ -225,8 +237,53 @@ class UVMSDisturbance:
         out.append(f"vehicle force limits {list(self.thruster_limit)} N / N m{spread}")
         if self.sensor_noise > 0:
             seen = "the RL observation and the law" if self.law_sensor_noise else "the RL observation only"
+            if self.law_sensor_noise and self.law_estimate_time > 0:
+                seen += f" (through an estimate averaging over {self.law_estimate_time:g} s)"
             out.append(f"measurement noise x {self.sensor_noise:g}, drawn per step, seen by {seen}")
         return out
+
+    def law_estimator(self, env_dt: float, n_envs: int) -> LawEstimateError | None:
+        """What the law's measurement error is made of for ``n_envs`` environments stepped every
+        ``env_dt`` s, or ``None`` when the law measures the true state."""
+        if not (self.law_sensor_noise and self.sensor_noise > 0):
+            return None
+        return LawEstimateError(self.law_estimate_time, env_dt, n_envs)
+
+
+class LawEstimateError:
+    """The error of the law's navigation estimate, per environment (module docstring): the
+    measurement error ``z_k`` of each environment step, low-passed with time constant ``T``.
+
+    ``T = 0`` passes ``z_k`` through. Call :meth:`restart` for the environments that begin an
+    episode (their next error starts at the stationary spread), then :meth:`__call__` once per
+    environment step with every environment's measurement error.
+    """
+
+    def __init__(self, time_constant: float, env_dt: float, n_envs: int) -> None:
+        if not (math.isfinite(time_constant) and time_constant >= 0):
+            raise ValueError(f"LawEstimateError.time_constant: must be finite and >= 0 s, got {time_constant}")
+        if not (math.isfinite(env_dt) and env_dt > 0):
+            raise ValueError(f"LawEstimateError.env_dt: must be positive, got {env_dt}")
+        self.decay = math.exp(-env_dt / time_constant) if time_constant > 0 else 0.0
+        self.start_scale = math.sqrt((1.0 - self.decay) / (1.0 + self.decay))
+        self.error: Array | None = None
+        self.fresh = np.ones(n_envs, dtype=bool)
+
+    def restart(self, mask: Array | None = None) -> None:
+        """The environments of ``mask`` (default all) begin an episode."""
+        self.fresh[slice(None) if mask is None else np.asarray(mask, dtype=bool)] = True
+
+    def __call__(self, measurement_error: Array) -> Array:
+        """The estimate's error ``(B, 13 + 2 n)`` after this step's ``measurement_error`` (state units)."""
+        z = np.asarray(measurement_error, dtype=float)
+        if self.error is None or self.decay == 0.0:
+            e = z * self.start_scale
+        else:
+            a = self.decay
+            e = np.where(self.fresh[:, None], z * self.start_scale, a * self.error + (1.0 - a) * z)
+        self.fresh[:] = False
+        self.error = e
+        return e
 
 
 class EpisodeCurrent(Current):
