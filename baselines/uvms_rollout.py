@@ -132,7 +132,7 @@ def evaluate_episode(
         over["tau_max"] = np.concatenate((dist.thruster_limit, np.full(sc.params.n_dof - 6, np.inf)))
         options["nominal"] = draw.nominal
         options["force_limit"] = draw.tau_max
-        law = dist.law_estimator(sc.env_dt, 1)
+        law = dist.law_estimator(sc.env_dt, 1, sc.params.n_links)
         if law is not None:
             def measurement(world: Any) -> np.ndarray:  # the law's error, from the env's draws in its order
                 return law(dist.measurement_noise(sc.params, world.state, [rng]) - world.state)

@@ -183,7 +183,7 @@ class UVMSCore:
         d = self.disturbance
         env_dt = self.scenario.env_dt
         # what the law's measurement error is made of (None: the law measures the true state)
-        self._law_estimate = None if controller is None or d is None else d.law_estimator(env_dt, self.n_envs)
+        self._law_estimate = None if controller is None or d is None else d.law_estimator(env_dt, self.n_envs, n)
         self._nominals = [self.params] * self.n_envs
         self.n_dof = nd
         self.obs_low, self.obs_high = _obs_bounds(n, self.offset_integral_time)

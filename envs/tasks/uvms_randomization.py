@@ -42,7 +42,8 @@ is drawn per environment step and the RL policy observes it. By default the anal
 the true state; with ``law_sensor_noise = True`` it sees the same measurement error, held over the
 step's control periods (a navigation solution sampled at ``env_dt``;
 ``UVMSWorld.step(measurement_offset=)``). That variant is much harder for the residual policies
-(README, issue 12), so it is opt-in.
+(README, issue 12: the velocity error flips the sign-like robust term of the printed law), so it
+is opt-in; ``law_noise_fields`` picks which measurements reach the law with their error.
 
 The law's navigation estimate [choice]: with ``law_estimate_time = T > 0`` the law does not see the
 raw measurement but an estimate whose error is the measurement error low-passed over the
@@ -66,7 +67,7 @@ from numpy.typing import NDArray
 from ..physics.current import Current
 from ..physics.rotations import quat_multiply, quat_normalize
 from ..physics.uvms_params import UVMSParams
-from ..physics.uvms_state import UVMSState
+from ..physics.uvms_state import STATE_LAYOUT, UVMSState
 from ..physics.validation import reject_unknown
 from .field_types import check_field_types
 
@@ -120,6 +121,9 @@ class UVMSDisturbance:
             environment step), not only the RL observation (default ``False``).
         law_estimate_time: time constant ``T`` (s) of the law's navigation estimate (module
             docstring, :class:`LawEstimateError`); 0 (default): the law sees the raw measurement.
+        law_noise_fields: which measurements reach the law with their error (keys of
+            :data:`SENSOR_STD`; default all); the others it measures exactly (e.g. an exact
+            velocity sensor). Only with ``law_sensor_noise``.
     """
 
     current_speed: tuple[float, float] = (0.15, 0.45)
@@ -135,11 +139,14 @@ class UVMSDisturbance:
     sensor_noise: float = 1.0
     law_sensor_noise: bool = False
     law_estimate_time: float = 0.0
+    law_noise_fields: tuple[str, ...] = tuple(SENSOR_STD)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "current_speed", tuple(self.current_speed))
         object.__setattr__(self, "gauss_markov_sigma", tuple(self.gauss_markov_sigma))
         object.__setattr__(self, "thruster_limit", tuple(self.thruster_limit))
+        if isinstance(self.law_noise_fields, list | tuple):
+            object.__setattr__(self, "law_noise_fields", tuple(self.law_noise_fields))
         check_field_types(self)
         o = "UVMSDisturbance"
         lo, hi = self.current_speed
@@ -158,6 +165,10 @@ class UVMSDisturbance:
         for name in ("nominal_mismatch", "thruster_limit_spread"):
             if not 0 <= getattr(self, name) < 1:
                 raise ValueError(f"{o}.{name}: must be in [0, 1), got {getattr(self, name)}")
+        bad = [f for f in self.law_noise_fields if f not in SENSOR_STD]
+        if bad or not self.law_noise_fields or len(set(self.law_noise_fields)) < len(self.law_noise_fields):
+            raise ValueError(f"{o}.law_noise_fields: expected distinct names among {list(SENSOR_STD)}, "
+                             f"got {list(self.law_noise_fields)}")  # fmt: skip
         if min(self.thruster_limit) <= 0:
             raise ValueError(f"{o}.thruster_limit: expected six positive limits, got {self.thruster_limit}")
 
@@ -237,29 +248,47 @@ class UVMSDisturbance:
         out.append(f"vehicle force limits {list(self.thruster_limit)} N / N m{spread}")
         if self.sensor_noise > 0:
             seen = "the RL observation and the law" if self.law_sensor_noise else "the RL observation only"
+            if self.law_sensor_noise and set(self.law_noise_fields) != set(SENSOR_STD):
+                seen += f" (the law: {', '.join(self.law_noise_fields)} only)"
             if self.law_sensor_noise and self.law_estimate_time > 0:
                 seen += f" (through an estimate averaging over {self.law_estimate_time:g} s)"
             out.append(f"measurement noise x {self.sensor_noise:g}, drawn per step, seen by {seen}")
         return out
 
-    def law_estimator(self, env_dt: float, n_envs: int) -> LawEstimateError | None:
-        """What the law's measurement error is made of for ``n_envs`` environments stepped every
-        ``env_dt`` s, or ``None`` when the law measures the true state."""
+    def law_estimator(self, env_dt: float, n_envs: int, n_links: int) -> LawEstimateError | None:
+        """What the law's measurement error is made of for ``n_envs`` environments of an arm of
+        ``n_links`` stepped every ``env_dt`` s, or ``None`` when the law measures the true state."""
         if not (self.law_sensor_noise and self.sensor_noise > 0):
             return None
-        return LawEstimateError(self.law_estimate_time, env_dt, n_envs)
+        columns = None
+        if set(self.law_noise_fields) != set(SENSOR_STD):
+            layout = _state_groups(n_links)
+            columns = np.zeros(STATE_LAYOUT(n_links)["q_dot"].stop, dtype=bool)
+            for name in self.law_noise_fields:
+                columns[layout[name]] = True
+        return LawEstimateError(self.law_estimate_time, env_dt, n_envs, columns)
+
+
+def _state_groups(n_links: int) -> dict[str, slice]:
+    """The state columns (:func:`~shoal.envs.physics.uvms_state.STATE_LAYOUT`) of each
+    :data:`SENSOR_STD` measurement (``attitude``: the quaternion)."""
+    lay = STATE_LAYOUT(n_links)
+    v = lay["velocity"]
+    return {"position": lay["position"], "attitude": lay["quaternion"], "linear_velocity": slice(v.start, v.start + 3),
+            "angular_velocity": slice(v.start + 3, v.stop), "q": lay["q"], "q_dot": lay["q_dot"]}  # fmt: skip
 
 
 class LawEstimateError:
     """The error of the law's navigation estimate, per environment (module docstring): the
     measurement error ``z_k`` of each environment step, low-passed with time constant ``T``.
 
-    ``T = 0`` passes ``z_k`` through. Call :meth:`restart` for the environments that begin an
+    ``T = 0`` passes ``z_k`` through; ``columns`` (state columns, bool) keeps the error of those
+    only (``law_noise_fields``), the others measured exactly. Call :meth:`restart` for the environments that begin an
     episode (their next error starts at the stationary spread), then :meth:`__call__` once per
     environment step with every environment's measurement error.
     """
 
-    def __init__(self, time_constant: float, env_dt: float, n_envs: int) -> None:
+    def __init__(self, time_constant: float, env_dt: float, n_envs: int, columns: Array | None = None) -> None:
         if not (math.isfinite(time_constant) and time_constant >= 0):
             raise ValueError(f"LawEstimateError.time_constant: must be finite and >= 0 s, got {time_constant}")
         if not (math.isfinite(env_dt) and env_dt > 0):
@@ -268,6 +297,8 @@ class LawEstimateError:
         self.start_scale = math.sqrt((1.0 - self.decay) / (1.0 + self.decay))
         self.error: Array | None = None
         self.fresh = np.ones(n_envs, dtype=bool)
+        #: the state columns whose error reaches the law (``None``: all)
+        self.columns = None if columns is None else np.asarray(columns, dtype=bool)
 
     def restart(self, mask: Array | None = None) -> None:
         """The environments of ``mask`` (default all) begin an episode."""
@@ -276,6 +307,8 @@ class LawEstimateError:
     def __call__(self, measurement_error: Array) -> Array:
         """The estimate's error ``(B, 13 + 2 n)`` after this step's ``measurement_error`` (state units)."""
         z = np.asarray(measurement_error, dtype=float)
+        if self.columns is not None:
+            z = np.where(self.columns, z, 0.0)
         if self.error is None or self.decay == 0.0:
             e = z * self.start_scale
         else:

@@ -3,6 +3,7 @@ env core and the evaluation's rollout hand the law the same error."""
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -57,9 +58,36 @@ def test_bad_time_constants_are_refused(value):
 
 
 def test_no_estimate_unless_the_law_sees_the_noise():
-    assert SPEC.law_estimator(0.05, 4) is None  # default: the law measures the true state
-    assert replace(SPEC, law_sensor_noise=True, sensor_noise=0.0).law_estimator(0.05, 4) is None
-    assert isinstance(replace(SPEC, law_sensor_noise=True).law_estimator(0.05, 4), LawEstimateError)
+    assert SPEC.law_estimator(0.05, 4, 3) is None  # default: the law measures the true state
+    assert replace(SPEC, law_sensor_noise=True, sensor_noise=0.0).law_estimator(0.05, 4, 3) is None
+    est = replace(SPEC, law_sensor_noise=True).law_estimator(0.05, 4, 3)
+    assert isinstance(est, LawEstimateError) and est.columns is None  # every measurement reaches it
+
+
+@pytest.mark.parametrize(
+    "fields, columns",
+    [
+        (("position",), range(0, 3)),
+        (("attitude", "q"), [3, 4, 5, 6, 13, 14, 15]),
+        (("linear_velocity",), range(7, 10)),
+        (("angular_velocity", "q_dot"), [10, 11, 12, 16, 17, 18]),
+    ],
+)
+def test_law_noise_fields_keep_only_those_measurement_errors(fields, columns):
+    sc = get_scenario("uvms-robust-disturbed", law_sensor_noise="true", law_noise_fields=json.dumps(list(fields)))
+    est = sc.disturbance.law_estimator(sc.env_dt, 2, sc.params.n_links)
+    z = np.random.default_rng(3).normal(size=(2, 19))
+    e = est(z)
+    kept = np.zeros(19, dtype=bool)
+    kept[list(columns)] = True
+    np.testing.assert_array_equal(e[:, kept], z[:, kept])
+    assert np.all(e[:, ~kept] == 0.0)
+
+
+@pytest.mark.parametrize("value", ['["speed"]', "[]", '["q", "q"]', '"position"', "3"])
+def test_bad_law_noise_fields_are_refused(value):
+    with pytest.raises(ValueError, match="law_noise_fields"):
+        get_scenario("uvms-robust-disturbed", law_noise_fields=value)
 
 
 def test_the_core_hands_the_law_the_low_passed_measurement_error(monkeypatch):
@@ -69,12 +97,15 @@ def test_the_core_hands_the_law_the_low_passed_measurement_error(monkeypatch):
     seen, raw = [], []
     step = core.world.step
 
-    monkeypatch.setattr(core.world, "step", lambda extra, measurement_offset=None: (
-        raw.append(core._measured - core.world.state), seen.append(np.array(measurement_offset)),
-        step(extra, measurement_offset=measurement_offset))[2])
+    def spy(extra, measurement_offset=None):
+        raw.append(core._measured - core.world.state)  # the measurement error the observation was made with
+        seen.append(np.array(measurement_offset))
+        return step(extra, measurement_offset=measurement_offset)
+
+    monkeypatch.setattr(core.world, "step", spy)
     for _ in range(4):
         core.step(np.zeros((2, 9)))
-    ref = LawEstimateError(0.5, core.scenario.env_dt, 2)
+    ref = LawEstimateError(0.5, core.scenario.env_dt, 2)  # all fields: no column mask
     for z, offset in zip(raw, seen, strict=True):
         np.testing.assert_array_equal(offset, ref(z))
     assert np.max(np.abs(seen[-1])) < np.max(np.abs(raw[-1]))  # averaged: smaller than a raw error
