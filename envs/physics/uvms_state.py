@@ -20,7 +20,7 @@ from .rotations import quat_normalize
 
 Array = NDArray[np.float64]
 
-__all__ = ["STATE_LAYOUT", "UVMSState", "generalized_velocity", "make_state", "state_size"]
+__all__ = ["STATE_LAYOUT", "UVMSState", "field_columns", "generalized_velocity", "make_state", "state_size"]
 
 
 def state_size(n_links: int) -> int:
@@ -126,6 +126,12 @@ class UVMSState:
 
 
 _LAYOUTS: dict[int, dict[str, slice]] = {}
+
+
+def field_columns(n_links: int) -> dict[str, slice]:
+    """The state columns of every named field of :class:`UVMSState` (:func:`STATE_LAYOUT` plus
+    ``linear_velocity`` and ``angular_velocity``) for an arm of ``n_links``."""
+    return dict(_layout(n_links))
 
 
 def _layout(n_links: int) -> dict[str, slice]:

@@ -67,7 +67,7 @@ from numpy.typing import NDArray
 from ..physics.current import Current
 from ..physics.rotations import quat_multiply, quat_normalize
 from ..physics.uvms_params import UVMSParams
-from ..physics.uvms_state import STATE_LAYOUT, UVMSState
+from ..physics.uvms_state import UVMSState, field_columns, state_size
 from ..physics.validation import reject_unknown
 from .field_types import check_field_types
 
@@ -263,19 +263,16 @@ class UVMSDisturbance:
         columns = None
         if set(self.law_noise_fields) != set(SENSOR_STD):
             layout = _state_groups(n_links)
-            columns = np.zeros(STATE_LAYOUT(n_links)["q_dot"].stop, dtype=bool)
+            columns = np.zeros(state_size(n_links), dtype=bool)
             for name in self.law_noise_fields:
                 columns[layout[name]] = True
         return LawEstimateError(self.law_estimate_time, env_dt, n_envs, columns)
 
 
 def _state_groups(n_links: int) -> dict[str, slice]:
-    """The state columns (:func:`~shoal.envs.physics.uvms_state.STATE_LAYOUT`) of each
-    :data:`SENSOR_STD` measurement (``attitude``: the quaternion)."""
-    lay = STATE_LAYOUT(n_links)
-    v = lay["velocity"]
-    return {"position": lay["position"], "attitude": lay["quaternion"], "linear_velocity": slice(v.start, v.start + 3),
-            "angular_velocity": slice(v.start + 3, v.stop), "q": lay["q"], "q_dot": lay["q_dot"]}  # fmt: skip
+    """The state columns of each :data:`SENSOR_STD` measurement (``attitude``: the quaternion)."""
+    cols = field_columns(n_links)
+    return {name: cols["quaternion" if name == "attitude" else name] for name in SENSOR_STD}
 
 
 class LawEstimateError:
