@@ -33,7 +33,9 @@ def test_second_process_on_one_folder_fails(tmp_path):
         proc = subprocess.run([sys.executable, "-m", "shoal.baselines.evaluate", "--policy", "zero", "--set",
                                "duration=1", "--no-plots", "--quiet", "--out", str(out)],
                               capture_output=True, text=True, timeout=120)  # fmt: skip
-        assert proc.returncode == 1 and "in use by another process" in proc.stderr and "Traceback" not in proc.stderr
+        detail = f"rc={proc.returncode} (negative: killed by a signal from outside the test), stderr={proc.stderr!r}"
+        assert proc.returncode == 1 and "in use by another process" in proc.stderr, detail
+        assert "Traceback" not in proc.stderr, detail
         assert not (out / "results.json").exists()
     run("ismail2012", "zero", overrides=SHORT, out=out, plots=False, progress=False)  # free again
     assert verify_result_set(out)
