@@ -20,6 +20,9 @@ A configuration has these top-level keys (all validated, unknown keys rejected):
     eval            {freq, episodes, seed}: periodic evaluation on held-out seeds
                     (seed, seed + 1, ...; disjoint from the training seeds)
     checkpoint_freq agent-steps between atomic checkpoints
+    keep_checkpoints  (optional, false) also keep every checkpoint as a policy folder
+                    ``checkpoints/step-<N>/`` for ``shoal-eval --policy sb3:...`` (model selection
+                    on more episodes than the evaluation callback's, after the run)
 
 Every value is checked before any work, with the field named: types (``n_envs=true`` is
 not an integer, ``residual=maybe`` not a boolean), ranges (``gamma`` in [0, 1],
@@ -58,6 +61,7 @@ TOP_LEVEL_KEYS = (
     "hyperparams",
     "eval",
     "checkpoint_freq",
+    "keep_checkpoints",
 )
 EVAL_KEYS = ("freq", "episodes", "seed")
 NORMALIZE_KEYS = ("obs", "reward")
@@ -158,6 +162,8 @@ def validate_config(config: dict[str, Any]) -> None:
         raise ValueError(f"config.env: expected one of {ENVS}, got {config.get('env')!r}")
     for key in ("n_envs", "n_timesteps", "checkpoint_freq"):
         check_integer(f"config.{key}", config.get(key), 1)
+    if not isinstance(config.get("keep_checkpoints", False), bool):
+        raise ValueError(f"config.keep_checkpoints: expected true or false, got {config['keep_checkpoints']!r}")
     check_common(config)
     norm = check_section(config, "normalize", NORMALIZE_KEYS)
     for key, value in norm.items():

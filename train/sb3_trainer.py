@@ -6,7 +6,8 @@ evaluation, :mod:`.run_state`), the best model on the held-out evaluation seeds
 (``best_model.zip`` and ``best_vecnormalize.npz``), ``final_model.zip`` and
 ``final_vecnormalize.npz``, TensorBoard logs under ``tb/`` (always under the folder's
 current path, also for a run moved and resumed) and ``evaluations.npz`` (every
-evaluation of the run, resumed or not). Every file is written atomically; the folder is
+evaluation of the run, resumed or not); with ``keep_checkpoints: true`` every checkpoint also as
+a policy folder ``checkpoints/step-<N>/`` (:func:`publish_snapshot`). Every file is written atomically; the folder is
 locked while the run trains (:func:`~shoal.baselines.results_io.output_folder`); nothing
 is unpickled when a run is resumed (:mod:`shoal.baselines.sb3_files`).
 """
@@ -14,6 +15,9 @@ is unpickled when a run is resumed (:mod:`shoal.baselines.sb3_files`).
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -75,6 +79,26 @@ def save_checkpoint(model, run_dir: Path, state: dict[str, Any]) -> None:
     checkpoints.save_json(state, ckpt / "state.json")
 
 
+def publish_snapshot(model, run_dir: Path) -> Path | None:
+    """``checkpoints/step-<N>/`` of the model after ``N`` agent-steps of training: ``model.zip``,
+    ``vecnormalize.npz`` and the run's ``config.yaml``, a policy folder for ``shoal-eval --policy
+    sb3:...`` (``keep_checkpoints``: every ``checkpoint_freq`` steps and at the end). Written into a
+    temporary folder beside it and renamed, so the folder appears whole or not at all; an existing one
+    is kept (returns ``None``), never overwritten."""
+    dest = run_dir / "checkpoints" / f"step-{int(model.num_timesteps)}"
+    if dest.exists():
+        return None
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
+    try:
+        save_model_with_stats(model, tmp / "model.zip")
+        shutil.copyfile(run_dir / "config.yaml", tmp / "config.yaml")
+        os.rename(tmp, dest)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return dest
+
+
 def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max_seconds: float | None):
     """Checkpoints every ``checkpoint_freq`` steps, the evaluation (best model, log,
     one printed line per evaluation) and the wall-clock limit."""
@@ -83,6 +107,7 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
     from shoal.envs.training_envs import training_env
 
     freq = int(config["checkpoint_freq"])
+    keep = bool(config.get("keep_checkpoints", False))
 
     class AtomicCheckpoint(BaseCallback):
         def _on_training_start(self) -> None:
@@ -94,6 +119,22 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
                 self._last = self.num_timesteps
                 save_checkpoint(self.model, run_dir, state)
             return max_seconds is None or time.perf_counter() - self._start < max_seconds
+
+    class KeepSnapshots(BaseCallback):
+        """``keep_checkpoints``: a policy folder every ``checkpoint_freq`` steps, taken when a rollout
+        starts (after the update that the last rollout fed; during a rollout the step count runs
+        ahead of the parameters)."""
+
+        def _on_training_start(self) -> None:
+            self._last = self.num_timesteps
+
+        def _on_rollout_start(self) -> None:
+            if self.num_timesteps - self._last >= freq:
+                self._last = self.num_timesteps
+                publish_snapshot(self.model, run_dir)
+
+        def _on_step(self) -> bool:
+            return True
 
     class SaveBest(BaseCallback):
         def _on_step(self) -> bool:
@@ -146,7 +187,7 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
         verbose=0,
     )
     evaluation.best_mean_reward = run_state.best_of(state)  # a resumed run keeps its best model unless beaten
-    return CallbackList([AtomicCheckpoint(), evaluation])
+    return CallbackList([AtomicCheckpoint(), evaluation, *([KeepSnapshots()] if keep else [])])
 
 
 def train(
@@ -205,6 +246,8 @@ def train(
             model.learn(total_timesteps=remaining, callback=_callbacks(config, run_dir, state, max_seconds),
                         reset_num_timesteps=False, progress_bar=progress_bar, tb_log_name=config["algo"])  # fmt: skip
         save_checkpoint(model, run_dir, state)
+        if config.get("keep_checkpoints", False):
+            publish_snapshot(model, run_dir)  # the final model
         save_model_with_stats(model, run_dir / "final_model.zip")
         wall = time.perf_counter() - start
         best = run_state.best_of(state)
