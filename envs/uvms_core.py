@@ -40,6 +40,11 @@ Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of th
                   - outside_weight (o_v + o_m)  o = max_j max(0, f_j): metres outside each intersection
     inside      = inside_bonus ([o_v = 0] + [o_m = 0]) / 2   a bonus for each body inside its intersection
                                                 (positive rewards make ending the episode early a loss)
+    margin      = -margin_weight clip(f_v + vehicle_margin, 0, vehicle_margin)
+                                                f_v = max_j f_j of the vehicle's intersection (signed, about
+                                                metres; -0.09 at the centre of uvms-robust's): 0 at least
+                                                vehicle_margin deep inside, margin_weight vehicle_margin at the
+                                                boundary and outside; a slope inside that the flat bonus lacks
     effort      = -action_cost |a|^2            (clipped action)
     attitude    = -attitude_weight (1 - e~0)
     termination = -termination_penalty          when the episode terminates, else 0
@@ -84,7 +89,7 @@ Array = NDArray[np.float64]
 __all__ = ["REWARD_TERMS", "UVMSCore"]
 
 #: Names of ``info["reward_terms"]``, in the order they are added up.
-REWARD_TERMS = ("region", "inside", "effort", "attitude", "termination")
+REWARD_TERMS = ("region", "inside", "margin", "effort", "attitude", "termination")
 
 
 def _obs_bounds(n: int, integral_time: float = 0.0) -> tuple[Array, Array]:
@@ -114,6 +119,8 @@ class UVMSCore:
         attitude_weight: float = 1.0,
         outside_weight: float = 0.0,
         inside_bonus: float = 0.0,
+        vehicle_margin: float = 0.0,
+        margin_weight: float = 0.0,
         max_vehicle_distance: float = 2.0,
         termination_penalty: float = 100.0,
         init_noise: float = 0.0,
@@ -155,7 +162,8 @@ class UVMSCore:
                 raise ValueError(f"UVMSSubRegionEnv.{name}: expected {nd} finite non-negative entries")
         for name, value in (("reward_scale", reward_scale), ("action_cost", action_cost),
                             ("attitude_weight", attitude_weight), ("outside_weight", outside_weight),
-                            ("inside_bonus", inside_bonus),
+                            ("inside_bonus", inside_bonus), ("vehicle_margin", vehicle_margin),
+                            ("margin_weight", margin_weight),
                             ("max_vehicle_distance", max_vehicle_distance),
                             ("termination_penalty", termination_penalty), ("init_noise", init_noise),
                             ("offset_integral_time", offset_integral_time)):  # fmt: skip
@@ -293,17 +301,19 @@ class UVMSCore:
         diverged = self.world.step(scale * a, measurement_offset=offset)
         self.env_steps += 1
         obs, obs_clipped = self.observe(integrate=True)
-        pot_v, pot_m, dist, e0, out_v, out_m = self._measures()
+        pot_v, pot_m, dist, e0, f_v, out_m = self._measures()
+        out_v = np.maximum(f_v, 0.0)
         terminated = diverged | (dist > self.max_vehicle_distance)
         truncated = (self.env_steps >= self.max_steps) & ~terminated
         terms = {
             "region": -self.reward_scale * (pot_v + pot_m) - self.outside_weight * (out_v + out_m),
             "inside": self.inside_bonus * 0.5 * ((out_v == 0.0).astype(float) + (out_m == 0.0)),
+            "margin": -self.margin_weight * np.clip(f_v + self.vehicle_margin, 0.0, self.vehicle_margin),
             "effort": -self.action_cost * np.sum(a * a, axis=-1),
             "attitude": -self.attitude_weight * (1.0 - e0),
             "termination": np.where(terminated, -self.termination_penalty, 0.0),
         }
-        reward = terms["region"] + terms["inside"] + terms["effort"] + terms["attitude"] + terms["termination"]
+        reward = sum(terms[name] for name in REWARD_TERMS)
         self.done = terminated | truncated
         return {
             "obs": obs,
@@ -351,17 +361,18 @@ class UVMSCore:
         return state
 
     def _measures(self) -> tuple[Array, Array, Array, Array, Array, Array]:
-        """``(P_v, P_m, |p_v - p_vd|, e~0, o_v, o_m)`` per environment at the current (true) state, ``o`` the
-        metres outside the vehicle's and the end-effector's intersections (0 unless ``outside_weight`` or
-        ``inside_bonus`` is set)."""
+        """``(P_v, P_m, |p_v - p_vd|, e~0, f_v, o_m)`` per environment at the current (true) state: ``f_v`` the
+        vehicle intersection's largest region-function value (signed, about metres; ``o_v = max(0, f_v)``),
+        ``o_m`` the metres outside the end-effector's intersection (both 0 unless ``outside_weight``,
+        ``inside_bonus`` or ``margin_weight`` is set)."""
         s, ref = self._errors(self.world.state)
         view = self.world.view
-        out_v = out_m = np.zeros(self.n_envs)
-        if self.outside_weight > 0 or self.inside_bonus > 0:
+        f_v = out_m = np.zeros(self.n_envs)
+        if self.outside_weight > 0 or self.inside_bonus > 0 or self.margin_weight > 0:
             sc = self.scenario
             pm = arm.end_effector_position(self.params, view.q)
-            out_v, out_m = sc.vehicle_region.outside(view.position - ref.p_v), sc.ee_region.outside(pm - ref.p_m)
-        return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"], out_v, out_m
+            f_v, out_m = sc.vehicle_region.largest_value(view.position - ref.p_v), sc.ee_region.outside(pm - ref.p_m)
+        return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"], f_v, out_m
 
     def observe(self, envs: Array | None = None, integrate: bool = False) -> tuple[np.ndarray, Array]:
         """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment;

@@ -31,7 +31,8 @@ class UVMSSubRegionEnv(gym.Env):
 
     Keyword arguments are those of :class:`~shoal.envs.uvms_core.UVMSCore` (``scenario``,
     ``action_mode``, ``duration``, ``residual_scale``, ``force_scale``, ``reward_scale``,
-    ``action_cost``, ``attitude_weight``, ``outside_weight``, ``inside_bonus``, ``max_vehicle_distance``,
+    ``action_cost``, ``attitude_weight``, ``outside_weight``, ``inside_bonus``, ``vehicle_margin``,
+    ``margin_weight``, ``max_vehicle_distance``,
     ``termination_penalty``, ``init_noise``, ``offset_integral_time``, ``scenario_options``,
     ``controller_overrides``) plus
     ``render_mode`` (``None`` or ``"rgb_array"``).

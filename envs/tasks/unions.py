@@ -181,12 +181,17 @@ class IntersectionPotential:
         """Error vector ``e = sum_j b_j max(0, f_j) grad f_j`` ``(..., 3)`` [B 47]."""
         return self.potential(d)[1]
 
-    def outside(self, d: np.ndarray) -> np.ndarray:
-        """Largest region-function value ``max_j max(0, f_j(d - c_j))`` ``(...)``: about metres outside the
-        intersection for normalized regions, 0 inside."""
+    def largest_value(self, d: np.ndarray) -> np.ndarray:
+        """Largest region-function value ``max_j f_j(d - c_j)`` ``(...)``, signed: positive outside the
+        intersection, negative inside (about metres from its boundary for normalized regions)."""
         d = check_offset(d)
         vals = [np.max(r.components(d - c)[0], axis=-1) for (_, r), c in zip(self.terms, self._c, strict=True)]
-        return np.maximum(np.max(np.stack(vals), axis=0), 0.0)
+        return np.max(np.stack(vals), axis=0)
+
+    def outside(self, d: np.ndarray) -> np.ndarray:
+        """``max(0, largest_value(d))`` ``(...)``: about metres outside the intersection for normalized
+        regions, 0 inside."""
+        return np.maximum(self.largest_value(d), 0.0)
 
     def contains(self, d: np.ndarray) -> np.ndarray:
         """Boolean ``(...)``: inside every sub-region."""

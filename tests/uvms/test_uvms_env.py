@@ -91,6 +91,28 @@ def test_inside_bonus_pays_each_body_inside_its_intersection():
         UVMSSubRegionEnv("uvms-sim1", inside_bonus=-1.0, **kw)
 
 
+def test_margin_term_is_the_depth_missing_below_vehicle_margin():
+    """uvms-sim1's vehicle region is one normalized 0.05 m sphere, f = (d^2 - r^2) / (2 r) (-0.025 m at
+    the centre): the term is -w clip(f + m, 0, m), 0 when at least m deep, -w m outside; off by default."""
+    kw = {"duration": 0.1, "scenario_options": FAST}
+    r = 0.05
+    for margin, weight, noise in ((0.01, 10.0, 0.0), (0.04, 10.0, 0.0), (0.04, 3.0, 0.3)):
+        env = UVMSSubRegionEnv("uvms-sim1", vehicle_margin=margin, margin_weight=weight, init_noise=noise, **kw)
+        env.reset(seed=0)
+        _, reward, _, _, info = env.step(np.zeros(9))
+        d = info["vehicle_distance"]
+        f = (d * d - r * r) / (2 * r)
+        assert info["reward_terms"]["margin"] == pytest.approx(-weight * min(max(f + margin, 0.0), margin), abs=1e-12)
+        assert reward == pytest.approx(sum(info["reward_terms"].values()), abs=1e-12)
+    assert noise and d > r and info["reward_terms"]["margin"] == pytest.approx(-3.0 * 0.04)  # outside: the cap
+    env = UVMSSubRegionEnv("uvms-sim1", **kw)
+    env.reset(seed=0)
+    assert env.step(np.zeros(9))[4]["reward_terms"]["margin"] == 0.0
+    for name in ("vehicle_margin", "margin_weight"):
+        with pytest.raises(ValueError, match=name):
+            UVMSSubRegionEnv("uvms-sim1", **{name: float("nan")}, **kw)
+
+
 def test_step_before_reset_and_after_the_end_raise():
     env = UVMSSubRegionEnv("uvms-sim1", duration=0.01, scenario_options=FAST)
     with pytest.raises(RuntimeError, match="reset"):
