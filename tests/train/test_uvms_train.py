@@ -43,13 +43,15 @@ def run(tmp_path_factory):
 
 
 def test_shipped_configs_validate_and_build_the_uvms_vec_env():
-    for name in ("ppo_uvms-residual", "ppo_uvms"):
+    for name in ("ppo_uvms-residual", "ppo_uvms", "ppo_uvms-residual-margin"):
         cfg = load_config(name)
         assert cfg["env"] == "uvms" and cfg["scenario"] == "uvms-robust-disturbed"
         venv = make_vec_env(cfg, 2, seed=0, training=False)
         assert isinstance(venv.unwrapped, UVMSVecEnv)
-        mode = venv.unwrapped.core.action_mode
-        assert mode == ("residual" if cfg["residual"] else "force")
+        core = venv.unwrapped.core
+        assert core.action_mode == ("residual" if cfg["residual"] else "force")
+        for key in ("vehicle_margin", "margin_weight", "inside_bonus"):  # the reward keys reach the core
+            assert getattr(core, key) == cfg["env_kwargs"].get(key, 0.0), (name, key)
         venv.close()
 
 
