@@ -33,7 +33,7 @@ __all__ = ["UVMS_SHIPPED", "UVMSTrainedPolicy", "is_trained_policy", "resolve_tr
 
 #: Trained UVMS policies shipped with the package: name -> folder under ``shoal/baselines/models``
 #: (listed and accepted once the folder holds a model).
-UVMS_SHIPPED = {"uvms-residual-ppo": "uvms_residual_ppo"}
+UVMS_SHIPPED = {"uvms-residual-ppo": "uvms_residual_ppo", "uvms-residual-margin-ppo": "uvms_residual_margin_ppo"}
 #: Options of the training env that the evaluation replaces (the episode is the evaluated scenario's).
 _EVAL_FIXED = {"init_noise": 0.0, "max_vehicle_distance": 1e9}
 

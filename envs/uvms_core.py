@@ -40,11 +40,9 @@ Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of th
                   - outside_weight (o_v + o_m)  o = max_j max(0, f_j): metres outside each intersection
     inside      = inside_bonus ([o_v = 0] + [o_m = 0]) / 2   a bonus for each body inside its intersection
                                                 (positive rewards make ending the episode early a loss)
-    margin      = -margin_weight clip(f_v + vehicle_margin, 0, vehicle_margin)
-                                                f_v = max_j f_j of the vehicle's intersection (signed, about
-                                                metres; -0.09 at the centre of uvms-robust's): 0 at least
-                                                vehicle_margin deep inside, margin_weight vehicle_margin at the
-                                                boundary and outside; a slope inside that the flat bonus lacks
+    margin      = -margin_weight clip(f_v + vehicle_margin, 0, vehicle_margin)   a slope inside, f_v = max_j f_j
+                  of the vehicle's intersection (signed, about m; -0.09 at uvms-robust's centre): 0 at least
+                  vehicle_margin deep inside, -margin_weight vehicle_margin at the boundary and outside
     effort      = -action_cost |a|^2            (clipped action)
     attitude    = -attitude_weight (1 - e~0)
     termination = -termination_penalty          when the episode terminates, else 0
@@ -302,12 +300,11 @@ class UVMSCore:
         self.env_steps += 1
         obs, obs_clipped = self.observe(integrate=True)
         pot_v, pot_m, dist, e0, f_v, out_m = self._measures()
-        out_v = np.maximum(f_v, 0.0)
         terminated = diverged | (dist > self.max_vehicle_distance)
         truncated = (self.env_steps >= self.max_steps) & ~terminated
         terms = {
-            "region": -self.reward_scale * (pot_v + pot_m) - self.outside_weight * (out_v + out_m),
-            "inside": self.inside_bonus * 0.5 * ((out_v == 0.0).astype(float) + (out_m == 0.0)),
+            "region": -self.reward_scale * (pot_v + pot_m) - self.outside_weight * (np.maximum(f_v, 0.0) + out_m),
+            "inside": self.inside_bonus * 0.5 * ((f_v <= 0.0).astype(float) + (out_m == 0.0)),
             "margin": -self.margin_weight * np.clip(f_v + self.vehicle_margin, 0.0, self.vehicle_margin),
             "effort": -self.action_cost * np.sum(a * a, axis=-1),
             "attitude": -self.attitude_weight * (1.0 - e0),
@@ -361,10 +358,9 @@ class UVMSCore:
         return state
 
     def _measures(self) -> tuple[Array, Array, Array, Array, Array, Array]:
-        """``(P_v, P_m, |p_v - p_vd|, e~0, f_v, o_m)`` per environment at the current (true) state: ``f_v`` the
-        vehicle intersection's largest region-function value (signed, about metres; ``o_v = max(0, f_v)``),
-        ``o_m`` the metres outside the end-effector's intersection (both 0 unless ``outside_weight``,
-        ``inside_bonus`` or ``margin_weight`` is set)."""
+        """``(P_v, P_m, |p_v - p_vd|, e~0, f_v, o_m)`` at the true state: ``f_v`` the vehicle intersection's largest
+        region-function value (signed, about m; ``o_v = max(0, f_v)``), ``o_m`` the metres outside the end-effector's
+        (both 0 unless ``outside_weight``, ``inside_bonus`` or ``margin_weight`` is set)."""
         s, ref = self._errors(self.world.state)
         view = self.world.view
         f_v = out_m = np.zeros(self.n_envs)

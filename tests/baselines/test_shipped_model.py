@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from shoal.baselines.sb3_policy import shipped_dir
+from shoal.baselines.sb3_policy import model_file, shipped_dir
 from shoal.baselines.uvms_policy import UVMS_SHIPPED, resolve_trained_policy
 from shoal.envs.training_envs import training_env
 
@@ -31,7 +31,7 @@ def _slots(folder) -> int:
 
 
 def _model_steps(folder) -> int:
-    with zipfile.ZipFile(folder / "best_model.zip") as zf:
+    with zipfile.ZipFile(model_file(folder)) as zf:
         return int(json.loads(zf.read("data"))["num_timesteps"])
 
 
@@ -46,11 +46,17 @@ def _number(folder, pattern: str) -> int:
     return int(match.group(1).replace(",", ""))
 
 
-def test_model_is_the_best_evaluation_of_the_shipped_log(folder):
+def test_model_is_the_best_evaluation_or_the_stated_snapshot(folder):
+    """``best_model.zip``: the best evaluation of the log; ``model.zip``: a kept snapshot
+    (``keep_checkpoints``) that RESULTS.md names, selected after the run, within the logged run."""
     steps, results = _log(folder)
     assert steps.ndim == 1 and results.shape[0] == len(steps) and np.all(np.diff(steps) > 0)
     best = int(np.argmax(results.mean(axis=1)))  # EvalCallback keeps the first strict maximum
-    assert steps[best] == _model_steps(folder)
+    if model_file(folder).name == "best_model.zip":
+        assert steps[best] == _model_steps(folder)
+    else:
+        assert _number(folder, r"selected snapshot: ([\d,]+) agent-steps") == _model_steps(folder) <= steps[-1]
+        assert yaml.safe_load((folder / "config.yaml").read_text())["keep_checkpoints"] is True
 
 
 def test_log_uses_the_configured_evaluation_episodes(folder):
@@ -62,7 +68,7 @@ def test_log_uses_the_configured_evaluation_episodes(folder):
 
 def test_results_md_states_the_same_run(folder):
     steps, results = _log(folder)
-    assert _number(folder, r"best model: ([\d,]+) agent-steps") == _model_steps(folder)
+    assert _number(folder, r"best model: ([\d,]+) agent-steps") == steps[int(np.argmax(results.mean(axis=1)))]
     assert _number(folder, r"evaluations: (\d+) ") == len(steps)
     total = _number(folder, r"trained: ([\d,]+) agent-steps")
     assert steps[-1] <= total < steps[-1] + int(yaml.safe_load((folder / "config.yaml").read_text())["eval"]["freq"])

@@ -108,11 +108,13 @@ def test_other_seeds_are_other_episodes():
     assert again["energy_vehicle"] == a["energy_vehicle"]
 
 
-def test_shipped_policy_runs_and_a_missing_one_is_named(monkeypatch):
+def test_shipped_policies_run_and_a_missing_one_is_named(monkeypatch):
     sc = UR.resolve("uvms-robust-disturbed", "uvms-robust", {"duration": "0.5"})[0][0]
     base, _ = UR.evaluate_episode(sc, "uvms-robust", 0, 2_000_000)
-    ours, _ = UR.evaluate_episode(sc, "uvms-residual-ppo", 0, 2_000_000)  # raises if the worlds drift apart
-    assert ours["energy_vehicle"] != base["energy_vehicle"] and np.isfinite(ours["vehicle_final_distance"])
+    assert set(UVMS_SHIPPED) == {"uvms-residual-ppo", "uvms-residual-margin-ppo"}
+    for name in UVMS_SHIPPED:
+        ours, _ = UR.evaluate_episode(sc, name, 0, 2_000_000)  # raises if the worlds drift apart
+        assert ours["energy_vehicle"] != base["energy_vehicle"] and np.isfinite(ours["vehicle_final_distance"])
     monkeypatch.setitem(UVMS_SHIPPED, "uvms-missing", "no_such_folder")
     with pytest.raises(ValueError, match="not shipped"):
         resolve_trained_policy("uvms-missing")

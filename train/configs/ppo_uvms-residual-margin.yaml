@@ -1,7 +1,8 @@
 # Residual PPO on the vehicle-manipulator (issue 12), session 9: the shipped config
 # (ppo_uvms-residual.yaml) plus a slope inside the vehicle's sphere (vehicle_margin, margin_weight:
 # the flat inside bonus lets a policy hover at the edge) and every checkpoint kept, for selection
-# after the run on 20 episodes by the acceptance metric (README, "A slope inside the sphere").
+# after the run by the acceptance metric (README, "A slope inside the sphere"; shipped as
+# uvms-residual-margin-ppo from the snapshot step-2105344 of this config resumed to 2.6 M steps).
 #   shoal-train --config ppo_uvms-residual-margin --out runs/uvms-margin
 algo: ppo
 env: uvms
