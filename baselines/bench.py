@@ -226,6 +226,29 @@ def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
     return lines
 
 
+def bench_uvms_integrators(rounds: int, min_time: float, b: int = 64) -> list[str]:
+    """The UVMS training VecEnv (``uvms-robust-disturbed``, residual, ``B = 64`` as in the shipped
+    configs) on the RK4 plant and on the semi-implicit Euler one (``integrator``), alternated ``rounds``
+    times so that the machine's drift falls on both; each line gives the ratio to the RK4 round before it."""
+    from shoal.envs.tasks.uvms_scenarios import PLANT_INTEGRATORS
+    from shoal.envs.uvms_vec_env import UVMSVecEnv
+
+    lines = []
+    for r in range(rounds):
+        rates = {}
+        for integrator in PLANT_INTEGRATORS:
+            venv = UVMSVecEnv(b, "uvms-robust-disturbed", action_mode="residual",
+                              scenario_options={"integrator": integrator})  # fmt: skip
+            venv.reset()
+            act = np.zeros((b, venv.core.n_dof), dtype=np.float32)
+            venv.step(act)
+            rate = rates[integrator] = b / _timeit(lambda venv=venv, act=act: venv.step(act), min_time)
+            venv.close()
+            lines.append(f"UVMS VecEnv uvms-robust-disturbed B={b} integrator={integrator:19s} round {r + 1}: "
+                         f"{rate:7.1f} env-steps/s  x{rate / rates['rk4']:.2f} of rk4")  # fmt: skip
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
@@ -255,7 +278,7 @@ def main(argv: list[str] | None = None) -> None:
             print(line, flush=True)
         return
     if args.uvms_only:
-        for line in bench_uvms((1, 256), args.min_time):
+        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time)):
             print(line, flush=True)
         return
     for line in bench_physics((1, 64, 1024), args.min_time):
@@ -273,7 +296,7 @@ def main(argv: list[str] | None = None) -> None:
     for line in bench_safety_filter(args.safety_rounds, args.min_time):
         print(line, flush=True)
     if args.uvms:
-        for line in bench_uvms((1, 256), args.min_time):
+        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time)):
             print(line, flush=True)
     if args.eval:
         for line in evaluation():

@@ -1,10 +1,10 @@
-"""Compiled batch entry points of the UVMS law, and the closed loop (law + RK4 plant) over control periods.
+"""Compiled batch entry points of the UVMS law, and the closed loop (law + plant) over control periods.
 
 * :func:`reference_velocity_batch`, :func:`control_batch`: the law of :mod:`.uvms_kernels` for every
   environment of a batch (what :class:`~shoal.controllers.uvms.UVMSSubRegionController` calls);
 * :func:`closed_loop`: ``substeps`` control periods of every live environment, each
-  ``tau = sat(law(x + offset, t) + tau_extra)`` followed by one RK4 step of the plant
-  (:func:`shoal.envs.physics.uvms_batch_kernels.rk4_env`): the inner loop of
+  ``tau = sat(law(x + offset, t) + tau_extra)`` followed by one step of the plant
+  (:func:`shoal.envs.physics.uvms_batch_kernels.plant_step_env`: RK4, or semi-implicit Euler): the inner loop of
   :meth:`shoal.envs.uvms_world.UVMSWorld.step`, compiled so that a control period costs
   microseconds instead of a round of numpy calls.
 
@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from shoal.envs.physics.uvms_batch_kernels import rk4_env, workspace
+from shoal.envs.physics.uvms_batch_kernels import plant_step_env, workspace
 from shoal.envs.physics.uvms_kernels import JIT_OPTIONS
 
 from .uvms_kernels import env_control, env_reference_velocity, law_workspace, reference_outputs
@@ -72,7 +72,7 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
              first_fb, first_rob, newly):  # fmt: skip
     """The periods of environment ``b`` (see :func:`closed_loop`), with work arrays of its own."""
     size = xs.shape[1]
-    n, lay, geom, terms, mass_b = plant
+    n, lay, geom, terms, mass_b, method = plant
     nd = n + 6
     ws = law_workspace(spec)
     pws = workspace(n)
@@ -124,8 +124,8 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
         energy[b, 0] += ev * dt
         energy[b, 1] += ea * dt
         last_tau[b, :] = tau
-        rk4_env(x, n, lay, geom, tau, dt, plant_vc[b, j], plant_vcd[b, j], with_current, terms, mass_b, pws,
-                work, new)  # fmt: skip
+        plant_step_env(method, x, n, lay, geom, tau, dt, plant_vc[b, j], plant_vcd[b, j], with_current, terms,
+                       mass_b, pws, work, new)  # fmt: skip
         for i in range(size):
             if not math.isfinite(new[i]):
                 diverged[b] = True
@@ -148,12 +148,12 @@ def closed_loop(xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
     plus ``extra[b]``, saturated per axis at ``limit[b]``; ``sensing = (offset (B, S), has_offset,
     limit (B, 6 + n), has_limit)``: the law sees ``x + offset[b]`` (quaternion renormalised) when
     ``has_offset``, and the sum is clipped to ``[-limit[b], limit[b]]`` when ``has_limit``; the
-    energies ``energy[b] += dt [|tau_v|^2, |tau_m|^2]`` of the applied force, then one RK4 step of
-    ``plant = (n, lay, geom, terms, mass_b)`` with the current ``plant_vc[b, j], plant_vcd[b, j] (3, 3)``
-    at the stage times (every input batch-first, so a slice ``[lo:hi]`` of each is a sub-batch). The
-    state, the law's inputs and outputs at period 0 go to ``first_*``. An
-    environment whose state turns non-finite keeps its last finite state, is flagged in ``diverged``
-    and ``newly`` and is not advanced again; ``steps`` counts each environment's periods."""
+    energies ``energy[b] += dt [|tau_v|^2, |tau_m|^2]`` of the applied force, then one step of
+    ``plant = (n, lay, geom, terms, mass_b, method)`` (``method`` 0 RK4, 1 semi-implicit Euler) with the
+    current ``plant_vc[b, j], plant_vcd[b, j] (3, 3)`` at the RK4 stage times (every input batch-first,
+    so a slice ``[lo:hi]`` of each is a sub-batch). The state, the law's inputs and outputs at period 0
+    go to ``first_*``. An environment whose state turns non-finite keeps its last finite state, is
+    flagged in ``diverged`` and ``newly`` and is not advanced again; ``steps`` counts each environment's periods."""
     for b in range(xs.shape[0]):
         if not diverged[b]:
             _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra,

@@ -9,9 +9,10 @@ step's ``measurement_offset``, zero by default) and time, the extra generalised 
 ``tau_extra`` (the agent's residual, or the whole force without a controller) is added, the sum is
 saturated per axis at each environment's thruster limits (:meth:`UVMSWorld.set_force_limits`,
 none by default: the thrusters act on the total, whatever asked for it), and
-the plant (RK4, the kernel of :func:`~shoal.envs.physics.uvms_plant.rk4_step`, the scenario's current
-sampled at the RK4 stages) advances ``control_dt``; the periods of a step run in one compiled loop
-(:func:`shoal.controllers.uvms_loop_kernels.closed_loop`).
+the plant advances ``control_dt`` by the scenario's ``integrator`` (``"rk4"``, the default: the kernel of
+:func:`~shoal.envs.physics.uvms_plant.rk4_step`, the scenario's current sampled at the RK4 stages; or
+``"semi-implicit-euler"``, one model evaluation per period, an option for training); the periods of a
+step run in one compiled loop (:func:`shoal.controllers.uvms_loop_kernels.closed_loop`).
 
 Time is kept per environment as an integer count of control periods since its reset
 (``t_b = k_b * control_dt``), so every caller sees the same times and an environment restarted
@@ -42,7 +43,7 @@ from .physics.uvms_dynamics import body_mass, flat_current, geometry, layout, tr
 from .physics.uvms_params import UVMSParams
 from .physics.uvms_state import UVMSState
 from .tasks.scenarios import uvms_scenario
-from .tasks.uvms_scenarios import UVMSScenario
+from .tasks.uvms_scenarios import PLANT_INTEGRATORS, UVMSScenario
 
 Array = NDArray[np.float64]
 
@@ -107,7 +108,8 @@ class UVMSWorld:
             self._spec_for_typing = typing.spec
             self._no_phi = np.zeros((self.n_envs, typing.phi_size))
         p = self.plant
-        self._plant_data = (p.n_links, layout(p), geometry(p), true_terms(p), body_mass(p))
+        self._plant_data = (p.n_links, layout(p), geometry(p), true_terms(p), body_mass(p),
+                            PLANT_INTEGRATORS.index(self.scenario.integrator))
         self.n_dof = self.plant.n_dof
         self.dt = self.scenario.control_dt
         self.substeps = self.scenario.substeps
@@ -244,7 +246,7 @@ class UVMSWorld:
         at every period, a sensor sampled once per step. Returns the newly diverged mask ``(B,)``.
         The periods run in the compiled closed loop (:func:`shoal.controllers.uvms_loop_kernels.closed_loop`):
         per period the law at the measured state and time, the sum saturated at :attr:`force_limit`,
-        then one RK4 step of the plant.
+        then one step of the plant (the scenario's ``integrator``).
         """
         sub = self.substeps if substeps is None else int(substeps)
         if sub < 1:

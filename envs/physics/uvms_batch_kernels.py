@@ -1,4 +1,5 @@
-"""Compiled batch entry points of the UVMS model: RK4 step, state derivative, ``lhs``, regressor,
+"""Compiled batch entry points of the UVMS model: RK4 step (and the semi-implicit Euler step of the
+``integrator`` option), state derivative, ``lhs``, regressor,
 body Jacobians and mass matrix for every environment of a batch ``(B, ...)``.
 
 Each loops over the environments with the per-environment model of :mod:`.uvms_kernels` and one
@@ -88,6 +89,46 @@ def rk4_env(x, n, lay, geom, tau, dt, vcs, vcds, with_current, terms, mass_b, ws
                      + out[e0 + 3] * out[e0 + 3])  # fmt: skip
     for i in range(e0, e0 + 4):
         out[i] = out[i] / norm
+
+
+@njit(**JIT_OPTIONS)
+def euler_env(x, n, lay, geom, tau, dt, vcs, vcds, with_current, terms, mass_b, ws, work, out):
+    """One semi-implicit (symplectic) Euler step of ``dt``: one model evaluation at ``x`` (the current
+    ``vcs[0], vcds[0]`` at ``t``), the velocities advanced first, ``nu' = nu + dt nu_dot``,
+    ``q_dot' = q_dot + dt q_ddot``, then the pose with them at ``x``'s attitude, ``p' = p + dt R(e) v'``,
+    ``e' = e + dt E(e) omega' / 2``, ``q' = q + dt q_dot'``; quaternion renormalised. ``work`` as in
+    :func:`rk4_env` (row 0 used)."""
+    k1 = work[0]
+    env_derivative(x, n, lay, geom, tau, vcs[0], vcds[0], with_current, terms, mass_b, ws, k1)
+    rot = ws[3]
+    p0, e0, v0, q0, w0 = lay[0], lay[1], lay[2], lay[3], lay[4]
+    for r in range(6):
+        out[v0 + r] = x[v0 + r] + dt * k1[v0 + r]
+    for j in range(n):
+        out[w0 + j] = x[w0 + j] + dt * k1[w0 + j]
+        out[q0 + j] = x[q0 + j] + dt * out[w0 + j]
+    u, v, w = out[v0], out[v0 + 1], out[v0 + 2]
+    for r in range(3):
+        out[p0 + r] = x[p0 + r] + dt * (rot[r, 0] * u + rot[r, 1] * v + rot[r, 2] * w)
+    qw, ex, ey, ez = x[e0], x[e0 + 1], x[e0 + 2], x[e0 + 3]
+    p, qq, r_ = 0.5 * dt * out[v0 + 3], 0.5 * dt * out[v0 + 4], 0.5 * dt * out[v0 + 5]
+    out[e0] = qw - (ex * p + ey * qq + ez * r_)
+    out[e0 + 1] = ex + qw * p + ey * r_ - ez * qq
+    out[e0 + 2] = ey + qw * qq + ez * p - ex * r_
+    out[e0 + 3] = ez + qw * r_ + ex * qq - ey * p
+    norm = math.sqrt(out[e0] * out[e0] + out[e0 + 1] * out[e0 + 1] + out[e0 + 2] * out[e0 + 2]
+                     + out[e0 + 3] * out[e0 + 3])  # fmt: skip
+    for i in range(e0, e0 + 4):
+        out[i] = out[i] / norm
+
+
+@njit(**JIT_OPTIONS)
+def plant_step_env(method, x, n, lay, geom, tau, dt, vcs, vcds, with_current, terms, mass_b, ws, work, out):
+    """One plant step by ``method``: 0 :func:`rk4_env`, 1 :func:`euler_env`."""
+    if method == 0:
+        rk4_env(x, n, lay, geom, tau, dt, vcs, vcds, with_current, terms, mass_b, ws, work, out)
+    else:
+        euler_env(x, n, lay, geom, tau, dt, vcs, vcds, with_current, terms, mass_b, ws, work, out)
 
 
 @njit(**JIT_OPTIONS)

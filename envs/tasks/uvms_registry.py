@@ -13,7 +13,8 @@ plus overrides into a :class:`~.uvms_scenarios.UVMSScenario` (built by :func:`~.
   sensor noise drawn per episode from the seed (:mod:`.uvms_randomization`).
 
 Overrides (keywords of ``get_scenario``, or ``--set KEY=VALUE``; :data:`UVMS_OVERRIDES`, checked
-before anything runs): ``duration``, ``control_dt``, ``env_dt`` (s), ``k_sub``, ``manipulability`` (sim
+before anything runs): ``duration``, ``control_dt``, ``env_dt`` (s), ``integrator`` (``"rk4"`` or
+``"semi-implicit-euler"``, :data:`~.uvms_scenarios.PLANT_INTEGRATORS`), ``k_sub``, ``manipulability`` (sim
 scenarios), ``divide_by_gain`` (robust scenarios) and ``p0`` (the vehicle's start position, NED m, a
 JSON list of three: ``p0=[2.7,0,-1.6]`` starts it 0.5 m north of the printed start) shape the scenario;
 ``robust_sign``, ``sigma_r``, ``rho``,
@@ -39,7 +40,7 @@ from typing import Any
 from ..physics.validation import real_number, reject_unknown
 from .field_types import parse_bool
 from .uvms_randomization import UVMSDisturbance
-from .uvms_scenarios import UVMSScenario, make_uvms_scenario
+from .uvms_scenarios import PLANT_INTEGRATORS, UVMSScenario, make_uvms_scenario
 
 __all__ = ["UVMS_OVERRIDES", "UVMS_SCENARIO_TABLE", "build_uvms_scenario"]
 
@@ -55,9 +56,9 @@ UVMS_SCENARIO_TABLE: dict[str, tuple[str, dict[str, Any], str]] = {
 }
 
 
-_SIM_KEYS = ("duration", "control_dt", "env_dt", "k_sub", "manipulability", "p0")
-_ROBUST_KEYS = ("duration", "control_dt", "env_dt", "k_sub", "divide_by_gain", "robust_sign", "sigma_r", "rho",
-                "robust_delta", "phi0_scale", "p0")  # fmt: skip
+_SIM_KEYS = ("duration", "control_dt", "env_dt", "integrator", "k_sub", "manipulability", "p0")
+_ROBUST_KEYS = ("duration", "control_dt", "env_dt", "integrator", "k_sub", "divide_by_gain", "robust_sign", "sigma_r",
+                "rho", "robust_delta", "phi0_scale", "p0")  # fmt: skip
 #: Valid ``--set`` keys per base scenario (``model_mismatch`` is valid for all).
 UVMS_OVERRIDES: dict[str, tuple[str, ...]] = {
     "uvms-sim1": _SIM_KEYS,
@@ -85,6 +86,10 @@ def _start_position(value: Any) -> tuple[float, float, float]:
 def _parse_value(key: str, value: Any) -> Any:
     if key == "p0":
         return _start_position(value)
+    if key == "integrator":
+        if value not in PLANT_INTEGRATORS:
+            raise ValueError(f"--set integrator: expected one of {PLANT_INTEGRATORS}, got {value!r}")
+        return value
     if key in _DISTURBANCE_KEYS and isinstance(value, str):
         try:
             return json.loads(value)
@@ -141,8 +146,9 @@ def build_uvms_scenario(name: str, overrides: Mapping[str, Any] | None = None) -
     merged = {**options, **opts}
     if "control_dt" in merged:  # keep env_dt a multiple of control_dt
         merged.setdefault("env_dt", 0.05)
-    start = merged.pop("p0", None)
+    start, integrator = merged.pop("p0", None), merged.pop("integrator", "rk4")
     sc = make_uvms_scenario(base, **merged)
     if start is not None:
         sc = replace(sc, p0=start)
-    return replace(sc, name=name, description=description, controller_overrides=ctrl, model_mismatch=mismatch)
+    return replace(sc, name=name, description=description, controller_overrides=ctrl, model_mismatch=mismatch,
+                   integrator=integrator)

@@ -54,6 +54,14 @@ with this model's link inertias the printed ``Kr = 85`` on the joints puts the f
 vehicle forces up to 4.9 kN, the vehicle pushed 0.24 m and the end-effector 0.17 m out of their
 regions within 0.25 s; at 2 kHz the same scenario stays inside both regions with forces under 37 N.
 ``control_dt=0.001`` remains available as an option.
+
+Integrator (``integrator``, :data:`PLANT_INTEGRATORS`): ``"rk4"`` (default; four model evaluations
+per period, the reference every result of the README is measured with) or ``"semi-implicit-euler"``
+(one evaluation: velocities first, then the pose with the new velocities,
+:func:`~shoal.envs.physics.uvms_batch_kernels.euler_env`), a cheaper plant for training. The law's
+force is held over each period either way, so the closed loop keeps its 2 kHz hold; measured over
+20 s against RK4: ``uvms-sim1`` within 7e-6 m, ``uvms-robust`` within 1.5e-4 m (vehicle and
+end-effector positions; tested to 1e-4 and 1e-3 m over 10 s).
 """
 
 from __future__ import annotations
@@ -75,8 +83,11 @@ from .uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, 
 
 Array = NDArray[np.float64]
 
-__all__ = ["BASE_SCENARIOS", "GAMMA_RESTORING", "UVMSScenario", "episode_scenario", "make_uvms_scenario",
-           "restoring_gamma"]  # fmt: skip
+__all__ = ["BASE_SCENARIOS", "GAMMA_RESTORING", "PLANT_INTEGRATORS", "UVMSScenario", "episode_scenario",
+           "make_uvms_scenario", "restoring_gamma"]  # fmt: skip
+
+#: The plant integrators of ``UVMSScenario.integrator``, in the order of the compiled kernel's method index.
+PLANT_INTEGRATORS = ("rk4", "semi-implicit-euler")
 
 #: Printed initial conditions [B section 7].
 P0 = (2.2, 0.0, -1.6)
@@ -120,6 +131,7 @@ class UVMSScenario:
     disturbance: UVMSDisturbance | None = None
     controller_overrides: dict[str, Any] = field(default_factory=dict)
     model_mismatch: float = 0.0
+    integrator: str = "rk4"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "disturbance", UVMSDisturbance.coerce(self.disturbance))
@@ -133,6 +145,8 @@ class UVMSScenario:
         ratio = self.env_dt / self.control_dt
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("UVMSScenario.env_dt: must be an integer multiple of control_dt")
+        if self.integrator not in PLANT_INTEGRATORS:
+            raise ValueError(f"UVMSScenario.integrator: expected one of {PLANT_INTEGRATORS}, got {self.integrator!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as JSON-ready data (the ``scenario_configs`` of ``results.json``)."""
@@ -152,7 +166,7 @@ class UVMSScenario:
             "current": None if self.current is None else repr(self.current),
             "p0": list(self.p0), "q0": list(self.q0),
             "controller_options": {**self.controller_options, **self.controller_overrides},
-            "model_mismatch": self.model_mismatch,
+            "model_mismatch": self.model_mismatch, "integrator": self.integrator,
             "disturbance": None if self.disturbance is None else self.disturbance.to_dict(),
         }  # fmt: skip
 
