@@ -1,6 +1,7 @@
 """Closed-loop simulation of the UVMS scenarios (:mod:`shoal.envs.tasks.uvms_scenarios`).
 
-:func:`simulate_uvms` runs the plant (:mod:`shoal.envs.physics.uvms`, RK4) and the
+:func:`simulate_uvms` runs the plant (:mod:`shoal.envs.physics.uvms`; RK4 unless the scenario's
+``integrator`` says otherwise) and the
 sub-region controller (:mod:`shoal.controllers.uvms`) at the scenario's ``control_dt``
 (2 kHz by default, see the scenarios module; the controller is re-evaluated at every physics
 step, its output held over the RK4 stages) and records every ``env_dt`` (0.05 s) what the
