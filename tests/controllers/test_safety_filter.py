@@ -4,7 +4,7 @@ thruster limits, a closed-loop rollout, and bit-identical results with the filte
 
 from __future__ import annotations
 
-import hashlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -139,20 +139,33 @@ def test_filtered_rollout_keeps_the_distance_where_the_plain_one_collides() -> N
     assert safe["filter_active"].any() and safe["filter_change"].max() > 0
 
 
-ROLLOUT_DIGEST = "9cde1ff59bbb51e39bff975fa6fb1ffe0df9c3dd447e543c66678ae3762a48f9"
+ROLLOUTS_BEFORE = Path(__file__).parent / "data" / "rollouts_before_safety.npz"
+ROLLOUT_CASES = [("ismail2012", "adaptive", 0), ("ismail2012-disturbed", "adaptive", 5),
+                 ("ismail2012-noise", "pd", 3), ("pipeline-inspection", "adaptive", 1)]  # fmt: skip
 
 
-def test_rollouts_without_the_new_fields_are_bit_identical_to_before() -> None:
-    """Digest of four rollouts made by the code before the safety work (commit aacb37e)."""
-    h = hashlib.sha256()
-    for scen, pol, seed in [("ismail2012", "adaptive", 0), ("ismail2012-disturbed", "adaptive", 5),
-                            ("ismail2012-noise", "pd", 3), ("pipeline-inspection", "adaptive", 1)]:  # fmt: skip
+def rollouts_without_the_new_fields() -> dict[str, np.ndarray]:
+    """Four 3 s rollouts with no safety field set: their recorded series by ``case/key``."""
+    out = {}
+    for scen, pol, seed in ROLLOUT_CASES:
         r = rollout(scen, pol, seed=seed, overrides={"duration": 3.0})
         for k in ("t", "union", "position", "tau", "min_separation", "V", "tau_demanded", "theta_hat"):
             if r[k] is not None:
-                h.update(k.encode() + np.ascontiguousarray(r[k]).tobytes())
+                out[f"{scen}/{pol}/{k}"] = np.asarray(r[k])
         assert r["filter_active"] is None and r["obstacle_distance"] is None
-    assert h.hexdigest() == ROLLOUT_DIGEST
+    return out
+
+
+def test_rollouts_without_the_new_fields_are_bit_identical_to_before() -> None:
+    """Against the rollouts of the code before the safety work (commit aacb37e). Written by ``python
+    tests/controllers/test_safety_filter.py`` (session 10) from code whose sha256 of these series equalled
+    the one the code of aacb37e produced (9cde1ff5...), on the machine that had made it; kept as arrays,
+    floats compared to 1e-9, because the last bits of numpy's and numba's SIMD paths depend on the CPU."""
+    now, ref = rollouts_without_the_new_fields(), np.load(ROLLOUTS_BEFORE)
+    assert sorted(now) == sorted(ref.files)
+    for key, arr in now.items():
+        assert arr.shape == ref[key].shape, key
+        np.testing.assert_allclose(arr, ref[key], rtol=1e-9, atol=1e-9, err_msg=key)
 
 
 def test_world_filters_any_policy_and_reports_it() -> None:
@@ -179,3 +192,8 @@ def test_safety_config_validates() -> None:
     for bad, match in (({"margin": -0.1}, "margin"), ({"k1": 0.0}, "k1"), ({"solver": "cvx"}, "solver")):
         with pytest.raises(ValueError, match=match):
             SafetyConfig(0.6, **bad)
+
+
+if __name__ == "__main__":
+    ROLLOUTS_BEFORE.parent.mkdir(exist_ok=True)
+    np.savez_compressed(ROLLOUTS_BEFORE, **rollouts_without_the_new_fields())

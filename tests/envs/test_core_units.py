@@ -1,13 +1,13 @@
 """The units of the union-boundary core (observation, rewards, episode end) and a
 fixed-seed golden run that pins the core's results bit for bit.
 
-The digest below was produced by the core before it was split into these units
-(commit aacb37e); any change of a result, however small, changes it.
+The golden run below pins the core's results to those of the core before it was split into
+these units (commit aacb37e): discrete values exactly, floats to 1e-9.
 """
 
 from __future__ import annotations
 
-import hashlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,34 +28,50 @@ GOLDEN_CONFIGS = [
 ]
 
 
-def golden_digest(**core_kwargs) -> str:
-    """sha256 of observations, rewards, terms and ends of 40 steps of every config, with
-    random (partly out-of-range) actions, automatic and partial resets."""
-    h = hashlib.sha256()
+def golden_record(**core_kwargs) -> dict[str, np.ndarray]:
+    """Observations, rewards, terms, ends and reset observations of 40 steps of every config, with
+    random (partly out-of-range) actions, automatic and partial resets; one array per config and kind."""
+    rec: dict[str, list] = {}
+
+    def put(key: str, arr) -> None:
+        rec.setdefault(key, []).append(np.array(arr))
+
     for i, (name, n_envs, kwargs) in enumerate(GOLDEN_CONFIGS):
         core = UnionBoundaryCore(name, n_envs, **kwargs, **core_kwargs)
         rng = np.random.default_rng(100 + i)
-        h.update(core.reset([10 * i + b for b in range(n_envs)]).tobytes())
+        put(f"{i}/reset", core.reset([10 * i + b for b in range(n_envs)]))
         for k in range(40):
             out = core.step(rng.uniform(-1.2, 1.2, (n_envs, core.n_vehicles, 6)))
-            for arr in (out.obs, out.reward, out.terminated, out.truncated, out.union_potential, out.collisions):
-                h.update(np.ascontiguousarray(arr).tobytes())
+            for field in ("obs", "reward", "terminated", "truncated", "union_potential", "collisions"):
+                put(f"{i}/{field}", getattr(out, field))
             for key in sorted(out.reward_terms):
-                h.update(key.encode() + out.reward_terms[key].tobytes())
-            h.update(",".join(out.termination_reason).encode())
+                put(f"{i}/term/{key}", out.reward_terms[key])
+            put(f"{i}/reason", np.array(out.termination_reason, dtype=str))
             done = np.flatnonzero(out.terminated | out.truncated).tolist()
             if done:
-                h.update(core.reset_envs(done).tobytes())
+                put(f"{i}/reset_envs", core.reset_envs(done))
             if k == 20 and n_envs > 1:
-                h.update(core.reset_envs([0], [999]).tobytes())
-    return h.hexdigest()
+                put(f"{i}/reset_envs_seeded", core.reset_envs([0], [999]))
+    return {key: np.concatenate([np.atleast_1d(a).ravel() for a in arrs]) for key, arrs in rec.items()}
 
 
-GOLDEN = "4f0d9e26d377994b0442f441c274a1830f5a7f8d63b26d0612ad6b17d9915d95"
+#: Written by ``python tests/envs/test_core_units.py`` (session 10) from code whose sha256 digest of the
+#: same run equalled the one the unsplit core of commit aacb37e produced (4f0d9e26...), on the machine
+#: that had made it. Arrays instead of a digest: the last bits of numpy's and numba's SIMD paths depend on
+#: the CPU (the digest changed on a machine without AVX-512 with no line of the core changed).
+GOLDEN = Path(__file__).parent / "data" / "core_golden.npz"
 
 
 def test_core_results_are_bit_identical_to_the_unsplit_core() -> None:
-    assert golden_digest() == GOLDEN
+    """Same keys, shapes and discrete values; floats within 1e-9 (a CPU's rounding, not a change)."""
+    now, ref = golden_record(), np.load(GOLDEN)
+    assert sorted(now) == sorted(ref.files)
+    for key, arr in now.items():
+        assert arr.shape == ref[key].shape, key
+        if arr.dtype.kind == "f":
+            np.testing.assert_allclose(arr, ref[key], rtol=1e-9, atol=1e-9, err_msg=key)
+        else:
+            assert np.array_equal(arr, ref[key]), key
 
 
 def test_reward_terms_sum_and_validate() -> None:
@@ -120,3 +136,8 @@ def test_world_measure_of_some_environments_advances_only_their_generators() -> 
     fresh = MultiAUVWorld(get_scenario("ismail2012-noise"), 2)
     fresh.reset([3, 4])
     assert np.array_equal(world.measure([0]).data[0], fresh.measure().data[0])
+
+
+if __name__ == "__main__":
+    GOLDEN.parent.mkdir(exist_ok=True)
+    np.savez_compressed(GOLDEN, **golden_record())
