@@ -2,8 +2,8 @@
 
 ``UVMSScenario.integrator = "semi-implicit-euler"`` replaces the four model evaluations of an RK4
 period by one (a cheaper plant for training). These tests pin its definition against the public
-model derivative, bound its distance from the RK4 reference over 10 s of the paper's runs, and
-keep environment ``b`` of a batch bit-identical to a lone world, as for RK4.
+model derivative and bound its distance from the RK4 reference over 10 s of the paper's runs
+(environment ``b`` of a batch equals a lone world: ``test_uvms_world.py``, for both integrators).
 """
 
 from __future__ import annotations
@@ -64,22 +64,6 @@ def test_the_euler_plant_stays_within_tol_of_rk4_over_10_s(name, tol):
     for key in ("vehicle_position", "ee_position"):
         gap = np.abs(np.asarray(cheap[key]) - np.asarray(ref[key])).max()
         assert 0.0 < gap < tol, (key, gap)
-
-
-def test_env_b_of_an_euler_batch_is_bit_identical_to_a_single_world():
-    scenario = get_scenario("uvms-robust", integrator=EULER)
-    batch = UVMSWorld(scenario, 3)
-    x0 = _moving_start(batch, 1)
-    extra = 5.0 * np.random.default_rng(2).normal(size=(3, batch.n_dof))
-    singles = [UVMSWorld(scenario, 1) for _ in range(3)]
-    for b, w in enumerate(singles):
-        w.reset(x0[b : b + 1])
-    for _ in range(2):
-        batch.step(extra, substeps=20)
-        for b, w in enumerate(singles):
-            w.step(extra[b : b + 1], substeps=20)
-    for b, w in enumerate(singles):
-        assert np.array_equal(batch.state[b], w.state[0]), b
 
 
 def test_the_option_is_validated_recorded_and_reaches_the_vec_env():

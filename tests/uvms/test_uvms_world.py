@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from shoal.envs.tasks.scenarios import get_scenario
 from shoal.envs.uvms_env import UVMSSubRegionEnv
 from shoal.envs.uvms_vec_env import UVMSVecEnv
 from shoal.envs.uvms_world import UVMSWorld
@@ -12,8 +13,10 @@ from shoal.envs.uvms_world import UVMSWorld
 FAST = {"env_dt": 0.005}
 
 
-@pytest.mark.parametrize("scenario", ["uvms-sim1", "uvms-robust"])
+@pytest.mark.parametrize("scenario", ["uvms-sim1", "uvms-robust", "uvms-robust/semi-implicit-euler"])
 def test_env_b_of_a_batch_is_bit_identical_to_a_single_world(scenario):
+    name, _, integrator = scenario.partition("/")
+    scenario = get_scenario(name, integrator=integrator or "rk4")
     batch = UVMSWorld(scenario, 3)
     rng = np.random.default_rng(0)
     x0 = batch.scenario.initial_state((3,))
