@@ -40,6 +40,7 @@ import numpy as np
 
 from shoal.envs.fileio import atomic_write
 
+from .sb3_schedules import sb3_hyperparams
 from .trust import require, trusting
 
 #: Version of the ``.npz`` normalisation layout.
@@ -164,7 +165,7 @@ def _data_json(path: Path) -> dict[str, Any]:
 
 def custom_objects(cls, data: dict[str, Any], env, config: dict[str, Any] | None, path: Path) -> dict[str, Any]:
     """Replacements for every pickled entry of SB3's ``data`` (see the module docstring)."""
-    hyper = dict((config or {}).get("hyperparams", {}))
+    hyper = sb3_hyperparams((config or {}).get("hyperparams", {}))
     defaults = {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items()
                 if p.default is not inspect.Parameter.empty}  # fmt: skip
     out: dict[str, Any] = {}

@@ -43,6 +43,7 @@ from typing import Any
 
 import yaml
 
+from shoal.baselines.sb3_schedules import SCHEDULED, parse_schedule
 from shoal.envs.training_envs import TRAINING_ENVS, training_env
 
 ALGOS = ("ppo", "sac", "td3")
@@ -241,6 +242,9 @@ def check_hyperparam(key: str, value: Any, default: Any, section: str = "hyperpa
     if key.endswith("_kwargs"):
         if value is not None and not isinstance(value, dict):
             raise ValueError(f"{field}: expected a mapping, got {value!r}")
+        return
+    if key in SCHEDULED and isinstance(value, str):
+        parse_schedule(field, value)  # lin_<x>: a linear decay (shoal.baselines.sb3_schedules)
         return
     if isinstance(default, bool) and not isinstance(value, bool):
         raise ValueError(f"{field}: expected true or false, got {value!r}")

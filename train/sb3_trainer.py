@@ -33,6 +33,7 @@ from shoal.baselines.sb3_files import (
     normalization_path,
     save_vecnormalize,
 )
+from shoal.baselines.sb3_schedules import sb3_hyperparams
 
 from . import checkpoints, run_state
 from .config import make_training_vec_env, validate_config, validate_run_options
@@ -233,7 +234,7 @@ def train(
         else:
             model = algo_class(config["algo"])(config.get("policy", "MlpPolicy"), venv, seed=seed,
                                                tensorboard_log=tb, verbose=verbose, device="cpu",
-                                               **dict(config.get("hyperparams", {})))  # fmt: skip
+                                               **sb3_hyperparams(config.get("hyperparams", {})))  # fmt: skip
             if config.get("residual"):
                 zero_init_policy_output(model)
             save_checkpoint(model, run_dir, state)
