@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", help="Ray cluster address for rllib / ray (default: a local Ray for the run)")
     p.add_argument("--num-cpus", type=int, help="CPUs of the local Ray started for rllib / ray")
     p.add_argument("--env", choices=ENVS, help="environment: union-boundary (multi-AUV, the default) or uvms "
-                   "(vehicle-manipulator; shipped configs ppo_uvms-residual, ppo_uvms)")  # fmt: skip
+                   "(vehicle-manipulator; --list shows its configs ppo_uvms*)")  # fmt: skip
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default ppo)")
     p.add_argument("--residual", action="store_true", help="learn a correction on top of the adaptive law")
     p.add_argument("--config", help="YAML file or shipped config name (default: ALGO_ENV[-residual])")

@@ -24,6 +24,10 @@ A configuration has these top-level keys (all validated, unknown keys rejected):
                     ``checkpoints/step-<N>/`` for ``shoal-eval --policy sb3:...`` (model selection
                     on more episodes than the evaluation callback's, after the run)
 
+A file may also start with ``base: NAME``, the config it extends (:func:`read_config_file`): the
+base's keys, with this file's merged over them, before any check; the shipped UVMS variants are
+written that way, and a run folder's ``config.yaml`` holds the resolved config.
+
 Every value is checked before any work, with the field named: types (``n_envs=true`` is
 not an integer, ``residual=maybe`` not a boolean), ranges (``gamma`` in [0, 1],
 ``eval.freq``, ``eval.episodes`` >= 1, seeds >= 0), hyper-parameters against the SB3
@@ -91,9 +95,13 @@ def default_config_name(algo: str, env: str, residual: bool) -> str:
     return f"{algo}_{env}{'-residual' if residual else ''}"
 
 
-def read_config_file(path_or_name: str | Path) -> dict[str, Any]:
-    """The YAML mapping of a config given by file path or shipped name (not validated;
-    shared by the SB3 and RLlib backends)."""
+#: Key of a config file that names the config it extends (see :func:`read_config_file`).
+BASE_KEY = "base"
+#: Longest chain of ``base`` configs (a longer one is refused as a probable loop).
+MAX_BASE_DEPTH = 8
+
+
+def _config_path(path_or_name: str | Path) -> Path:
     path = Path(path_or_name)
     if not path.exists():
         candidate = config_dir() / f"{path_or_name}.yaml"
@@ -102,6 +110,10 @@ def read_config_file(path_or_name: str | Path) -> dict[str, Any]:
         path = candidate
     if not path.is_file():
         raise ValueError(f"config {path}: is a folder, not a YAML file")
+    return path
+
+
+def _read_mapping(path: Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:  # malformed YAML, or a tag such as !!python/object (safe_load refuses it)
@@ -111,6 +123,44 @@ def read_config_file(path_or_name: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ValueError(f"config {path}: expected a mapping at the top level")
     return data
+
+
+def merge_configs(base: dict[str, Any], child: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``child``: mappings merged key by key (recursively), every other value
+    (numbers, strings, lists, ``null``) replaced whole. Neither argument is modified."""
+    out = copy.deepcopy(base)
+    for key, value in child.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge_configs(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def read_config_file(path_or_name: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The YAML mapping of a config given by file path or shipped name (not validated;
+    shared by the SB3 and RLlib backends).
+
+    A file may start from another config with ``base: NAME``: ``NAME`` is a file beside this one
+    (``NAME`` or ``NAME.yaml``), else a path or shipped name as for ``--config``; the result is
+    the base config (itself resolved) merged with this file's keys (:func:`merge_configs`), with
+    ``base`` removed. A loop or a chain longer than :data:`MAX_BASE_DEPTH` is an error."""
+    path = _config_path(path_or_name)
+    data = _read_mapping(path)
+    if BASE_KEY not in data:
+        return data
+    base = data.pop(BASE_KEY)
+    if not isinstance(base, str) or not base.strip():
+        raise ValueError(f"config {path}: {BASE_KEY}: expected a config name or path, got {base!r}")
+    chain = (*_chain, path.resolve())
+    if len(chain) > MAX_BASE_DEPTH:
+        raise ValueError(f"config {path}: {BASE_KEY}: more than {MAX_BASE_DEPTH} configs in the chain")
+    beside = [p for p in (path.parent / base, path.parent / f"{base}.yaml") if p.is_file()]
+    target: str | Path = beside[0] if beside else base
+    if _config_path(target).resolve() in chain:
+        raise ValueError(f"config {path}: {BASE_KEY}: {base!r} loops back to a config of the chain "
+                         f"({' -> '.join(p.name for p in chain)})")  # fmt: skip
+    return merge_configs(read_config_file(target, chain), data)
 
 
 def load_config(path_or_name: str | Path) -> dict[str, Any]:
