@@ -253,7 +253,8 @@ SYSTEMS: dict[str, System] = {
                   plot_files, _fmt_episode, METRICS, TABLE_COLUMNS, auv_listing, evaluate_episodes),
     "uvms": System("uvms", lambda s: _system(s) == "uvms", uvms_rollout.resolve, uvms_rollout.evaluate_episode,
                    uvms_rollout.plot_files,
-                   uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS, uvms_rollout.listing),
+                   uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS, uvms_rollout.listing,
+                   uvms_rollout.evaluate_episodes),
 }  # fmt: skip
 
 

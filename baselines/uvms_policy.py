@@ -17,6 +17,7 @@ the rollout runs the scenario's whole duration. Nothing in a policy folder is un
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ from shoal.envs.uvms_core import UVMSCore
 from .sb3_files import find_normalization, load_model, load_vecnormalize
 from .sb3_policy import SHIPPED, model_file, read_policy_config, resolve_policy_dir
 
-__all__ = ["UVMS_SHIPPED", "UVMSTrainedPolicy", "is_trained_policy", "resolve_trained_policy"]
+__all__ = ["UVMS_SHIPPED", "DivergedInBatch", "UVMSTrainedPolicy", "is_trained_policy", "resolve_trained_policy"]
 
 #: Trained UVMS policies shipped with the package: name -> folder under ``shoal/baselines/models``
 #: (listed and accepted once the folder holds a model).
@@ -73,6 +74,11 @@ def resolve_trained_policy(name: str) -> Path:
     return folder
 
 
+class DivergedInBatch(RuntimeError):
+    """An environment of a batch diverged while the others go on: its core cannot be stepped again
+    (:func:`~.uvms_rollout.evaluate_episodes` then runs the batch's episodes one by one)."""
+
+
 class UVMSTrainedPolicy:
     """A trained UVMS policy driving one :func:`~shoal.envs.uvms_sim.simulate_uvms` episode.
 
@@ -104,26 +110,34 @@ class UVMSTrainedPolicy:
             kwargs.pop(key, None)
         return kwargs
 
-    def start(self, scenario: UVMSScenario, seed: int, controller_overrides: dict[str, Any] | None = None) -> None:
-        """Begin an episode of ``scenario`` seeded ``seed`` (the rollout's world draws from the same seed)
-        with the rollout's ``controller_overrides`` (the law the residual corrects)."""
-        self.core = UVMSCore(scenario, 1, "residual", duration=scenario.duration,
+    def start(self, scenario: UVMSScenario, seed: int | Sequence[int],
+              controller_overrides: dict[str, Any] | None = None) -> None:  # fmt: skip
+        """Begin an episode of ``scenario`` seeded ``seed``, or one per seed of a sequence (a batch;
+        the rollout's world draws from the same seeds), with the rollout's ``controller_overrides``
+        (the law the residual corrects)."""
+        seeds = [int(seed)] if isinstance(seed, int | np.integer) else [int(s) for s in seed]
+        self.core = UVMSCore(scenario, len(seeds), "residual", duration=scenario.duration,
                              controller_overrides=controller_overrides or None,
                              **{**self._core_kwargs(), **_EVAL_FIXED})  # fmt: skip
-        self._obs = self.core.reset_all([np.random.default_rng(seed)])[0]
+        self._obs = self.core.reset_all([np.random.default_rng(s) for s in seeds])[0]
 
     def __call__(self, world: Any) -> np.ndarray:
-        """The force ``(1, 6 + n)`` added to ``world``'s controller over its next step (the ``tau_extra``
+        """The force ``(B, 6 + n)`` added to ``world``'s controller over its next step (the ``tau_extra``
         hook of :func:`~shoal.envs.uvms_sim.simulate_uvms`); steps the policy's own core alike."""
         core = self.core
         if core is None:
             raise RuntimeError(f"{self.name}: call start(scenario, seed) first")
         if not np.array_equal(core.world.state, world.state):
             raise RuntimeError(f"{self.name}: its environment diverged from the rollout's world")
+        if np.any(core.done):  # only a diverged environment ends before the rollout does (_EVAL_FIXED)
+            raise DivergedInBatch(f"{self.name}: environment(s) {np.flatnonzero(core.done).tolist()} diverged")
         obs = self._obs
         if self.obs_normalizer is not None:
             obs = self.obs_normalizer.normalize_obs(obs)
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
-        a = np.clip(np.asarray(action, dtype=float).reshape(1, -1), -1.0, 1.0)
+        # One forward pass per environment: torch's product of a batch rounds differently from that of a
+        # single row (float32, ~6e-7), and a batch of episodes must give the single-episode numbers exactly.
+        action = np.concatenate([self.model.predict(obs[b : b + 1], deterministic=self.deterministic)[0]
+                                 for b in range(core.n_envs)])  # fmt: skip
+        a = np.clip(np.asarray(action, dtype=float).reshape(core.n_envs, -1), -1.0, 1.0)
         self._obs = core.step(a)["obs"]
         return core.residual_scale * a

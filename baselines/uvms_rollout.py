@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,12 +41,12 @@ import numpy as np
 from shoal.envs.tasks.scenarios import list_scenarios, uvms_scenario
 from shoal.envs.tasks.uvms_registry import UVMS_OVERRIDES, UVMS_SCENARIO_TABLE
 from shoal.envs.tasks.uvms_scenarios import UVMSScenario, episode_scenario
-from shoal.envs.uvms_sim import simulate_uvms
+from shoal.envs.uvms_sim import simulate_uvms_batch
 
 from .uvms_eval import plot_uvms_episode, uvms_episode_metrics
-from .uvms_policy import UVMSTrainedPolicy, is_trained_policy, resolve_trained_policy, shipped_uvms
+from .uvms_policy import DivergedInBatch, UVMSTrainedPolicy, is_trained_policy, resolve_trained_policy, shipped_uvms
 
-__all__ = ["UVMS_POLICIES", "evaluate_episode", "format_episode", "listing", "plot_files",
+__all__ = ["UVMS_POLICIES", "evaluate_episode", "evaluate_episodes", "format_episode", "listing", "plot_files",
            "resolve", "resolve_policy"]  # fmt: skip
 
 #: Policies: name -> (controller overrides, description).
@@ -112,42 +113,75 @@ def resolve(
 def evaluate_episode(
     sc: UVMSScenario, policy: str, episode: int, seed: int, record: bool = False
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One episode: ``(entry, rec)``, the ``results.json`` episode entry and the simulation record.
-    The policy's controller settings apply under the scenario's ``controller_overrides``; the plant is
-    perturbed from ``seed`` when ``model_mismatch > 0``; a disturbed scenario draws the episode from
-    ``seed`` (module docstring)."""
+    """One episode: ``(entry, rec)``, the ``results.json`` episode entry and the simulation record
+    (:func:`evaluate_episodes` of one episode)."""
+    return evaluate_episodes(sc, policy, [episode], [seed], record)[0]
+
+
+def evaluate_episodes(
+    sc: UVMSScenario, policy: str, episodes: Sequence[int], seeds: Sequence[int], record: bool = False
+) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """Episodes ``episodes`` (seeds ``seeds``) of one scenario and policy stepped as one batched world
+    (:func:`~shoal.envs.uvms_sim.simulate_uvms_batch`): the ``(entry, rec)`` of each, equal to those of
+    one episode at a time except ``wall_s`` (the batch's wall-clock time divided by its episodes;
+    tested). The policy's controller settings apply under the scenario's ``controller_overrides``; a
+    disturbed scenario draws episode ``e`` from ``seeds[e]`` (module docstring). Run one by one
+    instead: a scenario with ``model_mismatch > 0`` (one perturbed plant per seed, and a world has one
+    plant), and a batch in which an episode diverges (so its records are the single-episode loop's)."""
+    if len(episodes) != len(seeds):
+        raise ValueError(f"evaluate_episodes: {len(episodes)} episodes for {len(seeds)} seeds")
+    seeds = [int(s) for s in seeds]
+    t0 = time.perf_counter()
+    recs = None
+    if len(seeds) == 1 or sc.model_mismatch == 0:
+        try:
+            recs = _simulate(sc, policy, seeds)
+        except DivergedInBatch:
+            recs = None
+        if len(seeds) > 1 and recs is not None and any(r["summary"]["diverged"] for r in recs):
+            recs = None
+    if recs is None:
+        recs = [_simulate(sc, policy, [s])[0] for s in seeds]
+    wall = round((time.perf_counter() - t0) / len(seeds), 3)
+    out = []
+    for episode, seed, rec in zip(episodes, seeds, recs, strict=True):
+        m = uvms_episode_metrics(rec, (sc.subtask.q_min, sc.subtask.q_max))
+        entry = {"scenario": sc.name, "policy": policy, "episode": episode, "seed": seed,
+                 "diverged": bool(rec["summary"]["diverged"]), "wall_s": wall, **m}  # fmt: skip
+        out.append((entry, rec))
+    return out
+
+
+def _simulate(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str, Any]]:
+    """The records of the episodes of ``seeds`` as one world (one plant: several seeds need
+    ``model_mismatch == 0``)."""
     trained = is_trained_policy(policy)
     over = dict({} if trained else UVMS_POLICIES[policy][0])
+    n = len(seeds)
     mismatch = sc.model_mismatch
-    plant = None if mismatch == 0 else sc.params.perturbed(np.random.default_rng(seed), mismatch)
+    plant = None if mismatch == 0 else sc.params.perturbed(np.random.default_rng(seeds[0]), mismatch)
     options: dict[str, Any] = {}
     run = sc
-    t0 = time.perf_counter()
-    if sc.disturbance is not None:  # the draws of an env seeded ``seed`` (UVMSCore), in its order
+    if sc.disturbance is not None:  # the draws of envs seeded ``seeds`` (UVMSCore), in their order
         dist = sc.disturbance
-        run = episode_scenario(sc, 1)
-        rng = np.random.default_rng(seed)
-        draw = dist.draw(rng, sc.params, run.current.duration)
-        run.current.set_envs([0], [draw])
+        run = episode_scenario(sc, n)
+        rngs = [np.random.default_rng(s) for s in seeds]
+        draws = [dist.draw(rng, sc.params, run.current.duration) for rng in rngs]
+        run.current.set_envs(list(range(n)), draws)
         over["tau_max"] = np.concatenate((dist.thruster_limit, np.full(sc.params.n_dof - 6, np.inf)))
-        options["nominal"] = draw.nominal
-        options["force_limit"] = draw.tau_max
-        law = dist.law_estimator(sc.env_dt, 1, sc.params.n_links)
+        options["nominal"] = [d.nominal for d in draws]
+        options["force_limit"] = np.stack([d.tau_max for d in draws])
+        law = dist.law_estimator(sc.env_dt, n, sc.params.n_links)
         if law is not None:
             def measurement(world: Any) -> np.ndarray:  # the law's error, from the env's draws in its order
-                return law(dist.measurement_noise(sc.params, world.state, [rng]) - world.state)
+                return law(dist.measurement_noise(sc.params, world.state, rngs) - world.state)
 
             options["measurement"] = measurement
     if trained:
         agent = _trained(policy)
-        agent.start(sc, seed)
+        agent.start(sc, seeds)
         options["tau_extra"] = agent
-    rec = simulate_uvms(run, controller_overrides=over, plant=plant, **options)
-    wall = time.perf_counter() - t0
-    m = uvms_episode_metrics(rec, (sc.subtask.q_min, sc.subtask.q_max))
-    entry = {"scenario": sc.name, "policy": policy, "episode": episode, "seed": seed,
-             "diverged": bool(rec["summary"]["diverged"]), "wall_s": round(wall, 3), **m}  # fmt: skip
-    return entry, rec
+    return simulate_uvms_batch(run, n, controller_overrides=over, plant=plant, **options)
 
 
 @functools.lru_cache(maxsize=4)

@@ -21,7 +21,7 @@ from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import UVMSScenario
 from .uvms_world import UVMSWorld
 
-__all__ = ["simulate_uvms"]
+__all__ = ["simulate_uvms", "simulate_uvms_batch"]
 
 
 def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = None, **options: Any) -> dict:
@@ -57,6 +57,21 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         :meth:`UVMSSubRegionController.lyapunov`, J, with the simulated plant's ``M`` and ``Phi``),
         and ``summary`` (dict of scalars).
     """
+    nominal = options.pop("nominal", None)
+    return simulate_uvms_batch(scenario_name, 1, duration, nominal=None if nominal is None else [nominal], **options)[0]
+
+
+def simulate_uvms_batch(
+    scenario_name: str | UVMSScenario, n_envs: int, duration: float | None = None, **options: Any
+) -> list[dict]:
+    """``n_envs`` episodes of a UVMS scenario stepped as one :class:`UVMSWorld`: one record of
+    :func:`simulate_uvms` per environment, record ``b`` bit for bit that of a lone world given the
+    same inputs (environment ``b`` of a batch runs alone; tested). The options are
+    :func:`simulate_uvms`'s, batched: ``nominal`` a list of ``n_envs`` models (or ``None``), ``force_limit``
+    ``(6 + n,)`` or ``(n_envs, 6 + n)``, ``tau_extra(world)`` and ``measurement(world)`` return
+    ``(n_envs, ...)`` rows; ``plant`` is shared. An environment that diverges (non-finite state) is
+    recorded up to and including the step that diverged it (``summary["diverged"]``), held there by the
+    world while the others go on; the run stops early only when every environment has diverged."""
     controller_overrides = options.pop("controller_overrides", {})
     plant = options.pop("plant", None)
     nominal = options.pop("nominal", None)
@@ -67,55 +82,74 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
     if sc.model_mismatch and plant is None:
         raise ValueError(f"simulate_uvms: scenario {sc.name!r} has model_mismatch={sc.model_mismatch}: pass the "
                          "perturbed plant= to simulate (shoal-eval draws it from each episode's seed)")
+    if nominal is not None and len(nominal) != n_envs:
+        raise ValueError(f"simulate_uvms: nominal: expected {n_envs} models, got {len(nominal)}")
     duration = sc.duration if duration is None else float(duration)
     n_env = round(duration / sc.env_dt)
-    world = UVMSWorld(sc, 1, plant=plant, controller_overrides=controller_overrides)
-    world.reset(nominal=None if nominal is None else [nominal])
+    world = UVMSWorld(sc, n_envs, plant=plant, controller_overrides=controller_overrides)
+    world.reset(nominal=nominal)
     if force_limit is not None:
         world.set_force_limits(force_limit)
     params = world.plant
     wall = time.perf_counter()
-    diverged = False
-    # per sample: time, state, force, the law's diagnostics, the estimate (for V) and the energies; the
-    # derived series are computed for all samples at once at the end (one batched call each)
-    ts: list[float] = []
+    # per step, batched: time, state, force, the law's diagnostics, the estimate (for V) and the energies at
+    # the step's start; the derived series are computed per environment at the end (one batched call each)
+    ts: list[np.ndarray] = []
     xs: list[np.ndarray] = []
     taus: list[np.ndarray] = []
     diags: list[dict[str, np.ndarray]] = []
     phis: list[np.ndarray] = []
-    energies: list[tuple[float, float]] = []
-    ev = ea = 0.0
+    energies: list[np.ndarray] = []
+    energy = np.zeros((n_envs, 2))
+    alive = np.ones(n_envs, dtype=bool)
+    length = np.zeros(n_envs, dtype=int)  # samples recorded per environment
     for _ in range(n_env):
         phi = world.controller.phi_hat.copy()
         extra = None if tau_extra is None else tau_extra(world)
         newly = world.step(extra, measurement_offset=None if measurement is None else measurement(world))
         t0, x0, tau0, d0 = world.step_start
-        ts.append(float(t0[0]))
-        xs.append(x0[0])
-        taus.append(tau0[0])
-        diags.append({k: v[0] for k, v in d0.items()})
-        phis.append(phi[0])
-        energies.append((ev, ea))
-        ev, ea = float(world.energy_vehicle[0]), float(world.energy_arm[0])
-        if newly[0]:
-            diverged = True
+        ts.append(np.array(t0, dtype=float))
+        xs.append(x0)
+        taus.append(tau0)
+        diags.append(d0)
+        phis.append(phi)
+        energies.append(energy.copy())
+        energy[alive] = np.stack((world.energy_vehicle, world.energy_arm), axis=-1)[alive]
+        length[alive] += 1
+        alive &= ~newly
+        if not alive.any():
             break
-    if not diverged:  # final sample, without advancing the controller's internal state
+    if alive.any():  # final sample, without advancing the controller's internal state
         phi = world.controller.phi_hat.copy()
         tau = world.control(advance=False)
-        ts.append(float(world.t[0]))
-        xs.append(world.state[0].copy())
-        taus.append(tau[0])
-        diags.append({k: v[0] for k, v in world.controller.diagnostics.items()})
-        phis.append(phi[0])
-        energies.append((ev, ea))
-    out = _series(sc, world, np.array(ts), np.array(xs), np.array(taus), diags, np.array(phis), np.array(energies))
+        ts.append(np.array(world.t, dtype=float))
+        xs.append(world.state.copy())
+        taus.append(tau)
+        diags.append(dict(world.controller.diagnostics))
+        phis.append(phi)
+        energies.append(energy.copy())
+        length[alive] += 1
+    wall_s = time.perf_counter() - wall
+    records = []
+    for b in range(n_envs):
+        k = int(length[b])
+        out = _series(sc, world, np.array([t[b] for t in ts[:k]]), np.array([x[b] for x in xs[:k]]),
+                      np.array([u[b] for u in taus[:k]]), [{key: v[b] for key, v in d.items()} for d in diags[:k]],
+                      np.array([p[b] for p in phis[:k]]), np.array([e[b] for e in energies[:k]]))  # fmt: skip
+        out["summary"] = _summary(sc, params, out, not alive[b], float(energy[b, 0]), float(energy[b, 1]), wall_s)
+        records.append(out)
+    return records
+
+
+def _summary(sc: UVMSScenario, params: Any, out: dict[str, Any], diverged: bool, ev: float, ea: float,
+             wall_s: float) -> dict[str, Any]:  # fmt: skip
+    """The scalars of a record (``summary``)."""
     q2 = out["q"][:, 1] if params.n_links > 1 else out["q"][:, 0]
-    out["summary"] = {
+    return {
         "scenario": sc.name,
         "duration": float(out["t"][-1]),
         "diverged": diverged,
-        "wall_s": time.perf_counter() - wall,
+        "wall_s": wall_s,
         "min_manipulability": float(np.min(out["manipulability"])),
         "final_manipulability": float(out["manipulability"][-1]),
         "energy_vehicle": ev,
@@ -133,7 +167,6 @@ def simulate_uvms(scenario_name: str | UVMSScenario, duration: float | None = No
         "max_abs_tau_vehicle": float(np.max(np.abs(out["tau"][:, :6]))),
         "max_abs_tau_arm": float(np.max(np.abs(out["tau"][:, 6:]))),
     }
-    return out
 
 
 def _series(sc: UVMSScenario, world: UVMSWorld, t: np.ndarray, x: np.ndarray, tau: np.ndarray,
