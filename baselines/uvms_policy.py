@@ -2,15 +2,16 @@
 
 A :class:`UVMSTrainedPolicy` is the UVMS counterpart of :class:`~.sb3_policy.SB3Policy`: a
 ``shoal-train --env uvms`` run folder (or a shipped name of :data:`UVMS_SHIPPED`) whose model
-drives one episode of :func:`~shoal.envs.uvms_sim.simulate_uvms` through its ``tau_extra``
-hook, so it is measured by exactly the recording and metrics of the analytic UVMS policies.
-Residual policies only (``residual: true``): the recording is the analytic law's.
+drives episodes recorded by :func:`~shoal.envs.uvms_sim.simulate_uvms_batch`, so it is measured by
+exactly the recording and metrics of the analytic UVMS policies. Residual policies only
+(``residual: true``): the recording is the analytic law's.
 
-It owns a one-environment :class:`~shoal.envs.uvms_core.UVMSCore` (the env it was trained on,
-``env_kwargs`` of its config, on the evaluated scenario, seeded with the episode's seed): the
-core draws the same episode (current, nominal model, force limits) as the rollout's world,
-both worlds receive the same forces, and they stay bit-identical (checked at every step);
-the core provides the observation (with its measurement noise) and the residual scale.
+It owns a :class:`~shoal.envs.uvms_core.UVMSCore` of one environment per episode (the env it was
+trained on, ``env_kwargs`` of its config, on the evaluated scenario, environment ``b`` seeded with
+episode ``b``'s seed): the core draws the episodes (current, nominal model, force limits,
+measurement noise) exactly as the analytic policies' rollouts draw them from the same seeds, provides
+the observation and the residual scale, and its world is the one recorded
+(``world=policy.core.world, advance=policy.advance``), so the physics runs once.
 The core does not end the episode early (``max_vehicle_distance = 1e9`` m, no ``init_noise``):
 the rollout runs the scenario's whole duration. Nothing in a policy folder is unpickled.
 """
@@ -121,14 +122,16 @@ class UVMSTrainedPolicy:
                              **{**self._core_kwargs(), **_EVAL_FIXED})  # fmt: skip
         self._obs = self.core.reset_all([np.random.default_rng(s) for s in seeds])[0]
 
-    def __call__(self, world: Any) -> np.ndarray:
-        """The force ``(B, 6 + n)`` added to ``world``'s controller over its next step (the ``tau_extra``
-        hook of :func:`~shoal.envs.uvms_sim.simulate_uvms`); steps the policy's own core alike."""
+    def advance(self, world: Any) -> np.ndarray:
+        """One step of the episode: the policy acts on its core's observation and the core steps its world
+        (the law plus the residual, the measurement noise of the env); returns the newly diverged mask
+        ``(B,)``. ``world`` must be the core's own (:func:`~shoal.envs.uvms_sim.simulate_uvms_batch` records
+        it with ``world=policy.core.world, advance=policy.advance``)."""
         core = self.core
         if core is None:
             raise RuntimeError(f"{self.name}: call start(scenario, seed) first")
-        if not np.array_equal(core.world.state, world.state):
-            raise RuntimeError(f"{self.name}: its environment diverged from the rollout's world")
+        if world is not core.world:
+            raise RuntimeError(f"{self.name}: advance() steps the world of its own core, not another")
         if np.any(core.done):  # only a diverged environment ends before the rollout does (_EVAL_FIXED)
             raise DivergedInBatch(f"{self.name}: environment(s) {np.flatnonzero(core.done).tolist()} diverged")
         obs = self._obs
@@ -139,5 +142,6 @@ class UVMSTrainedPolicy:
         action = np.concatenate([self.model.predict(obs[b : b + 1], deterministic=self.deterministic)[0]
                                  for b in range(core.n_envs)])  # fmt: skip
         a = np.clip(np.asarray(action, dtype=float).reshape(core.n_envs, -1), -1.0, 1.0)
-        self._obs = core.step(a)["obs"]
-        return core.residual_scale * a
+        res = core.step(a)
+        self._obs = res["obs"]
+        return res["diverged"]

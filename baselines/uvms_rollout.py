@@ -155,10 +155,17 @@ def evaluate_episodes(
 def _simulate(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str, Any]]:
     """The records of the episodes of ``seeds`` as one world (one plant: several seeds need
     ``model_mismatch == 0``)."""
-    trained = is_trained_policy(policy)
-    over = dict({} if trained else UVMS_POLICIES[policy][0])
     n = len(seeds)
     mismatch = sc.model_mismatch
+    if is_trained_policy(policy):  # its env core draws the episodes (the same draws) and is the world recorded
+        if mismatch:
+            raise ValueError(f"policy {policy!r}: a trained policy's env core simulates the nominal plant; "
+                             f"model_mismatch={mismatch} (a perturbed plant) is not supported for it")
+        agent = _trained(policy)
+        agent.start(sc, seeds)
+        world = agent.core.world
+        return simulate_uvms_batch(world.scenario, n, world=world, advance=agent.advance)
+    over = dict(UVMS_POLICIES[policy][0])
     plant = None if mismatch == 0 else sc.params.perturbed(np.random.default_rng(seeds[0]), mismatch)
     options: dict[str, Any] = {}
     run = sc
@@ -177,10 +184,6 @@ def _simulate(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str,
                 return law(dist.measurement_noise(sc.params, world.state, rngs) - world.state)
 
             options["measurement"] = measurement
-    if trained:
-        agent = _trained(policy)
-        agent.start(sc, seeds)
-        options["tau_extra"] = agent
     return simulate_uvms_batch(run, n, controller_overrides=over, plant=plant, **options)
 
 

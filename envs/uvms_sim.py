@@ -71,25 +71,46 @@ def simulate_uvms_batch(
     ``(6 + n,)`` or ``(n_envs, 6 + n)``, ``tau_extra(world)`` and ``measurement(world)`` return
     ``(n_envs, ...)`` rows; ``plant`` is shared. An environment that diverges (non-finite state) is
     recorded up to and including the step that diverged it (``summary["diverged"]``), held there by the
-    world while the others go on; the run stops early only when every environment has diverged."""
-    controller_overrides = options.pop("controller_overrides", {})
+    world while the others go on; the run stops early only when every environment has diverged.
+
+    ``world=`` and ``advance=`` instead record a world built and reset elsewhere (e.g. the env core of a
+    trained policy, :class:`~shoal.baselines.uvms_policy.UVMSTrainedPolicy`): ``advance(world)`` steps it
+    by one environment step and returns the newly diverged mask ``(B,)``; the options that build a
+    world (scenario overrides, ``plant``, ``nominal``, ``force_limit``, ``controller_overrides``) and the
+    step hooks (``tau_extra``, ``measurement``) are then refused, and ``scenario_name`` must name the
+    world's scenario."""
+    given, advance = options.pop("world", None), options.pop("advance", None)
+    controller_overrides = options.pop("controller_overrides", None)
     plant = options.pop("plant", None)
     nominal = options.pop("nominal", None)
     tau_extra = options.pop("tau_extra", None)
     force_limit = options.pop("force_limit", None)
     measurement = options.pop("measurement", None)
-    sc = uvms_scenario(scenario_name, **options)
-    if sc.model_mismatch and plant is None:
-        raise ValueError(f"simulate_uvms: scenario {sc.name!r} has model_mismatch={sc.model_mismatch}: pass the "
-                         "perturbed plant= to simulate (shoal-eval draws it from each episode's seed)")
-    if nominal is not None and len(nominal) != n_envs:
-        raise ValueError(f"simulate_uvms: nominal: expected {n_envs} models, got {len(nominal)}")
+    if given is not None:
+        world = _given_world(given, advance, scenario_name, n_envs, options, plant=plant, nominal=nominal,
+                             force_limit=force_limit, controller_overrides=controller_overrides or None,
+                             tau_extra=tau_extra, measurement=measurement)  # fmt: skip
+        sc = world.scenario
+    else:
+        if advance is not None:
+            raise ValueError("simulate_uvms: advance= needs the world= it steps")
+        sc = uvms_scenario(scenario_name, **options)
+        if sc.model_mismatch and plant is None:
+            raise ValueError(f"simulate_uvms: scenario {sc.name!r} has model_mismatch={sc.model_mismatch}: pass the "
+                             "perturbed plant= to simulate (shoal-eval draws it from each episode's seed)")
+        if nominal is not None and len(nominal) != n_envs:
+            raise ValueError(f"simulate_uvms: nominal: expected {n_envs} models, got {len(nominal)}")
+        world = UVMSWorld(sc, n_envs, plant=plant, controller_overrides=controller_overrides or {})
+        world.reset(nominal=nominal)
+        if force_limit is not None:
+            world.set_force_limits(force_limit)
+
+        def advance(w: UVMSWorld) -> np.ndarray:
+            extra = None if tau_extra is None else tau_extra(w)
+            return w.step(extra, measurement_offset=None if measurement is None else measurement(w))
+
     duration = sc.duration if duration is None else float(duration)
     n_env = round(duration / sc.env_dt)
-    world = UVMSWorld(sc, n_envs, plant=plant, controller_overrides=controller_overrides)
-    world.reset(nominal=nominal)
-    if force_limit is not None:
-        world.set_force_limits(force_limit)
     params = world.plant
     wall = time.perf_counter()
     # per step, batched: time, state, force, the law's diagnostics, the estimate (for V) and the energies at
@@ -105,8 +126,7 @@ def simulate_uvms_batch(
     length = np.zeros(n_envs, dtype=int)  # samples recorded per environment
     for _ in range(n_env):
         phi = world.controller.phi_hat.copy()
-        extra = None if tau_extra is None else tau_extra(world)
-        newly = world.step(extra, measurement_offset=None if measurement is None else measurement(world))
+        newly = advance(world)
         t0, x0, tau0, d0 = world.step_start
         ts.append(np.array(t0, dtype=float))
         xs.append(x0)
@@ -139,6 +159,21 @@ def simulate_uvms_batch(
         out["summary"] = _summary(sc, params, out, not alive[b], float(energy[b, 0]), float(energy[b, 1]), wall_s)
         records.append(out)
     return records
+
+
+def _given_world(world: Any, advance: Any, scenario_name: Any, n_envs: int, overrides: dict[str, Any],
+                 **building: Any) -> UVMSWorld:  # fmt: skip
+    """``world`` checked for :func:`simulate_uvms_batch` (see its docstring)."""
+    if not isinstance(world, UVMSWorld) or not callable(advance):
+        raise ValueError("simulate_uvms: world= needs a UVMSWorld and a callable advance=")
+    refused = sorted([*overrides, *(k for k, v in building.items() if v is not None)])
+    if refused:
+        raise ValueError(f"simulate_uvms: {refused} cannot apply to a given world= (it comes built and reset)")
+    name = scenario_name.name if isinstance(scenario_name, UVMSScenario) else scenario_name
+    if name != world.scenario.name or n_envs != world.n_envs or np.any(world.steps != 0):
+        raise ValueError(f"simulate_uvms: world= must be a freshly reset world of {n_envs} environment(s) of "
+                         f"{name!r}, got {world.n_envs} of {world.scenario.name!r} at steps {world.steps.tolist()}")
+    return world
 
 
 def _summary(sc: UVMSScenario, params: Any, out: dict[str, Any], diverged: bool, ev: float, ea: float,

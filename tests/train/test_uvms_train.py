@@ -94,7 +94,7 @@ def test_zero_residual_policy_is_the_printed_law_and_a_trained_one_stays_in_step
     assert {k: v for k, v in zero.items() if k not in skip} == {k: v for k, v in base.items() if k not in skip}
     push = np.array([[1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
     monkeypatch.setattr(agent.model, "predict", lambda obs, deterministic=True: (push, None))
-    pushed, _ = UR.evaluate_episode(cases[0], policies[1], 0, 2_000_000)  # raises if the worlds drift apart
+    pushed, _ = UR.evaluate_episode(cases[0], policies[1], 0, 2_000_000)
     assert pushed["energy_vehicle"] != base["energy_vehicle"]
     assert pushed["vehicle_final_distance"] != base["vehicle_final_distance"]
 

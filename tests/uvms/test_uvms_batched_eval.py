@@ -92,6 +92,36 @@ def test_bad_batch_inputs_are_refused():
         simulate_uvms_batch("uvms-sim1", 2, duration=0.1, nominal=[sc.params])
 
 
+def test_a_given_world_is_recorded_as_built_and_building_options_are_refused():
+    from shoal.envs.uvms_world import UVMSWorld
+
+    world = UVMSWorld("uvms-sim1", 2)
+    world.reset()
+    recs = simulate_uvms_batch("uvms-sim1", 2, duration=0.2, world=world, advance=lambda w: w.step())
+    assert_same_record(recs[1], simulate_uvms("uvms-sim1", duration=0.2))
+    fresh = UVMSWorld("uvms-sim1", 2)
+    fresh.reset()
+    cases = [({"plant": fresh.plant}, r"\['plant'\] cannot apply"), ({"duration_scale": 2}, "cannot apply"),
+             ({"tau_extra": lambda w: None}, "tau_extra"), ({"advance": None}, "callable advance")]
+    for bad, message in cases:
+        kwargs = {"world": fresh, "advance": lambda w: w.step(), **bad}
+        with pytest.raises(ValueError, match=message):
+            simulate_uvms_batch("uvms-sim1", 2, duration=0.1, **kwargs)
+    with pytest.raises(ValueError, match="freshly reset world of 2 environment"):
+        simulate_uvms_batch("uvms-sim1", 2, duration=0.1, world=world, advance=lambda w: w.step())  # stepped
+    with pytest.raises(ValueError, match="freshly reset world of 3"):
+        simulate_uvms_batch("uvms-sim1", 3, duration=0.1, world=fresh, advance=lambda w: w.step())
+    with pytest.raises(ValueError, match="advance= needs the world="):
+        simulate_uvms_batch("uvms-sim1", 1, duration=0.1, advance=lambda w: w.step())
+
+
+def test_a_trained_policy_refuses_a_perturbed_plant():
+    pytest.importorskip("stable_baselines3")
+    sc = uvms_scenario("uvms-robust", duration=0.1, model_mismatch=0.1)
+    with pytest.raises(ValueError, match=r"model_mismatch=0.1 \(a perturbed plant\) is not supported"):
+        UR.evaluate_episode(sc, "uvms-residual-margin-ppo", 0, 5)
+
+
 def test_shoal_eval_batch_changes_no_number(tmp_path):
     kwargs = dict(scenario="uvms-robust-disturbed", policy=["uvms-robust"], episodes=3, seed=4200,
                   overrides={"duration": "0.3"}, plots=False, progress=False)  # fmt: skip
