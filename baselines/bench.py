@@ -14,7 +14,9 @@ one env, >= 100 at B = 256), after the time of the first control step (loading t
 kernels, or compiling them once).
 With ``--eval`` (or ``--eval-only``): evaluation episodes of ``ismail2012-disturbed`` with the
 safety filter, one at a time and as batches of ``--eval-batch`` (:func:`~.rollout.rollouts`, the
-path of ``shoal-eval --batch``), alternately, in seconds per episode.
+path of ``shoal-eval --batch``), alternately, in seconds per episode; a policy of ``--eval-policy``
+named ``uvms-...`` is timed the same way on ``uvms-robust-disturbed`` (e.g. ``--eval-only --eval-policy
+uvms-residual-margin-ppo --eval-batch 8``).
 Numbers only; nothing here asserts a speed.
 """
 
@@ -184,6 +186,29 @@ def bench_evaluation(policies: tuple[str, ...], batch: int, rounds: int, seed: i
     return lines
 
 
+def bench_uvms_evaluation(policy: str, batch: int, rounds: int, seed: int = 1000,
+                          duration: float | None = None) -> list[str]:  # fmt: skip
+    """Seconds per episode of ``uvms-robust-disturbed`` (``duration``, default its 60 s), one episode alone and
+    ``batch`` episodes as one world (:func:`~.uvms_rollout.evaluate_episodes`, the path of ``shoal-eval
+    --batch``), alternately for ``rounds`` rounds."""
+    from shoal.envs.tasks.scenarios import uvms_scenario
+
+    from .uvms_rollout import evaluate_episodes
+
+    evaluate_episodes(uvms_scenario("uvms-robust-disturbed", duration=0.1), policy, [0], [seed])  # loading
+    sc = uvms_scenario("uvms-robust-disturbed", **({} if duration is None else {"duration": duration}))
+    lines = []
+    for r in range(rounds):
+        per = {}
+        for n in (1, batch):
+            start = time.perf_counter()
+            evaluate_episodes(sc, policy, list(range(n)), list(range(seed, seed + n)))
+            per[n] = (time.perf_counter() - start) / n
+        lines.append(f"evaluation {policy} on uvms-robust-disturbed, round {r + 1}: {per[1]:6.2f} s/episode alone, "
+                     f"{per[batch]:6.2f} s/episode in batches of {batch} ({per[1] / per[batch]:.1f} x)")  # fmt: skip
+    return lines
+
+
 def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
     """``UVMSWorld.step`` of one environment step (0.05 s: 100 control periods of the paper's gains at
     2 kHz, law + RK4 in the compiled loop) for ``uvms-sim1`` and ``uvms-robust`` (its current and robust
@@ -268,7 +293,14 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.eval_batch < 1 or args.eval_rounds < 1:
         parser.error("--eval-batch and --eval-rounds: must be positive integers")
-    evaluation = lambda: bench_evaluation(tuple(args.eval_policy.split(",")), args.eval_batch, args.eval_rounds)  # noqa: E731
+    def evaluation() -> list[str]:  # UVMS policies (uvms-...) on uvms-robust-disturbed, the others on the AUV scenario
+        names = args.eval_policy.split(",")
+        auv = tuple(p for p in names if not p.startswith("uvms-"))
+        lines = bench_evaluation(auv, args.eval_batch, args.eval_rounds)
+        for name in (p for p in names if p.startswith("uvms-")):
+            lines += bench_uvms_evaluation(name, args.eval_batch, args.eval_rounds)
+        return lines
+
     if args.eval_only:
         for line in evaluation():
             print(line, flush=True)

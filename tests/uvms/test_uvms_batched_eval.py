@@ -130,3 +130,10 @@ def test_shoal_eval_batch_changes_no_number(tmp_path):
     assert len(one["episodes"]) == len(three["episodes"]) == 3
     for a, b in zip(one["episodes"], three["episodes"], strict=True):
         assert same_entries(a, b)
+
+
+def test_the_bench_times_uvms_episodes_alone_and_batched():
+    from shoal.baselines.bench import bench_uvms_evaluation
+
+    lines = bench_uvms_evaluation("uvms-robust", 2, 1, duration=0.2)
+    assert len(lines) == 1 and "s/episode alone" in lines[0] and "in batches of 2" in lines[0]
