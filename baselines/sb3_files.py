@@ -40,7 +40,7 @@ import numpy as np
 
 from shoal.envs.fileio import atomic_write
 
-from .sb3_schedules import sb3_hyperparams
+from .sb3_hyperparams import sb3_hyperparams
 from .trust import require, trusting
 
 #: Version of the ``.npz`` normalisation layout.

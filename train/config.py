@@ -16,7 +16,9 @@ A configuration has these top-level keys (all validated, unknown keys rejected):
                     scenario overrides
     normalize       {obs: bool, reward: bool}: VecNormalize, saved with the model
     policy          SB3 policy name (MlpPolicy)
-    hyperparams     keyword arguments of the SB3 algorithm (checked against it)
+    hyperparams     keyword arguments of the SB3 algorithm (checked against it), plus the RL
+                    Zoo's lin_<x> schedules and noise_type / noise_std action noise
+                    (shoal.baselines.sb3_hyperparams)
     eval            {freq, episodes, seed}: periodic evaluation on held-out seeds
                     (seed, seed + 1, ...; disjoint from the training seeds)
     checkpoint_freq agent-steps between atomic checkpoints
@@ -47,7 +49,7 @@ from typing import Any
 
 import yaml
 
-from shoal.baselines.sb3_schedules import SCHEDULED, parse_schedule
+from shoal.baselines.sb3_hyperparams import NOISE_KEYS, SCHEDULED, check_noise, parse_schedule
 from shoal.envs.training_envs import TRAINING_ENVS, training_env
 
 ALGOS = ("ppo", "sac", "td3")
@@ -231,11 +233,14 @@ def validate_config(config: dict[str, Any]) -> None:
     if reserved:
         raise ValueError(f"config.hyperparams.{reserved[0]}: set by shoal-train itself (use --seed, the run folder, "
                          "...), not a hyper-parameter")  # fmt: skip
-    bad_hp = sorted(set(hyper) - valid)
+    takes_noise = "action_noise" in signature.parameters
+    check_noise(hyper, takes_noise)  # noise_type / noise_std (shoal.baselines.sb3_hyperparams)
+    bad_hp = sorted(set(hyper) - valid - set(NOISE_KEYS))
     if bad_hp:
         raise ValueError(f"unknown config key(s) hyperparams.{bad_hp} for {algo}; valid: {sorted(valid)}")
     for key, value in hyper.items():
-        check_hyperparam(key, value, signature.parameters[key].default)
+        if key not in NOISE_KEYS:
+            check_hyperparam(key, value, signature.parameters[key].default)
     check_env(config)
 
 
@@ -294,7 +299,7 @@ def check_hyperparam(key: str, value: Any, default: Any, section: str = "hyperpa
             raise ValueError(f"{field}: expected a mapping, got {value!r}")
         return
     if key in SCHEDULED and isinstance(value, str):
-        parse_schedule(field, value)  # lin_<x>: a linear decay (shoal.baselines.sb3_schedules)
+        parse_schedule(field, value)  # lin_<x>: a linear decay (shoal.baselines.sb3_hyperparams)
         return
     if isinstance(default, bool) and not isinstance(value, bool):
         raise ValueError(f"{field}: expected true or false, got {value!r}")

@@ -33,7 +33,7 @@ from shoal.baselines.sb3_files import (
     normalization_path,
     save_vecnormalize,
 )
-from shoal.baselines.sb3_schedules import sb3_hyperparams
+from shoal.baselines.sb3_hyperparams import action_noise, sb3_hyperparams
 
 from . import checkpoints, run_state
 from .config import make_training_vec_env, validate_config, validate_run_options
@@ -231,10 +231,13 @@ def train(
             if _vecnormalize_of(venv) is not None and norm is not None:
                 venv = load_vecnormalize(norm, venv.venv)
             model = load_model(config["algo"], last, env=venv, config=config, tensorboard_log=tb)
+            noise = action_noise(config.get("hyperparams", {}), math.prod(venv.action_space.shape))
+            if noise is not None:  # SB3 does not keep the noise in the model file
+                model.action_noise = noise
         else:
+            hyper = sb3_hyperparams(config.get("hyperparams", {}), action_dim=math.prod(venv.action_space.shape))
             model = algo_class(config["algo"])(config.get("policy", "MlpPolicy"), venv, seed=seed,
-                                               tensorboard_log=tb, verbose=verbose, device="cpu",
-                                               **sb3_hyperparams(config.get("hyperparams", {})))  # fmt: skip
+                                               tensorboard_log=tb, verbose=verbose, device="cpu", **hyper)  # fmt: skip
             if config.get("residual"):
                 zero_init_policy_output(model)
             save_checkpoint(model, run_dir, state)

@@ -21,6 +21,8 @@ hyperparams:
   learning_starts: 2000
   train_freq: 1
   gradient_steps: 1
+  noise_type: normal     # exploration noise on the actions in [-1, 1] (RL Zoo keys; without it TD3
+  noise_std: 0.1         # explores only during learning_starts): shoal.baselines.sb3_hyperparams
   gamma: 0.99
   policy_kwargs:
     net_arch: [64, 64]
