@@ -14,9 +14,9 @@ one env, >= 100 at B = 256), after the time of the first control step (loading t
 kernels, or compiling them once).
 With ``--eval`` (or ``--eval-only``): evaluation episodes of ``ismail2012-disturbed`` with the
 safety filter, one at a time and as batches of ``--eval-batch`` (:func:`~.rollout.rollouts`, the
-path of ``shoal-eval --batch``), alternately, in seconds per episode; a policy of ``--eval-policy``
-named ``uvms-...`` is timed the same way on ``uvms-robust-disturbed`` (e.g. ``--eval-only --eval-policy
-uvms-residual-margin-ppo --eval-batch 8``).
+path of ``shoal-eval --batch``), alternately, in seconds per episode; the policies of
+``--eval-uvms-policy`` are timed the same way on ``uvms-robust-disturbed`` (e.g. ``--eval-only
+--eval-policy "" --eval-uvms-policy uvms-residual-margin-ppo --eval-batch 8``).
 Numbers only; nothing here asserts a speed.
 """
 
@@ -290,14 +290,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-batch", type=int, default=50, help="episodes per batch for --eval (default 50)")
     parser.add_argument("--eval-rounds", type=int, default=2, help="alternating rounds for --eval (default 2)")
     parser.add_argument("--eval-policy", default="adaptive,residual-ppo", help="policies for --eval")
+    parser.add_argument("--eval-uvms-policy", default="", help="UVMS policies for --eval, timed on "
+                        "uvms-robust-disturbed (e.g. uvms-residual-margin-ppo,uvms-robust; default none)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.eval_batch < 1 or args.eval_rounds < 1:
         parser.error("--eval-batch and --eval-rounds: must be positive integers")
-    def evaluation() -> list[str]:  # UVMS policies (uvms-...) on uvms-robust-disturbed, the others on the AUV scenario
-        names = args.eval_policy.split(",")
-        auv = tuple(p for p in names if not p.startswith("uvms-"))
-        lines = bench_evaluation(auv, args.eval_batch, args.eval_rounds)
-        for name in (p for p in names if p.startswith("uvms-")):
+
+    def evaluation() -> list[str]:
+        lines = bench_evaluation(tuple(p for p in args.eval_policy.split(",") if p), args.eval_batch, args.eval_rounds)
+        for name in (p for p in args.eval_uvms_policy.split(",") if p):
             lines += bench_uvms_evaluation(name, args.eval_batch, args.eval_rounds)
         return lines
 
