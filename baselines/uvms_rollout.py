@@ -1,9 +1,10 @@
 """UVMS episodes of the evaluation grid: policies, the grid's scenarios and one episode.
 
 The UVMS entry of the system table of :func:`shoal.baselines.evaluate.run` (the one grid
-runner, local or on Ray): :func:`resolve` validates and builds the grid, :func:`evaluate_episode`
-runs one episode (:func:`~shoal.envs.uvms_sim.simulate_uvms`, the one loop of
-:class:`~shoal.envs.uvms_world.UVMSWorld`) and returns its ``results.json`` entry,
+runner, local or on Ray): :func:`resolve` validates and builds the grid, :func:`evaluate_episodes`
+runs episodes as one batched world (:func:`~shoal.envs.uvms_sim.simulate_uvms_batch`, the one loop of
+:class:`~shoal.envs.uvms_world.UVMSWorld`; :func:`evaluate_episode` is one of them) and returns their
+``results.json`` entries,
 :func:`plot_files` writes its plots. Scenarios and ``--set`` overrides:
 :mod:`shoal.envs.tasks.uvms_registry`; metrics and plots: :mod:`.uvms_eval`.
 
