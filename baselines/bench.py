@@ -165,6 +165,24 @@ def bench_safety_filter(rounds: int, min_time: float, b: int = 64) -> list[str]:
         sec = _timeit(lambda f=filt: f.filter(tau, state, NeighbourEstimate.exact(state), None), min_time)
         n_act = int(filt.filter(tau, state, NeighbourEstimate.exact(state), None).active.sum())
         lines.append(f"safety filter call, {n_act} of {b * 4} vehicles active, solver {solver:10s}: {sec * 1e3:.2f} ms")
+    return lines
+
+
+def _alone_and_batched(run: Callable[[list[int]], object], batch: int, rounds: int,
+                       seed: int) -> list[tuple[float, float]]:  # fmt: skip
+    """Per round, seconds per episode of ``run(seeds)`` for one seed and for ``batch`` seeds (one world),
+    alternately."""
+    out = []
+    for _ in range(rounds):
+        per = {}
+        for n in (1, batch):
+            start = time.perf_counter()
+            run(list(range(seed, seed + n)))
+            per[n] = (time.perf_counter() - start) / n
+        out.append((per[1], per[batch]))
+    return out
+
+
 def bench_evaluation(policies: tuple[str, ...], batch: int, rounds: int, seed: int = 1000) -> list[str]:
     """Seconds per full-length episode of ``ismail2012-disturbed`` + CBF filter, one episode
     alone and ``batch`` episodes as one world, alternately for ``rounds`` rounds."""
@@ -173,16 +191,11 @@ def bench_evaluation(policies: tuple[str, ...], batch: int, rounds: int, seed: i
     lines = []
     for policy in policies:
         rollouts("ismail2012-disturbed", policy, [seed], record=False, overrides={"duration": 0.1})  # imports, loading
-        for r in range(rounds):
-            per = {}
-            for n in (1, batch):
-                start = time.perf_counter()
-                rollouts("ismail2012-disturbed", policy, list(range(seed, seed + n)), record=False,
-                         overrides={"safety_filter": "cbf"})  # fmt: skip
-                per[n] = (time.perf_counter() - start) / n
-            ratio = per[1] / per[batch]
-            lines.append(f"evaluation {policy:12s} + cbf, round {r + 1}: {per[1]:6.2f} s/episode alone, "
-                         f"{per[batch]:6.3f} s/episode in batches of {batch} ({ratio:.1f} x)")  # fmt: skip
+        timings = _alone_and_batched(lambda seeds, p=policy: rollouts("ismail2012-disturbed", p, seeds, record=False,
+                                     overrides={"safety_filter": "cbf"}), batch, rounds, seed)  # fmt: skip
+        for r, (alone, batched) in enumerate(timings):
+            lines.append(f"evaluation {policy:12s} + cbf, round {r + 1}: {alone:6.2f} s/episode alone, "
+                         f"{batched:6.3f} s/episode in batches of {batch} ({alone / batched:.1f} x)")  # fmt: skip
     return lines
 
 
@@ -197,16 +210,11 @@ def bench_uvms_evaluation(policy: str, batch: int, rounds: int, seed: int = 1000
 
     evaluate_episodes(uvms_scenario("uvms-robust-disturbed", duration=0.1), policy, [0], [seed])  # loading
     sc = uvms_scenario("uvms-robust-disturbed", **({} if duration is None else {"duration": duration}))
-    lines = []
-    for r in range(rounds):
-        per = {}
-        for n in (1, batch):
-            start = time.perf_counter()
-            evaluate_episodes(sc, policy, list(range(n)), list(range(seed, seed + n)))
-            per[n] = (time.perf_counter() - start) / n
-        lines.append(f"evaluation {policy} on uvms-robust-disturbed, round {r + 1}: {per[1]:6.2f} s/episode alone, "
-                     f"{per[batch]:6.2f} s/episode in batches of {batch} ({per[1] / per[batch]:.1f} x)")  # fmt: skip
-    return lines
+    timings = _alone_and_batched(lambda seeds: evaluate_episodes(sc, policy, list(range(len(seeds))), seeds),
+                                 batch, rounds, seed)  # fmt: skip
+    return [f"evaluation {policy} on uvms-robust-disturbed, round {r + 1}: {alone:6.2f} s/episode alone, "
+            f"{batched:6.2f} s/episode in batches of {batch} ({alone / batched:.1f} x)"
+            for r, (alone, batched) in enumerate(timings)]  # fmt: skip
 
 
 def bench_uvms(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:

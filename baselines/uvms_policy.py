@@ -81,7 +81,7 @@ class DivergedInBatch(RuntimeError):
 
 
 class UVMSTrainedPolicy:
-    """A trained UVMS policy driving one :func:`~shoal.envs.uvms_sim.simulate_uvms` episode.
+    """A trained UVMS policy driving the episodes of one :func:`~shoal.envs.uvms_sim.simulate_uvms_batch` run.
 
     Args:
         folder: a ``shoal-train --env uvms`` run folder (``config.yaml``, a model, its statistics).

@@ -133,14 +133,7 @@ def evaluate_episodes(
         raise ValueError(f"evaluate_episodes: {len(episodes)} episodes for {len(seeds)} seeds")
     seeds = [int(s) for s in seeds]
     t0 = time.perf_counter()
-    recs = None
-    if len(seeds) == 1 or sc.model_mismatch == 0:
-        try:
-            recs = _simulate(sc, policy, seeds)
-        except DivergedInBatch:
-            recs = None
-        if len(seeds) > 1 and recs is not None and any(r["summary"]["diverged"] for r in recs):
-            recs = None
+    recs = _batch(sc, policy, seeds) if len(seeds) == 1 or sc.model_mismatch == 0 else None
     if recs is None:
         recs = [_simulate(sc, policy, [s])[0] for s in seeds]
     wall = round((time.perf_counter() - t0) / len(seeds), 3)
@@ -151,6 +144,15 @@ def evaluate_episodes(
                  "diverged": bool(rec["summary"]["diverged"]), "wall_s": wall, **m}  # fmt: skip
         out.append((entry, rec))
     return out
+
+
+def _batch(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str, Any]] | None:
+    """The records of ``seeds`` as one world; ``None`` when an episode of a batch of several diverged."""
+    try:
+        recs = _simulate(sc, policy, seeds)
+    except DivergedInBatch:
+        return None
+    return None if len(seeds) > 1 and any(r["summary"]["diverged"] for r in recs) else recs
 
 
 def _simulate(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str, Any]]:

@@ -137,3 +137,4 @@ def test_the_bench_times_uvms_episodes_alone_and_batched():
 
     lines = bench_uvms_evaluation("uvms-robust", 2, 1, duration=0.2)
     assert len(lines) == 1 and "s/episode alone" in lines[0] and "in batches of 2" in lines[0]
+

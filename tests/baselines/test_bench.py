@@ -1,0 +1,16 @@
+"""``python -m shoal.baselines.bench``: its measurements return the lines the CLI prints."""
+
+from __future__ import annotations
+
+from shoal.baselines.bench import bench_safety_filter, main
+
+
+def test_the_safety_filter_bench_returns_its_lines():
+    # `--safety-only` iterates over them; the function had lost its `return` (a TypeError at the CLI)
+    lines = bench_safety_filter(1, 0.01, b=2)
+    assert lines and any("safety filter call" in line for line in lines)
+
+
+def test_the_safety_only_cli_prints_them(capsys):
+    main(["--safety-only", "--safety-rounds", "1", "--min-time", "0.01"])
+    assert "safety filter call" in capsys.readouterr().out
