@@ -12,8 +12,8 @@ the desired signals at one time are a packed row ``ref (28,)``: ``p_v (0:3)``, `
 ``p_v_ddot``, ``e_v (9:13)``, ``w_v (13:16)``, ``w_v_dot``, ``p_m (19:22)``, ``p_m_dot``, ``p_m_ddot``
 (:data:`REF_SLICES`). Errors, projectors and the sub-task velocity: :mod:`.uvms_error_kernels`.
 
-Cache: numba's ``cache=True`` keys each function on its own file; after editing a physics kernel
-these functions call, touch this file and :mod:`.uvms_loop_kernels`.
+Cache: numba's ``cache=True`` keys each function on its own file's content; after editing a physics
+kernel these functions call, delete the caches (see :mod:`shoal.envs.physics.uvms_batch_kernels`).
 """
 
 from __future__ import annotations

@@ -7,10 +7,12 @@ Each loops over the environments with the per-environment model of :mod:`.uvms_k
 bit-identical to a lone environment. Inputs are float64 C-contiguous arrays prepared by the
 wrappers (:mod:`.uvms_dynamics`, :mod:`.uvms_plant`). Units: SI.
 
-Cache: numba's on-disk cache (``cache=True``) keys each entry point on its own source file only,
-so after an edit of :mod:`.uvms_kernels` alone the entry points here would load their old machine
-code: touch this file too (or delete ``__pycache__/uvms_*kernels*.nb*``). Installed copies never
-change, so they are not affected.
+Cache: numba's on-disk cache (``cache=True``) keys each entry point on the content hash of its own
+source file only (numba 0.68; not its modification time, so ``touch`` does not invalidate it), so
+after an edit of :mod:`.uvms_kernels` alone the entry points here, and those of
+:mod:`shoal.controllers.uvms_loop_kernels`, would load their old machine code: delete the caches
+(``find . -name '*.nb[ic]' -delete`` in a checkout). Installed copies never change, so they are not
+affected.
 """
 
 from __future__ import annotations

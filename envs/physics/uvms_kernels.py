@@ -45,16 +45,15 @@ def quat_rotation(e, rot):
 
 @njit(**_INLINE)
 def _mv6(m, b, p, src, srow, dst, drow, dcol, acc):
-    """``dst[drow, dcol:dcol + 6] (+)= m[b, p] src[srow, :6]`` for ``m (nb, P, 6, 6)`` (``acc``: accumulate;
-    zero entries of ``m`` skipped: the mass matrices are sparse and the regressor's unit parameter
-    vectors have one entry). Rows and columns are addressed by index, never through views: in a
-    compiled loop a view costs more than the arithmetic of a 6-vector."""
+    """``dst[drow, dcol:dcol + 6] (+)= m[b, p] src[srow, :6]`` for ``m (nb, P, 6, 6)`` (``acc``: accumulate).
+    Dense, without a test per entry: the test cost more than the product (10-15 % of a UVMS control
+    period, measured), and a zero entry adds an exact zero to a sum that starts at ``+0.0``, so the
+    results are those of skipping it, bit for bit (for finite inputs). Rows and columns are addressed
+    by index, never through views: in a compiled loop a view costs more than the arithmetic of a 6-vector."""
     for r in range(6):
         s = 0.0
         for c in range(6):
-            mc = m[b, p, r, c]
-            if mc != 0.0:
-                s += mc * src[srow, c]
+            s += m[b, p, r, c] * src[srow, c]
         dst[drow, dcol + r] = dst[drow, dcol + r] + s if acc else s
 
 
@@ -267,23 +266,27 @@ def env_mass(jac, mass_b, out, mj):
     ``mj (6, nd)`` work space.
 
     Zero entries of ``M_b`` and ``J_b`` are skipped (the body mass matrices are nearly diagonal, the
-    vehicle's ``J_0 = [I6 0]``, the planar arm's Jacobians have zero rows and columns), and only the
-    upper triangle is summed, then mirrored: ``M`` is symmetric by construction."""
+    vehicle's ``J_0 = [I6 0]``, the planar arm's Jacobians have zero rows and columns), as are the
+    columns of the joints beyond body ``b`` (:func:`chain_columns`), and only the upper triangle is
+    summed, then mirrored: ``M`` is symmetric by construction."""
     nb, _, nd = jac.shape
     out[:] = 0.0
     for b in range(nb):
-        mj[:] = 0.0
+        ncol = chain_columns(jac, b)
+        for r in range(6):
+            for c in range(ncol):
+                mj[r, c] = 0.0
         for r in range(6):
             for m in range(6):
                 mm = mass_b[b, r, m]
                 if mm != 0.0:
-                    for c in range(nd):
+                    for c in range(ncol):
                         mj[r, c] += mm * jac[b, m, c]
         for r in range(6):
-            for i in range(nd):
+            for i in range(ncol):
                 ji = jac[b, r, i]
                 if ji != 0.0:
-                    for c in range(i, nd):
+                    for c in range(i, ncol):
                         out[i, c] += ji * mj[r, c]
     for i in range(nd):
         for c in range(i + 1, nd):
