@@ -46,10 +46,11 @@ def quat_rotation(e, rot):
 @njit(**_INLINE)
 def _mv6(m, b, p, src, srow, dst, drow, dcol, acc):
     """``dst[drow, dcol:dcol + 6] (+)= m[b, p] src[srow, :6]`` for ``m (nb, P, 6, 6)`` (``acc``: accumulate).
-    Dense, without a test per entry: the test cost more than the product (10-15 % of a UVMS control
-    period, measured), and a zero entry adds an exact zero to a sum that starts at ``+0.0``, so the
-    results are those of skipping it, bit for bit (for finite inputs). Rows and columns are addressed
-    by index, never through views: in a compiled loop a view costs more than the arithmetic of a 6-vector."""
+    Dense, without a test per entry: the test cost more than the product (dropping it made a UVMS
+    control period 7-17 % faster, measured), and a zero entry adds an exact zero to a sum that starts
+    at ``+0.0``, so the results are those of skipping it, bit for bit (for finite inputs). Rows and
+    columns are addressed by index, never through views: in a compiled loop a view costs more than the
+    arithmetic of a 6-vector."""
     for r in range(6):
         s = 0.0
         for c in range(6):
