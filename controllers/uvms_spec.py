@@ -47,6 +47,15 @@ def region_rows(owner: str, potential: IntersectionPotential) -> Array:
     return np.ascontiguousarray(rows, dtype=np.float64)
 
 
+def _kernel_vector(value: Any, size: int) -> Array:
+    """``value`` (a scalar or ``(size,)``) as a fresh, writable, C-contiguous float64 array.
+
+    numba compiles one specialisation per argument type, and a read-only view (what ``np.broadcast_to``
+    returns) is a different type from a writable array: the same law with ``c`` given as a vector
+    instead of a scalar would otherwise compile the whole closed loop a second time (about a minute)."""
+    return np.array(np.broadcast_to(np.asarray(value, dtype=np.float64), (size,)), dtype=np.float64, order="C")
+
+
 def law_spec(ctrl: Any) -> LawSpec:
     """The :data:`LawSpec` of a :class:`~shoal.controllers.uvms.UVMSSubRegionController` (validated by it)."""
     prm, g, sub = ctrl.params, ctrl.gains, ctrl.subtask
@@ -56,28 +65,28 @@ def law_spec(ctrl: Any) -> LawSpec:
     lo, hi = (0, ctrl._k_body if ctrl.robust_block == "vehicle" else k) if robust else (0, 0)
     if robust:
         lower = theta_from_params(prm, "paper")[lo:hi] if isinstance(ctrl.phi_lower, str) else ctrl.phi_lower
-        phi_lower = np.ascontiguousarray(np.broadcast_to(np.asarray(lower, dtype=float), (hi - lo,)))
+        phi_lower = _kernel_vector(lower, hi - lo)
     else:
         phi_lower = np.zeros(0)
-    tau_max = np.full(nd, np.inf) if ctrl.tau_max is None else np.broadcast_to(np.asarray(ctrl.tau_max, float), (nd,))
+    tau_max = _kernel_vector(np.inf if ctrl.tau_max is None else ctrl.tau_max, nd)
     return LawSpec(
         n=n,
         lay=layout(prm),
         geom=geometry(prm),
         **_regressor_selection(ctrl, lo, hi),
-        kp=np.ascontiguousarray(g.kp, dtype=float),
-        kr=np.ascontiguousarray(g.kr, dtype=float),
+        kp=np.array(g.kp, dtype=np.float64),
+        kr=np.array(g.kr, dtype=np.float64),
         lam=np.array([g.lambda_v1, g.lambda_v2, g.lambda_m1]),
         k_sub=float(g.k_sub),
-        gamma=np.ascontiguousarray(np.broadcast_to(np.asarray(g.gamma_inv, dtype=float), (k,))),
+        gamma=_kernel_vector(g.gamma_inv, k),
         veh=region_rows(f"{owner}.vehicle_region", ctrl.vehicle_region),
         ee=region_rows(f"{owner}.ee_region", ctrl.ee_region),
         w_man=float(sub.manipulability_weight),
         w_jl=float(sub.joint_limit_weight),
         sqrt_man=bool(sub.sqrt_manipulability),
-        q_min=np.ascontiguousarray(np.broadcast_to(np.asarray(sub.q_min, dtype=float), (n,))),
-        q_max=np.ascontiguousarray(np.broadcast_to(np.asarray(sub.q_max, dtype=float), (n,))),
-        c_jl=np.ascontiguousarray(np.broadcast_to(np.asarray(sub.c, dtype=float), (n,))),
+        q_min=_kernel_vector(sub.q_min, n),
+        q_max=_kernel_vector(sub.q_max, n),
+        c_jl=_kernel_vector(sub.c, n),
         law=LAW_ROBUST if robust else LAW_ADAPTIVE,
         blockdiag=ctrl.regressor == "blockdiag",
         measured=ctrl.current is not None,
@@ -89,7 +98,7 @@ def law_spec(ctrl: Any) -> LawSpec:
         rob_hi=hi,
         phi_lower=phi_lower,
         has_tau_max=ctrl.tau_max is not None,
-        tau_max=np.ascontiguousarray(tau_max, dtype=float),
+        tau_max=tau_max,
     )
 
 
