@@ -244,6 +244,8 @@ class UVMSSubRegionController(Controller):
     def __call__(self, state: Any, reference: UVMSReference, t: Any) -> Array:
         """``tau (..., 6 + n)`` for a :class:`UVMSState` (or its array) measured at time ``t`` (s): a
         float, or one time per environment ``(B,)`` for a batch whose episodes started at different times."""
+        if self._batch_shape is None:
+            raise RuntimeError(f"{type(self).__name__}: call reset(batch_shape) first")
         t = np.asarray(t, dtype=float)
         if t.ndim and t.shape != self._batch_shape[:1]:
             raise ValueError(f"t: expected a float or shape {self._batch_shape[:1]}, got {t.shape}")

@@ -152,6 +152,14 @@ def test_controller_validation(kwargs, match):
         UVMSSubRegionController.from_scenario(sc, **kwargs)
 
 
+def test_call_before_reset_says_so():
+    sc = make_uvms_scenario("uvms-sim1")
+    ctrl = UVMSSubRegionController.from_scenario(sc)
+    for t in (0.0, np.zeros(2)):  # a per-environment time used to fail on the missing batch shape
+        with pytest.raises(RuntimeError, match=r"call reset\(batch_shape\) first"):
+            ctrl(sc.initial_state((2,)), sc.reference(np.zeros(2)), t)
+
+
 def test_gains_validation():
     with pytest.raises(ValueError, match="kp"):
         UVMSGains(kp=(1.0, 2.0))
