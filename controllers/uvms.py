@@ -61,6 +61,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from shoal.envs.physics import uvms as U
+from shoal.envs.physics.kernel_arrays import kernel_array
 from shoal.envs.physics.uvms_state import UVMSState
 from shoal.envs.tasks.potentials import IntersectionPotential
 from shoal.envs.tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
@@ -269,7 +270,7 @@ class UVMSSubRegionController(Controller):
         s = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
         x = np.asarray(s.array, dtype=float)
         batch = x.shape[:-1]
-        return np.ascontiguousarray(x).reshape(-1, x.shape[-1]), batch
+        return kernel_array(x).reshape(-1, x.shape[-1]), batch
 
     def _outputs(self, flat: int) -> tuple[Array, ...]:
         n, nd = self.params.n_links, self.params.n_dof
@@ -297,7 +298,7 @@ class UVMSSubRegionController(Controller):
         t = np.asarray(t, dtype=float)
         if t.ndim:
             t = t.reshape(t.shape + (1,) * (len(batch) - t.ndim))
-        return np.ascontiguousarray(np.broadcast_to(t, batch), dtype=float).reshape(-1)
+        return kernel_array(t, batch).reshape(-1)
 
     def measured_current(self, t: Array) -> tuple[Array, Array]:
         """The measured current ``(v_c, v_c_dot)`` ``(B, 3)`` at times ``t (B,)`` (zeros without one)."""
@@ -305,8 +306,7 @@ class UVMSSubRegionController(Controller):
             z = np.zeros((t.shape[0], 3))
             return z, z
         vc, vcd = self.current(t[:, None])
-        return (np.ascontiguousarray(np.broadcast_to(vc, (t.shape[0], 3)), dtype=float),
-                np.ascontiguousarray(np.broadcast_to(vcd, (t.shape[0], 3)), dtype=float))  # fmt: skip
+        return kernel_array(vc, (t.shape[0], 3)), kernel_array(vcd, (t.shape[0], 3))
 
     def compute(self, state: UVMSState, ref: UVMSReference, t: Any) -> Array:
         """``tau`` of [B 30]-[B 31] or [B 51]-[B 56] (:func:`.uvms_kernels.env_control`); advances
@@ -318,7 +318,7 @@ class UVMSSubRegionController(Controller):
         last = self._times(self._t_last, batch)
         dts = np.where(np.isnan(last), 0.0, np.maximum(ts - last, 0.0))
         self._t_last = ts.reshape(batch).copy()
-        phi = np.ascontiguousarray(self.phi_hat, dtype=float).reshape(flat, self._n_theta)
+        phi = kernel_array(self.phi_hat).reshape(flat, self._n_theta)
         vc, vcd = self.measured_current(ts)
         outs = self._outputs(flat)
         tau, fb, rob = np.zeros((flat, nd)), np.zeros((flat, nd)), np.zeros((flat, nd))

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from shoal.envs.physics.kernel_arrays import kernel_array
 from shoal.envs.physics.uvms_dynamics import geometry, layout, unit_terms
 from shoal.envs.physics.uvms_params import theta_from_params
 from shoal.envs.tasks.round_regions import Ellipsoid, PlanarCircle, Sphere
@@ -47,15 +48,6 @@ def region_rows(owner: str, potential: IntersectionPotential) -> Array:
     return np.ascontiguousarray(rows, dtype=np.float64)
 
 
-def _kernel_vector(value: Any, size: int) -> Array:
-    """``value`` (a scalar or ``(size,)``) as a fresh, writable, C-contiguous float64 array.
-
-    numba compiles one specialisation per argument type, and a read-only view (what ``np.broadcast_to``
-    returns) is a different type from a writable array: the same law with ``c`` given as a vector
-    instead of a scalar would otherwise compile the whole closed loop a second time (about a minute)."""
-    return np.array(np.broadcast_to(np.asarray(value, dtype=np.float64), (size,)), dtype=np.float64, order="C")
-
-
 def law_spec(ctrl: Any) -> LawSpec:
     """The :data:`LawSpec` of a :class:`~shoal.controllers.uvms.UVMSSubRegionController` (validated by it)."""
     prm, g, sub = ctrl.params, ctrl.gains, ctrl.subtask
@@ -65,10 +57,10 @@ def law_spec(ctrl: Any) -> LawSpec:
     lo, hi = (0, ctrl._k_body if ctrl.robust_block == "vehicle" else k) if robust else (0, 0)
     if robust:
         lower = theta_from_params(prm, "paper")[lo:hi] if isinstance(ctrl.phi_lower, str) else ctrl.phi_lower
-        phi_lower = _kernel_vector(lower, hi - lo)
+        phi_lower = kernel_array(lower, (hi - lo,))
     else:
         phi_lower = np.zeros(0)
-    tau_max = _kernel_vector(np.inf if ctrl.tau_max is None else ctrl.tau_max, nd)
+    tau_max = kernel_array(np.inf if ctrl.tau_max is None else ctrl.tau_max, (nd,))
     return LawSpec(
         n=n,
         lay=layout(prm),
@@ -78,15 +70,15 @@ def law_spec(ctrl: Any) -> LawSpec:
         kr=np.array(g.kr, dtype=np.float64),
         lam=np.array([g.lambda_v1, g.lambda_v2, g.lambda_m1]),
         k_sub=float(g.k_sub),
-        gamma=_kernel_vector(g.gamma_inv, k),
+        gamma=kernel_array(g.gamma_inv, (k,)),
         veh=region_rows(f"{owner}.vehicle_region", ctrl.vehicle_region),
         ee=region_rows(f"{owner}.ee_region", ctrl.ee_region),
         w_man=float(sub.manipulability_weight),
         w_jl=float(sub.joint_limit_weight),
         sqrt_man=bool(sub.sqrt_manipulability),
-        q_min=_kernel_vector(sub.q_min, n),
-        q_max=_kernel_vector(sub.q_max, n),
-        c_jl=_kernel_vector(sub.c, n),
+        q_min=kernel_array(sub.q_min, (n,)),
+        q_max=kernel_array(sub.q_max, (n,)),
+        c_jl=kernel_array(sub.c, (n,)),
         law=LAW_ROBUST if robust else LAW_ADAPTIVE,
         blockdiag=ctrl.regressor == "blockdiag",
         measured=ctrl.current is not None,

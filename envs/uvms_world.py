@@ -39,6 +39,7 @@ from shoal.controllers.uvms_kernels import REF_SIZE
 from shoal.controllers.uvms_loop_kernels import closed_loop
 from shoal.controllers.uvms_spec import pack_reference
 
+from .physics.kernel_arrays import kernel_array
 from .physics.uvms_dynamics import body_mass, flat_current, geometry, layout, true_terms
 from .physics.uvms_params import UVMSParams
 from .physics.uvms_state import UVMSState
@@ -254,26 +255,26 @@ class UVMSWorld:
         nb, nd = self.n_envs, self.n_dof
         extra = np.zeros((nb, nd))
         if tau_extra is not None:
-            extra = np.ascontiguousarray(tau_extra, dtype=float)
+            extra = kernel_array(tau_extra)
             if extra.shape != (nb, nd):
                 raise ValueError(f"tau_extra: expected shape {(nb, nd)}, got {extra.shape}")
             if not np.all(np.isfinite(extra)):
                 raise ValueError("tau_extra: contains non-finite values")
         offset = self._zero_offset
         if measurement_offset is not None:
-            offset = np.ascontiguousarray(measurement_offset, dtype=float)
+            offset = kernel_array(measurement_offset)
             if offset.shape != self.state.shape:
                 raise ValueError(f"measurement_offset: expected shape {self.state.shape}, got {offset.shape}")
             if not np.all(np.isfinite(offset)):
                 raise ValueError("measurement_offset: contains non-finite values")
         has_offset = measurement_offset is not None and bool(np.any(offset != 0))
-        limit = np.ascontiguousarray(self.force_limit)
+        limit = kernel_array(self.force_limit)
         has_limit = bool(np.any(np.isfinite(limit)))
         refs, cvc, cvcd, pvc, pvcd, with_current = self._stage_inputs(sub)
         ctrl = self.controller
         if ctrl is not None:
-            phi = np.ascontiguousarray(ctrl.phi_hat, dtype=float).reshape(nb, -1)
-            t_last = np.ascontiguousarray(np.broadcast_to(ctrl._t_last, (nb,)), dtype=float).copy()
+            phi = kernel_array(ctrl.phi_hat).reshape(nb, -1)
+            t_last = kernel_array(ctrl._t_last, (nb,))
             spec = ctrl.spec
         else:
             phi, t_last, spec = self._no_phi, np.full(nb, np.nan), self._spec_for_typing

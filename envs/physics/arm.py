@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import arm_kernels as K
+from .kernel_arrays import kernel_array
 from .rotations import quat_to_rot
 from .uvms_params import UVMSParams, UVMSState
 
@@ -89,7 +90,7 @@ def _rows(params: UVMSParams, q: ArrayLike, name: str = "q") -> tuple[Array, tup
     q = np.asarray(q, dtype=float)
     if q.ndim < 1 or q.shape[-1] != params.n_links:
         raise ValueError(f"{name}: expected last axis {params.n_links}, got shape {q.shape}")
-    return np.ascontiguousarray(q).reshape(-1, params.n_links), q.shape[:-1]
+    return kernel_array(q).reshape(-1, params.n_links), q.shape[:-1]
 
 
 def end_effector_position(params: UVMSParams, q: ArrayLike) -> Array:
@@ -97,7 +98,7 @@ def end_effector_position(params: UVMSParams, q: ArrayLike) -> Array:
     (:func:`.arm_kernels.end_effector_xz`)."""
     rows, batch = _rows(params, q)
     out = np.empty((rows.shape[0], 3))
-    K.end_effector_batch(rows, float(params.link_length), np.asarray(params.base_position, dtype=float), out)
+    K.end_effector_batch(rows, float(params.link_length), kernel_array(params.base_position), out)
     return out.reshape(*batch, 3)
 
 
@@ -197,7 +198,7 @@ def subtask_terms(
     qs, batch = _rows(params, q)
     qds = _rows(params, np.broadcast_to(np.asarray(q_dot, dtype=float), (*batch, qs.shape[1])), "q_dot")[0]
     n = qs.shape[1]
-    lims = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (n,))) for v in (q_min, q_max, c)]
+    lims = [kernel_array(v, (n,)) for v in (q_min, q_max, c)]
     if joint_limit_weight > 0:
         _limits(qs, *lims)
     z, z_dot = np.empty_like(qs), np.empty_like(qs)
@@ -244,10 +245,9 @@ def joint_limit_hessian(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, c: Arr
 def _joint_limit(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, c: ArrayLike) -> tuple[Array, Array]:
     q = np.asarray(q, dtype=float)
     n = q.shape[-1]
-    q_min, q_max, c = (np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (n,)))
-                       for v in (q_min, q_max, c))  # fmt: skip
+    q_min, q_max, c = (kernel_array(v, (n,)) for v in (q_min, q_max, c))
     _limits(q, q_min, q_max, c)
-    rows = np.ascontiguousarray(q).reshape(-1, n)
+    rows = kernel_array(q).reshape(-1, n)
     grad, hess = np.empty_like(rows), np.empty_like(rows)
     K.joint_limit_batch(rows, q_min, q_max, c, grad, hess)
     return grad.reshape(q.shape), hess.reshape(q.shape)

@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import dynamics as dyn
 from . import uvms_batch_kernels as K
+from .kernel_arrays import kernel_array
 from .uvms_params import UVMSParams, _body_theta_full, state_size, theta_from_params
 from .uvms_state import STATE_LAYOUT, UVMSState
 
@@ -60,11 +61,11 @@ def _terms(full: Array) -> Terms:
     """Full per-body parameter vectors ``(nb, P, 58)`` -> the kernels' arrays (layout of :func:`dyn.unpack_theta`)."""
     t = dyn.unpack_theta(full)
     return (
-        np.ascontiguousarray(t.m_rb[:, :, 0].transpose(2, 3, 0, 1)),
-        np.ascontiguousarray(t.m_a[:, :, 0].transpose(2, 3, 0, 1)),
-        np.ascontiguousarray(t.d_lin[:, 0].transpose(1, 2, 0)),
-        np.ascontiguousarray(t.d_quad[:, 0].transpose(1, 2, 0)),
-        np.ascontiguousarray(t.restoring[:, :, 0].transpose(2, 3, 0, 1)),
+        kernel_array(t.m_rb[:, :, 0].transpose(2, 3, 0, 1)),
+        kernel_array(t.m_a[:, :, 0].transpose(2, 3, 0, 1)),
+        kernel_array(t.d_lin[:, 0].transpose(1, 2, 0)),
+        kernel_array(t.d_quad[:, 0].transpose(1, 2, 0)),
+        kernel_array(t.restoring[:, :, 0].transpose(2, 3, 0, 1)),
     )
 
 
@@ -102,7 +103,7 @@ def body_mass(params: UVMSParams) -> Array:
     """``(nb, 6, 6)``: ``M_RB + M_A`` of every body (C-contiguous copy of ``params.body_mass_matrices``)."""
     cache = _cache(params)
     if "mass" not in cache:
-        cache["mass"] = np.ascontiguousarray(params.body_mass_matrices, dtype=np.float64)
+        cache["mass"] = kernel_array(params.body_mass_matrices)
     return cache["mass"]
 
 
@@ -126,7 +127,7 @@ def flat_states(params: UVMSParams, state: ArrayLike) -> tuple[Array, tuple[int,
     if x.ndim < 1 or x.shape[-1] != size:
         raise ValueError(f"state: expected last axis {size}, got shape {x.shape}")
     batch = x.shape[:-1]
-    return np.ascontiguousarray(x, dtype=np.float64).reshape(-1, size), batch
+    return kernel_array(x).reshape(-1, size), batch
 
 
 def flat_vectors(x: ArrayLike | None, batch: tuple[int, ...], size: int, name: str) -> Array:
@@ -142,7 +143,7 @@ def flat_vectors(x: ArrayLike | None, batch: tuple[int, ...], size: int, name: s
             a = np.broadcast_to(a, (*batch, size))
         except ValueError as exc:
             raise ValueError(f"{name}: shape {a.shape} does not broadcast to {(*batch, size)}") from exc
-    return np.ascontiguousarray(a).reshape(flat, size)
+    return kernel_array(a).reshape(flat, size)
 
 
 def flat_current(current: tuple[ArrayLike, ArrayLike] | None, batch: tuple[int, ...]) -> tuple[Array, Array, bool]:
@@ -172,7 +173,7 @@ def lhs(
     """
     xs, batch = flat_states(params, state)
     nd, n = params.n_dof, params.n_links
-    vs = np.ascontiguousarray(UVMSState(xs, n).zeta) if v is None else flat_vectors(v, batch, nd, "v")
+    vs = kernel_array(UVMSState(xs, n).zeta) if v is None else flat_vectors(v, batch, nd, "v")
     acc = flat_vectors(a, batch, nd, "a")
     if theta is None:
         terms = true_terms(params)
@@ -246,7 +247,7 @@ def mass_matrix(params: UVMSParams, q: ArrayLike) -> Array:
     n, nd = params.n_links, params.n_dof
     if q.ndim < 1 or q.shape[-1] != n:
         raise ValueError(f"q: expected last axis {n}, got shape {q.shape}")
-    qs = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, n)
+    qs = kernel_array(q).reshape(-1, n)
     out = np.empty((qs.shape[0], nd, nd))
     K.mass_batch(qs, geometry(params), body_mass(params), out)
     return out.reshape(*q.shape[:-1], nd, nd)

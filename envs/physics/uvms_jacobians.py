@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import uvms_batch_kernels as K
+from .kernel_arrays import kernel_array
 from .uvms_dynamics import geometry
 from .uvms_params import UVMSParams
 
@@ -35,11 +36,8 @@ def body_jacobians(params: UVMSParams, q: ArrayLike, q_dot: ArrayLike | None = N
     if q.ndim < 1 or q.shape[-1] != n:
         raise ValueError(f"q: expected last axis {n}, got shape {q.shape}")
     batch = q.shape[:-1]
-    qs = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, n)
-    if q_dot is None:
-        qds = np.zeros_like(qs)
-    else:
-        qds = np.ascontiguousarray(np.broadcast_to(np.asarray(q_dot, dtype=np.float64), q.shape)).reshape(-1, n)
+    qs = kernel_array(q).reshape(-1, n)
+    qds = np.zeros_like(qs) if q_dot is None else kernel_array(q_dot, q.shape).reshape(-1, n)
     shape = (qs.shape[0], 1 + n, 6, 6 + n)
     jac, jdot = np.empty(shape), np.empty(shape)
     K.jacobians_batch(qs, qds, geometry(params), jac, jdot)
