@@ -6,6 +6,11 @@ of its own. Before :func:`shoal.envs.physics.kernel_arrays.kernel_array` a scena
 joint-limit weights as a vector, or a law told the current, compiled the closed loop a second time
 (about a minute each on a fresh install). This test drives the public entry points with scalars,
 vectors, read-only and float32 inputs in a fresh interpreter and counts the specialisations.
+
+Literal flags are not counted: a flag that compiled code passes as a constant (the plant's forward
+dynamics calls ``env_lhs`` with ``has_a=False``) is typed ``Literal[bool]`` and one passed from Python
+(the numpy model API's inverse dynamics) ``bool``, so ``env_lhs`` and ``env_setup`` compile twice in a
+process that uses both; that costs seconds and is the intended constant folding of the plant's path.
 """
 
 from __future__ import annotations
@@ -62,12 +67,17 @@ xs = np.broadcast_to(x, (2, x.size))
 uvms_dynamics.lhs(prm, xs, a=np.broadcast_to(np.ones(prm.n_dof), (2, prm.n_dof)))
 nd = prm.n_dof
 uvms_dynamics.regressor(prm, xs, np.broadcast_to(0.1, (2, nd)), np.zeros((2, nd)), current=(np.ones(3), np.zeros(3)))
+from numba.core import types
+
+def array_types(sig):  # a flag passed as a constant in compiled code is Literal[bool]; one from Python is bool
+    return str(tuple(types.unliteral(t) for t in sig))
+
 counts = {}
 for mod in (uvms_error_kernels, uvms_kernels, uvms_loop_kernels, arm_kernels, uvms_batch_kernels, plant_kernels,
             uvms_link_kernels):
     for attr, obj in vars(mod).items():
         if hasattr(obj, "signatures") and hasattr(obj, "py_func") and obj.py_func.__module__ == mod.__name__:
-            counts[f"{mod.__name__}.{attr}"] = [str(s) for s in obj.signatures]
+            counts[f"{mod.__name__}.{attr}"] = sorted({array_types(s) for s in obj.signatures})
 print(json.dumps(counts))
 """
 
