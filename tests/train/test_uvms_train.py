@@ -44,7 +44,7 @@ def run(tmp_path_factory):
 
 def test_shipped_configs_validate_and_build_the_uvms_vec_env():
     shipped = ("ppo_uvms-residual", "ppo_uvms", "ppo_uvms-residual-margin", "ppo_uvms-residual-fast",
-               "td3_uvms-residual")  # fmt: skip
+               "td3_uvms-residual", "sac_uvms-residual")  # fmt: skip
     for name in shipped:
         cfg = load_config(name)
         assert cfg["env"] == "uvms" and cfg["scenario"] == "uvms-robust-disturbed"
