@@ -22,8 +22,9 @@ __all__ = ["kernel_array"]
 def kernel_array(value: Any, shape: tuple[int, ...] | None = None, dtype: Any = np.float64) -> NDArray[Any]:
     """``value`` as a C-contiguous, aligned, writable array of ``dtype`` (float64 by default),
     broadcast to ``shape`` when given; copied only when it is not one already (a writable
-    C-contiguous float64 input is returned as it is, as ``np.ascontiguousarray`` would)."""
+    C-contiguous float64 input of that shape is returned as it is, as ``np.ascontiguousarray`` would;
+    a broadcast is a read-only view, so it is copied)."""
     a = np.asarray(value, dtype=dtype)
-    if shape is not None:
+    if shape is not None and a.shape != tuple(shape):
         a = np.broadcast_to(a, shape)
     return np.require(a, dtype=dtype, requirements=("C", "A", "W"))

@@ -25,9 +25,10 @@ import pytest
 from shoal.envs.physics.kernel_arrays import kernel_array
 
 _DRIVER = r"""
-import json, types
+import json
 import numpy as np
 import gymnasium as gym
+from numba.core import types
 import shoal.envs
 from shoal.baselines import uvms_rollout as UR
 from shoal.controllers import uvms_error_kernels, uvms_kernels, uvms_loop_kernels
@@ -67,7 +68,6 @@ xs = np.broadcast_to(x, (2, x.size))
 uvms_dynamics.lhs(prm, xs, a=np.broadcast_to(np.ones(prm.n_dof), (2, prm.n_dof)))
 nd = prm.n_dof
 uvms_dynamics.regressor(prm, xs, np.broadcast_to(0.1, (2, nd)), np.zeros((2, nd)), current=(np.ones(3), np.zeros(3)))
-from numba.core import types
 
 def array_types(sig):  # a flag passed as a constant in compiled code is Literal[bool]; one from Python is bool
     return str(tuple(types.unliteral(t) for t in sig))
@@ -94,6 +94,8 @@ def test_kernel_array_is_writable_contiguous_float64_and_copies_only_when_needed
     assert kernel_array(ro).flags.writeable and kernel_array(ro) is not ro
     out = kernel_array(2.0, (4,))
     assert out.shape == (4,) and out.flags.writeable
+    row = np.ones(4)
+    assert kernel_array(row, (4,)) is row  # already that shape: no broadcast view, no copy
     with pytest.raises(ValueError):
         kernel_array(np.ones(3), (4,))
 
