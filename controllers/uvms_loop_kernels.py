@@ -68,8 +68,8 @@ def control_batch(xs, refs, ts, dts, phi_hat, vcs, vcds, spec, outs, taus, tau_f
 
 @njit(**JIT_OPTIONS)
 def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra, sensing,
-             plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x, first_tau, first_out,
-             first_fb, first_rob, newly):  # fmt: skip
+             plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, impulse, first_x, first_tau,
+             first_out, first_fb, first_rob, newly):  # fmt: skip
     """The periods of environment ``b`` (see :func:`closed_loop`), with work arrays of its own."""
     size = xs.shape[1]
     n, lay, geom, terms, mass_b, method = plant
@@ -123,6 +123,8 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
             ea += tau[i] * tau[i]
         energy[b, 0] += ev * dt
         energy[b, 1] += ea * dt
+        for i in range(nd):
+            impulse[b, i] += tau[i] * dt
         last_tau[b, :] = tau
         plant_step_env(method, x, n, lay, geom, tau, dt, plant_vc[b, j], plant_vcd[b, j], with_current, terms,
                        mass_b, pws, work, new)  # fmt: skip
@@ -138,7 +140,7 @@ def _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
 
 @njit(**JIT_OPTIONS)
 def closed_loop(xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra, sensing,
-                plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x, first_tau,
+                plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, impulse, first_x, first_tau,
                 first_out, first_fb, first_rob, newly):  # fmt: skip
     """``substeps`` control periods of every environment of ``xs (B, S)`` (updated in place; the GIL is
     released, so disjoint slices of a batch can run on threads of their own).
@@ -148,7 +150,8 @@ def closed_loop(xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
     plus ``extra[b]``, saturated per axis at ``limit[b]``; ``sensing = (offset (B, S), has_offset,
     limit (B, 6 + n), has_limit)``: the law sees ``x + offset[b]`` (quaternion renormalised) when
     ``has_offset``, and the sum is clipped to ``[-limit[b], limit[b]]`` when ``has_limit``; the
-    energies ``energy[b] += dt [|tau_v|^2, |tau_m|^2]`` of the applied force, then one step of
+    energies ``energy[b] += dt [|tau_v|^2, |tau_m|^2]`` and the impulse ``impulse[b] += dt tau`` (N s, N m s)
+    of the applied force, then one step of
     ``plant = (n, lay, geom, terms, mass_b, method)`` (``method`` 0 RK4, 1 semi-implicit Euler) with the
     current ``plant_vc[b, j], plant_vcd[b, j] (3, 3)`` at the RK4 stage times (every input batch-first,
     so a slice ``[lo:hi]`` of each is a sub-batch). The state, the law's inputs and outputs at period 0
@@ -157,5 +160,5 @@ def closed_loop(xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_
     for b in range(xs.shape[0]):
         if not diverged[b]:
             _run_env(b, xs, steps, diverged, t_last, phi_hat, has_law, spec, refs, ctrl_vc, ctrl_vcd, extra,
-                     sensing, plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, first_x,
-                     first_tau, first_out, first_fb, first_rob, newly)  # fmt: skip
+                     sensing, plant, plant_vc, plant_vcd, with_current, dt, substeps, energy, last_tau, impulse,
+                     first_x, first_tau, first_out, first_fb, first_rob, newly)  # fmt: skip

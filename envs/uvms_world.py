@@ -121,6 +121,9 @@ class UVMSWorld:
         self.energy_vehicle = np.zeros(self.n_envs)
         self.energy_arm = np.zeros(self.n_envs)
         self.last_tau = np.zeros((self.n_envs, self.n_dof))
+        #: The applied force averaged over the periods of the last :meth:`step` ``(B, 6 + n)`` (N, N m):
+        #: its impulse over the step divided by the time stepped (0 for an environment not advanced).
+        self.mean_tau = np.zeros((self.n_envs, self.n_dof))
         #: Per-axis limits of the applied force ``(B, 6 + n)`` (N, N m; ``inf``: none), see :meth:`set_force_limits`.
         self.force_limit = np.full((self.n_envs, self.n_dof), np.inf)
         #: ``(t, state, tau, diagnostics)`` at the first control period of the last :meth:`step`.
@@ -151,6 +154,7 @@ class UVMSWorld:
         self.energy_vehicle[:] = 0.0
         self.energy_arm[:] = 0.0
         self.last_tau = np.zeros((self.n_envs, self.n_dof))
+        self.mean_tau = np.zeros((self.n_envs, self.n_dof))
         self.step_start = None
         if self.controller is not None:
             self.controller.reset((self.n_envs,), nominal=nominal)
@@ -166,6 +170,7 @@ class UVMSWorld:
         self.diverged[mask] = False
         self.energy_vehicle[mask] = 0.0
         self.energy_arm[mask] = 0.0
+        self.mean_tau[mask] = 0.0
         if self.controller is not None and hasattr(self.controller, "phi_hat"):
             saved = self.controller.get_state()
             self.controller.reset((self.n_envs,))
@@ -280,7 +285,8 @@ class UVMSWorld:
             phi, t_last, spec = self._no_phi, np.full(nb, np.nan), self._spec_for_typing
         t0 = self.t
         energy = np.stack((self.energy_vehicle, self.energy_arm), axis=-1)
-        first_x, first_tau = self.state.copy(), np.zeros((nb, nd))
+        first_x, first_tau, impulse = self.state.copy(), np.zeros((nb, nd)), np.zeros((nb, nd))
+        steps0 = self.steps.copy()
         first_fb, first_rob = np.zeros((nb, nd)), np.zeros((nb, nd))
         n = spec.n
         first_out = (np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 2)), np.zeros((nb, 4)), np.zeros((nb, n)),
@@ -292,8 +298,8 @@ class UVMSWorld:
             sensing = (offset[cut], has_offset, limit[cut], has_limit)
             closed_loop(self.state[cut], self.steps[cut], self.diverged[cut], t_last[cut], phi[cut], ctrl is not None,
                         spec, refs[cut], cvc[cut], cvcd[cut], extra[cut], sensing, self._plant_data, pvc[cut],
-                        pvcd[cut], with_current, self.dt, sub, energy[cut], self.last_tau[cut], first_x[cut],
-                        first_tau[cut], tuple(o[cut] for o in first_out), first_fb[cut], first_rob[cut],
+                        pvcd[cut], with_current, self.dt, sub, energy[cut], self.last_tau[cut], impulse[cut],
+                        first_x[cut], first_tau[cut], tuple(o[cut] for o in first_out), first_fb[cut], first_rob[cut],
                         newly[cut])  # fmt: skip
 
         bounds = np.linspace(0, nb, min(self.threads, nb) + 1).astype(int)
@@ -302,6 +308,8 @@ class UVMSWorld:
         else:
             list(_pool(self.threads).map(run, bounds[:-1], bounds[1:]))
         self.energy_vehicle, self.energy_arm = energy[:, 0].copy(), energy[:, 1].copy()
+        stepped = (self.steps - steps0) * self.dt
+        self.mean_tau = np.divide(impulse, stepped[:, None], out=np.zeros_like(impulse), where=stepped[:, None] > 0)
         diag: dict[str, Array] = {}
         if ctrl is not None:
             ctrl.phi_hat = phi
