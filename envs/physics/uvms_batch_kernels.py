@@ -45,7 +45,7 @@ def env_derivative(x, n, lay, geom, tau, vc, vcd, with_current, terms, mass_b, w
     environment, ``zeta_dot = M(q)^-1 (tau - lhs(zeta, a = 0))`` (forward dynamics); ``ws``: :func:`workspace`."""
     jac, zeta, rot, h, mass, rhs, zd = ws[0], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
     env_setup(x, n, lay, geom, False, ws)
-    env_lhs(ws, zeta, zeta, False, vc, vcd, with_current, terms, h)
+    env_lhs(ws, zeta, zeta, False, vc, vcd, with_current, terms, 0, h)
     env_mass(jac, mass_b, mass, ws[15])
     for i in range(zeta.shape[0]):
         rhs[i] = tau[i] - h[i]
@@ -157,7 +157,18 @@ def lhs_batch(xs, n, lay, geom, vs, as_, has_a, vcs, vcds, with_current, terms, 
     ws = workspace(n)
     for b in range(xs.shape[0]):
         env_setup(xs[b], n, lay, geom, False, ws)
-        env_lhs(ws, vs[b], as_[b], has_a, vcs[b], vcds[b], with_current, terms, out[b])
+        env_lhs(ws, vs[b], as_[b], has_a, vcs[b], vcds[b], with_current, terms, 0, out[b])
+
+
+@njit(**JIT_OPTIONS)
+def lhs_sets_batch(xs, n, lay, geom, vs, as_, sets, terms, out):
+    """:func:`env_lhs` without current for every row ``b``, with parameter set ``sets[b]`` of ``terms``
+    (one model per row: the per-episode nominal models of a batch in one call)."""
+    ws = workspace(n)
+    still = np.zeros(3)
+    for b in range(xs.shape[0]):
+        env_setup(xs[b], n, lay, geom, False, ws)
+        env_lhs(ws, vs[b], as_[b], True, still, still, False, terms, sets[b], out[b])
 
 
 @njit(**JIT_OPTIONS)

@@ -47,6 +47,7 @@ __all__ = [
     "coriolis_matrix",
     "forward_dynamics",
     "lhs",
+    "lhs_per_model",
     "mass_matrix",
     "regressor",
     "regressor_blockdiag",
@@ -186,6 +187,38 @@ def lhs(
     out = np.empty((xs.shape[0], nd))
     K.lhs_batch(xs, n, layout(params), geometry(params), vs, acc, a is not None, vc, vcd, has_c, terms, out)
     return out.reshape(*batch, nd)
+
+
+def lhs_per_model(models: list[UVMSParams], state: ArrayLike, v: ArrayLike, a: ArrayLike,
+                  sets: ArrayLike | None = None, terms: Terms | None = None) -> Array:  # fmt: skip
+    """:func:`lhs` without current of every row ``b`` of ``state (B, 13 + 2 n)``, ``v, a (B, 6 + n)``
+    with the model ``models[sets[b]]`` (default ``sets = arange(B)``, one model per row), in one kernel
+    call. The models differ in their parameters, not their geometry (a ``ValueError`` otherwise);
+    ``terms`` (:func:`stacked_terms` of ``models``) saves restacking them."""
+    first = models[0]
+    xs, batch = flat_states(first, state)
+    rows = np.arange(xs.shape[0]) if sets is None else np.asarray(sets)
+    if len(batch) != 1 or rows.shape != (xs.shape[0],) or rows.dtype.kind not in "iu":
+        raise ValueError(f"lhs_per_model: expected a (B, S) state and B integer model indices, got {batch}, {rows}")
+    if rows.size and (rows.min() < 0 or rows.max() >= len(models)):
+        raise ValueError(f"lhs_per_model: model indices must be in [0, {len(models)}), got {rows}")
+    nd = first.n_dof
+    vs, acc = flat_vectors(v, batch, nd, "v"), flat_vectors(a, batch, nd, "a")
+    terms = stacked_terms(models) if terms is None else terms
+    out = np.empty((xs.shape[0], nd))
+    K.lhs_sets_batch(xs, first.n_links, layout(first), geometry(first), vs, acc, kernel_array(rows, dtype=np.int64),
+                     terms, out)  # fmt: skip
+    return out
+
+
+def stacked_terms(models: list[UVMSParams]) -> Terms:
+    """The kernels' parameter arrays of several models, model ``i`` as parameter set ``i``."""
+    geom = geometry(models[0])
+    for m in models:
+        if m.n_links != models[0].n_links or not np.array_equal(geometry(m), geom):
+            raise ValueError("lhs_per_model: the models must share the arm's geometry and number of links")
+    parts = [true_terms(m) for m in models]
+    return tuple(kernel_array(np.concatenate([t[k] for t in parts], axis=1)) for k in range(5))  # type: ignore[return-value]
 
 
 def _regressor(params, state, v, a, structure, current, still, blockdiag) -> Array:

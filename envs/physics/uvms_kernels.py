@@ -214,8 +214,8 @@ def body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, joi
 
 
 @njit(**JIT_OPTIONS)
-def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
-    """``M(q) a + C(q, zeta) v + D v + g = sum_b J_b^T f_b`` ``(nd,)`` for parameter set 0 of ``terms``
+def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, p, out):
+    """``M(q) a + C(q, zeta) v + D v + g = sum_b J_b^T f_b`` ``(nd,)`` for parameter set ``p`` of ``terms``
     (kinematics in ``ws`` from :func:`env_setup`)."""
     jac, jdot, zeta, rot, kb, bw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[12]
     m_rb, m_a, d_lin, d_quad, restoring = terms
@@ -223,7 +223,7 @@ def env_lhs(ws, v, a, has_a, vc, vcd, with_current, terms, out):
     out[:] = 0.0
     for b in range(nb):
         body_inputs(jac, jdot, b, zeta, v, a, has_a, rot, vc, vcd, with_current, False, bw)
-        body_wrench_at(m_rb, m_a, d_lin, d_quad, restoring, b, 0, kb, bw)
+        body_wrench_at(m_rb, m_a, d_lin, d_quad, restoring, b, p, kb, bw)
         for c in range(chain_columns(jac, b)):
             s = 0.0
             for r in range(6):
