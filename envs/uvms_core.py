@@ -17,7 +17,7 @@ An action of the wrong shape, or with NaN or inf, raises ``ValueError``; finite 
 outside ``[-1, 1]`` are clipped and counted (``info["clipped_actions"]``).
 
 Observation (``Box(low, high, (17 + 2 n,))``, float32; 23 entries for 3 links, 3 more with
-``offset_integral_time``), each field
+``offset_integral_time``, ``6 + n`` more with ``disturbance_observer_time``), each field
 clipped to the finite bounds in brackets (``info["clipped_observations"]`` counts clipped
 entries)::
 
@@ -30,9 +30,10 @@ entries)::
     e~0                 (1)  attitude-error scalar part                                    [0, 1]
     t / duration        (1)  episode progress                                              [0, 1]
     I_o                 (3)  only with ``offset_integral_time`` T > 0: leaky integral of the     [-5 T, 5 T]
-                             measured vehicle offset (first entry), ``I <- I + env_dt (o - I / T)``
-                             after each step, 0 at a reset (m s): it lets a memoryless policy
-                             act like an integral controller against a steady current
+                             measured vehicle offset (m s), :class:`.uvms_obs_features.OffsetIntegral`
+    d^                  (6+n) only with ``disturbance_observer_time`` T > 0: the low-passed force (N, N m)
+                             that the nominal model does not explain, the current's and the model
+                             error's (:class:`.uvms_obs_features.DisturbanceObserver`)      [-10 x residual]
 
 Reward per step, the sum of ``info["reward_terms"]`` (evaluated at the end of the step)::
 
@@ -80,6 +81,7 @@ from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
 from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import UVMSScenario, episode_scenario
+from .uvms_obs_features import ObservationMemory
 from .uvms_world import UVMSWorld
 
 Array = NDArray[np.float64]
@@ -90,15 +92,14 @@ __all__ = ["REWARD_TERMS", "UVMSCore"]
 REWARD_TERMS = ("region", "inside", "margin", "effort", "attitude", "termination")
 
 
-def _obs_bounds(n: int, integral_time: float = 0.0) -> tuple[Array, Array]:
+def _obs_bounds(n: int, memory: ObservationMemory) -> tuple[Array, Array]:
     high = np.concatenate(
         ([5.0] * 3, [1.0] * 3, [5.0] * 3, [10.0] * 3, [3.0] * 2, [2 * np.pi] * n, [20.0] * n, [1.0, 1.0, 1.0])
     )
     low = -high
     low[-3:] = 0.0
-    if integral_time > 0:
-        low, high = np.concatenate((low, [-5.0 * integral_time] * 3)), np.concatenate((high, [5.0 * integral_time] * 3))
-    return low.astype(np.float32), high.astype(np.float32)
+    lo, hi = memory.bounds()
+    return np.concatenate((low, lo)).astype(np.float32), np.concatenate((high, hi)).astype(np.float32)
 
 
 class UVMSCore:
@@ -123,6 +124,7 @@ class UVMSCore:
         termination_penalty: float = 100.0,
         init_noise: float = 0.0,
         offset_integral_time: float = 0.0,
+        disturbance_observer_time: float = 0.0,
         scenario_options: dict[str, Any] | None = None,
         controller_overrides: dict[str, Any] | None = None,
     ) -> None:
@@ -164,7 +166,8 @@ class UVMSCore:
                             ("margin_weight", margin_weight),
                             ("max_vehicle_distance", max_vehicle_distance),
                             ("termination_penalty", termination_penalty), ("init_noise", init_noise),
-                            ("offset_integral_time", offset_integral_time)):  # fmt: skip
+                            ("offset_integral_time", offset_integral_time),
+                            ("disturbance_observer_time", disturbance_observer_time)):  # fmt: skip
             v = float(value)
             if not np.isfinite(v) or v < 0:
                 raise ValueError(f"UVMSSubRegionEnv.{name}: must be finite and >= 0, got {value!r}")
@@ -192,8 +195,9 @@ class UVMSCore:
         self._law_estimate = None if controller is None or d is None else d.law_estimator(env_dt, self.n_envs, n)
         self._nominals = [self.params] * self.n_envs
         self.n_dof = nd
-        self.obs_low, self.obs_high = _obs_bounds(n, self.offset_integral_time)
-        self._offset_integral = np.zeros((self.n_envs, 3))  # I_o (m s), with offset_integral_time > 0
+        self._memory = ObservationMemory(self.n_envs, n, self.scenario.env_dt, self.offset_integral_time,
+                                         self.disturbance_observer_time)  # fmt: skip
+        self.obs_low, self.obs_high = _obs_bounds(n, self._memory)
         self.obs_size = self.obs_low.size
         self.max_steps = round(self.duration / self.scenario.env_dt)
         self.env_steps = np.zeros(self.n_envs, dtype=np.int64)
@@ -235,7 +239,6 @@ class UVMSCore:
         drawn = self._draw(np.arange(self.n_envs), rngs)
         self.world.reset(self.initial_states(rngs), nominal=list(self._nominals) if drawn else None)
         self.env_steps[:] = 0
-        self._offset_integral[:] = 0.0
         if self._law_estimate is not None:
             self._law_estimate.restart()
         self.done[:] = False
@@ -254,7 +257,6 @@ class UVMSCore:
         if drawn and self.world.controller is not None:
             self._restart_estimates(mask)
         self.env_steps[mask] = 0
-        self._offset_integral[mask] = 0.0
         if self._law_estimate is not None:
             self._law_estimate.restart(mask)
         self.done[mask] = False
@@ -373,7 +375,8 @@ class UVMSCore:
     def observe(self, envs: Array | None = None, integrate: bool = False) -> tuple[np.ndarray, Array]:
         """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment;
         measurement noise (if any) is drawn for the environments of the mask ``envs`` only (default all);
-        ``integrate`` advances ``I_o`` by one step (what :meth:`step` does)."""
+        ``integrate`` advances the features with memory by one step (what :meth:`step` does), else
+        they restart for ``envs`` (a reset)."""
         state = self.measured_state(envs)
         s, ref = self._errors(state)
         view = UVMSState.of(self.params, state)
@@ -386,11 +389,8 @@ class UVMSCore:
              s["manipulability"][:, None], s["e0"][:, None], progress[:, None]),
             axis=-1,
         )  # fmt: skip
-        if self.offset_integral_time > 0:
-            if integrate:  # once per step, after it
-                leak = self._offset_integral / self.offset_integral_time
-                self._offset_integral += self.scenario.env_dt * (offset - leak)
-            obs = np.concatenate((obs, self._offset_integral), axis=-1)
+        memory = self._memory.entries(state, offset, self.world.mean_tau, self._nominals, envs, integrate)
+        obs = np.concatenate((obs, *memory), axis=-1)
         with np.errstate(over="ignore"):
             obs32 = obs.astype(np.float32)
         outside = (obs32 < self.obs_low) | (obs32 > self.obs_high) | ~np.isfinite(obs32)

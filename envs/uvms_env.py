@@ -33,7 +33,8 @@ class UVMSSubRegionEnv(gym.Env):
     ``action_mode``, ``duration``, ``residual_scale``, ``force_scale``, ``reward_scale``,
     ``action_cost``, ``attitude_weight``, ``outside_weight``, ``inside_bonus``, ``vehicle_margin``,
     ``margin_weight``, ``max_vehicle_distance``,
-    ``termination_penalty``, ``init_noise``, ``offset_integral_time``, ``scenario_options``,
+    ``termination_penalty``, ``init_noise``, ``offset_integral_time``, ``disturbance_observer_time``,
+    ``scenario_options``,
     ``controller_overrides``) plus
     ``render_mode`` (``None`` or ``"rgb_array"``).
     """

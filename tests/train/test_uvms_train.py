@@ -44,7 +44,7 @@ def run(tmp_path_factory):
 
 def test_shipped_configs_validate_and_build_the_uvms_vec_env():
     shipped = ("ppo_uvms-residual", "ppo_uvms", "ppo_uvms-residual-margin", "ppo_uvms-residual-fast",
-               "td3_uvms-residual", "sac_uvms-residual")  # fmt: skip
+               "td3_uvms-residual", "sac_uvms-residual", "ppo_uvms-residual-dob")  # fmt: skip
     for name in shipped:
         cfg = load_config(name)
         assert cfg["env"] == "uvms" and cfg["scenario"] == "uvms-robust-disturbed"
@@ -52,7 +52,8 @@ def test_shipped_configs_validate_and_build_the_uvms_vec_env():
         assert isinstance(venv.unwrapped, UVMSVecEnv)
         core = venv.unwrapped.core
         assert core.action_mode == ("residual" if cfg["residual"] else "force")
-        for key in ("vehicle_margin", "margin_weight", "inside_bonus"):  # the reward keys reach the core
+        for key in ("vehicle_margin", "margin_weight", "inside_bonus",  # the reward and feature keys reach the core
+                    "offset_integral_time", "disturbance_observer_time"):  # fmt: skip
             assert getattr(core, key) == cfg["env_kwargs"].get(key, 0.0), (name, key)
         venv.close()
 

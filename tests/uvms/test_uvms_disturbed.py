@@ -197,7 +197,7 @@ def test_the_law_acts_on_the_measured_state():
 def test_vec_env_matches_single_envs_bit_for_bit_through_auto_resets(law_options):
     # strong residuals and a tight distance limit end the two environments' episodes at different steps
     kw = {"duration": 0.25, "residual_scale": [400.0] * 3 + [5.0] * 3 + [2.0] * 3, "max_vehicle_distance": 0.004,
-          "offset_integral_time": 5.0}  # the integral restarts with each auto-reset too
+          "offset_integral_time": 5.0, "disturbance_observer_time": 1.0}  # both restart with each auto-reset too
     if law_options:  # the law's estimate restarts with each auto-reset as well
         kw["scenario_options"] = law_options
     venv = UVMSVecEnv(n_envs=2, scenario="uvms-robust-disturbed", **kw)
