@@ -229,6 +229,9 @@ def test_gymnasium_checker_on_the_disturbed_env():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(UVMSSubRegionEnv(scenario="uvms-robust-disturbed", duration=0.15), skip_render_check=True)
+        # with both features with memory in the observation (they restart at every reset)
+        check_env(UVMSSubRegionEnv(scenario="uvms-robust-disturbed", duration=0.15, offset_integral_time=5.0,
+                                   disturbance_observer_time=1.0), skip_render_check=True)  # fmt: skip
 
 
 @pytest.mark.parametrize(
