@@ -132,16 +132,16 @@ class ObservationMemory:
     def __init__(self, n_envs: int, n_links: int, env_dt: float, offset_integral_time: float = 0.0,
                  disturbance_observer_time: float = 0.0) -> None:  # fmt: skip
         self.integral = OffsetIntegral(n_envs, offset_integral_time, env_dt) if offset_integral_time > 0 else None
-        self.observer = (
-            DisturbanceObserver(n_envs, n_links, disturbance_observer_time, env_dt) if disturbance_observer_time > 0
-            else None
-        )  # fmt: skip
+        self.observer: DisturbanceObserver | None = None
+        if disturbance_observer_time > 0:
+            self.observer = DisturbanceObserver(n_envs, n_links, disturbance_observer_time, env_dt)
 
     def bounds(self) -> tuple[Array, Array]:
         """Observation bounds ``(low, high)`` of the entries (empty without a feature)."""
         parts = [f.bounds() for f in (self.integral, self.observer) if f is not None]
-        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])) if parts else (
-            np.zeros(0), np.zeros(0))  # fmt: skip
+        if not parts:
+            return np.zeros(0), np.zeros(0)
+        return np.concatenate([low for low, _ in parts]), np.concatenate([high for _, high in parts])
 
     def entries(self, state: Array, offset: Array, mean_tau: Array, nominals: list[Any], envs: Array | None,
                 advance: bool) -> list[Array]:  # fmt: skip
