@@ -51,6 +51,7 @@ __all__ = [
     "mass_matrix",
     "regressor",
     "regressor_blockdiag",
+    "stacked_terms",
 ]
 
 #: Per-body parameter arrays for the kernels: ``(m_rb, m_a (nb, P, 6, 6), d_lin, d_quad (nb, P, 6),
@@ -195,6 +196,8 @@ def lhs_per_model(models: list[UVMSParams], state: ArrayLike, v: ArrayLike, a: A
     with the model ``models[sets[b]]`` (default ``sets = arange(B)``, one model per row), in one kernel
     call. The models differ in their parameters, not their geometry (a ``ValueError`` otherwise);
     ``terms`` (:func:`stacked_terms` of ``models``) saves restacking them."""
+    if not models:
+        raise ValueError("lhs_per_model: expected at least one model")
     first = models[0]
     xs, batch = flat_states(first, state)
     rows = np.arange(xs.shape[0]) if sets is None else np.asarray(sets)

@@ -117,5 +117,7 @@ def test_lhs_per_model_is_lhs_with_each_rows_model():
         ud.lhs_per_model(models, x, v, a, np.array([0, 1, 2, 3]))
     with pytest.raises(ValueError, match="integer model indices"):
         ud.lhs_per_model(models, x, v, a, np.zeros(4))
+    with pytest.raises(ValueError, match="at least one model"):
+        ud.lhs_per_model([], x, v, a)
     with pytest.raises(ValueError, match="geometry"):
         ud.lhs_per_model([params, replace(params, link_length=params.link_length * 1.1)], x[:2], v[:2], a[:2])
