@@ -92,9 +92,10 @@ class DisturbanceObserver:
         high = np.array([200.0] * 3 + [50.0] * 3 + [20.0] * self.n_links)
         return -high, high
 
-    def _model_terms(self, nominals: list[Any], states: Array, zeta_rate: Array) -> tuple[Array, Array]:
-        """``(n^(x), M^(q) zeta_rate)`` of every environment ``(B, 6 + n)`` each, its own nominal model,
-        from one call of the model (three rows per environment)."""
+    def _model_terms(self, nominals: list[Any], envs: Array, states: Array, zeta_rate: Array) -> tuple[Array, Array]:
+        """``(n^(x), M^(q) zeta_rate)`` ``(len(envs), 6 + n)`` each of the environments ``envs`` (indices; rows
+        of ``states`` and ``zeta_rate``), each with its own nominal model, from one call of the model (three
+        rows per environment)."""
         same = len(nominals) == len(self._models) and all(m is k for m, k in zip(nominals, self._models, strict=True))
         if not same:  # restack only when a reset drew new nominal models (held here, so compared by identity)
             self._terms, self._models = stacked_terms(nominals), tuple(nominals)
@@ -102,23 +103,25 @@ class DisturbanceObserver:
         zeta, zero = UVMSState(states, self.n_links).zeta, np.zeros((b, nd))
         v = np.stack((zeta, zero, zero), axis=1).reshape(-1, nd)
         a = np.stack((zero, zeta_rate, zero), axis=1).reshape(-1, nd)
-        rows = np.repeat(np.arange(b), 3)
+        rows = np.repeat(envs, 3)
         out = lhs_per_model(nominals, np.repeat(states, 3, axis=0), v, a, rows, self._terms).reshape(b, 3, nd)
         return out[:, 0], out[:, 1] - out[:, 2]
 
     def restart(self, states: Array, nominals: list[Any], mask: Array | None = None) -> None:
         """Start the environments of ``mask`` (default all) at the measured ``states (B, 13 + 2 n)``."""
-        rows = _rows(mask, self.value.shape[0])
-        n_now, _ = self._model_terms(nominals, states, np.zeros_like(self._zeta))
-        self._zeta[rows] = UVMSState(states, self.n_links).zeta[rows]
-        self._n[rows] = n_now[rows]
-        self.value[rows] = 0.0
+        envs = np.flatnonzero(_rows(mask, self.value.shape[0]))
+        if envs.size == 0:
+            return
+        self._n[envs], _ = self._model_terms(nominals, envs, states[envs], np.zeros((envs.size, self._zeta.shape[1])))
+        self._zeta[envs] = UVMSState(states[envs], self.n_links).zeta
+        self.value[envs] = 0.0
 
     def update(self, states: Array, mean_tau: Array, nominals: list[Any]) -> Array:
         """One step: ``states (B, 13 + 2 n)`` measured after it, ``mean_tau (B, 6 + n)`` applied over
         it, one nominal model per environment; returns ``d^``."""
         zeta = UVMSState(states, self.n_links).zeta
-        n_new, m_rate = self._model_terms(nominals, states, (zeta - self._zeta) / self.env_dt)
+        envs = np.arange(self.value.shape[0])
+        n_new, m_rate = self._model_terms(nominals, envs, states, (zeta - self._zeta) / self.env_dt)
         raw = m_rate + 0.5 * (self._n + n_new) - mean_tau
         self.value = self.keep * self.value + (1.0 - self.keep) * raw
         self._zeta, self._n = zeta.copy(), n_new
