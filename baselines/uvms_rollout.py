@@ -18,6 +18,9 @@ the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means 
 * ``uvms-robust-current-ff``: a documented variant, not the paper's robust simulation: the
   controller measures the current and puts it in the regressor (the dynamic compensation of
   [B 96]), the exact coupled regressor, and ``Phi_lower`` = the nominal vehicle parameters;
+* ``uvms-robust-pd`` (:data:`~.uvms_feedback.UVMS_FEEDBACK`): the printed robust law plus a hand-set
+  body-frame PD residual on the measured vehicle offset (:class:`~.uvms_feedback.UVMSOffsetFeedback`,
+  not from the papers: what a linear correction does);
 * ``sb3:RUN_DIR`` (a ``shoal-train --env uvms --residual`` run folder) and the shipped trained
   policies of :data:`~.uvms_policy.UVMS_SHIPPED`: the scenario's law plus the trained residual
   (:class:`~.uvms_policy.UVMSTrainedPolicy`).
@@ -44,8 +47,10 @@ from shoal.envs.tasks.uvms_registry import UVMS_OVERRIDES, UVMS_SCENARIO_TABLE
 from shoal.envs.tasks.uvms_scenarios import UVMSScenario, episode_scenario
 from shoal.envs.uvms_sim import simulate_uvms_batch
 
+from .uvms_agent import DivergedInBatch, UVMSResidualAgent
 from .uvms_eval import plot_uvms_episode, uvms_episode_metrics
-from .uvms_policy import DivergedInBatch, UVMSTrainedPolicy, is_trained_policy, resolve_trained_policy, shipped_uvms
+from .uvms_feedback import UVMS_FEEDBACK, UVMSOffsetFeedback
+from .uvms_policy import UVMSTrainedPolicy, is_trained_policy, resolve_trained_policy, shipped_uvms
 
 __all__ = ["UVMS_POLICIES", "evaluate_episode", "evaluate_episodes", "format_episode", "listing", "plot_files",
            "resolve", "resolve_policy"]  # fmt: skip
@@ -76,9 +81,9 @@ def resolve_policy(name: Any) -> str:
         return name
     if not isinstance(name, str):
         raise ValueError(f"UVMS scenarios take a policy name out of {list(UVMS_POLICIES)}, got {name!r}")
-    full = name if name in UVMS_POLICIES else f"uvms-{name}"
-    if full not in UVMS_POLICIES:
-        known = [*UVMS_POLICIES, *shipped_uvms(), "sb3:RUN_DIR"]
+    full = name if name in UVMS_POLICIES or name in UVMS_FEEDBACK else f"uvms-{name}"
+    if full not in UVMS_POLICIES and full not in UVMS_FEEDBACK:
+        known = [*UVMS_POLICIES, *UVMS_FEEDBACK, *shipped_uvms(), "sb3:RUN_DIR"]
         raise ValueError(f"unknown UVMS policy {name!r}; known UVMS policies: {known}")
     return full
 
@@ -160,11 +165,12 @@ def _simulate(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str,
     ``model_mismatch == 0``)."""
     n = len(seeds)
     mismatch = sc.model_mismatch
-    if is_trained_policy(policy):  # its env core draws the episodes (the same draws) and is the world recorded
+    # a residual policy's env core draws the episodes (the same draws) and is the world recorded
+    if is_trained_policy(policy) or policy in UVMS_FEEDBACK:
         if mismatch:
-            raise ValueError(f"policy {policy!r}: a trained policy's env core simulates the nominal plant; "
+            raise ValueError(f"policy {policy!r}: a residual policy's env core simulates the nominal plant; "
                              f"model_mismatch={mismatch} (a perturbed plant) is not supported for it")
-        agent = _trained(policy)
+        agent = _agent(policy)
         agent.start(sc, seeds)
         world = agent.core.world
         return simulate_uvms_batch(world.scenario, n, world=world, advance=agent.advance)
@@ -191,8 +197,12 @@ def _simulate(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str,
 
 
 @functools.lru_cache(maxsize=4)
-def _trained(name: str) -> UVMSTrainedPolicy:
-    """The loaded trained policy of ``name`` (once per process)."""
+def _agent(name: str) -> UVMSResidualAgent:
+    """The residual policy of ``name``: a feedback baseline of :data:`~.uvms_feedback.UVMS_FEEDBACK`, or a
+    trained policy loaded once per process."""
+    if name in UVMS_FEEDBACK:
+        kp, kd, _ = UVMS_FEEDBACK[name]
+        return UVMSOffsetFeedback(kp, kd, name=name)
     return UVMSTrainedPolicy(resolve_trained_policy(name), name=name)
 
 
@@ -219,6 +229,7 @@ def listing() -> list[str]:
         lines.append("    randomises: " + ("; ".join(drawn.describe()) if drawn else "nothing (deterministic)"))
     lines.append("uvms policies (for uvms-* scenarios; the uvms- prefix is optional):")
     lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_POLICIES.items()]
+    lines += [f"  {name}: {desc}" for name, (_, _, desc) in UVMS_FEEDBACK.items()]
     lines += [f"  {name}: shipped residual PPO on the adaptive-robust law" for name in shipped_uvms()]
     lines.append("  sb3:RUN_DIR: a shoal-train --env uvms --residual run folder (train extra)")
     return lines

@@ -90,7 +90,7 @@ def test_resume_continues_and_refuses_changes(run, tmp_path):
 def test_zero_residual_policy_is_the_printed_law_and_a_trained_one_stays_in_step(run, monkeypatch):
     cases, policies = UR.resolve("uvms-robust-disturbed", ["uvms-robust", f"sb3:{run}"], {"duration": "0.3"})
     base, _ = UR.evaluate_episode(cases[0], "uvms-robust", 0, 2_000_000)
-    agent = UR._trained(policies[1])
+    agent = UR._agent(policies[1])
     monkeypatch.setattr(agent.model, "predict", lambda obs, deterministic=True: (np.zeros((1, 9)), None))
     zero, _ = UR.evaluate_episode(cases[0], policies[1], 0, 2_000_000)
     skip = ("policy", "wall_s")
@@ -137,7 +137,7 @@ def test_trained_policy_errors(run, tmp_path):
         UR.resolve_policy(f"sb3:{forced}")
     with pytest.raises(ValueError, match="unknown UVMS policy"):
         UR.resolve_policy("uvms-nonsense")
-    assert isinstance(UR._trained(f"sb3:{run}"), UVMSTrainedPolicy)
+    assert isinstance(UR._agent(f"sb3:{run}"), UVMSTrainedPolicy)
     from shoal.baselines.evaluate import run as evaluate
 
     with pytest.raises(ValueError, match="trained on env 'uvms'"):  # a UVMS policy on a multi-AUV scenario
