@@ -18,9 +18,9 @@ the prefix ``uvms-`` may be left out, and the default policy ``adaptive`` means 
 * ``uvms-robust-current-ff``: a documented variant, not the paper's robust simulation: the
   controller measures the current and puts it in the regressor (the dynamic compensation of
   [B 96]), the exact coupled regressor, and ``Phi_lower`` = the nominal vehicle parameters;
-* ``uvms-robust-pd`` (:data:`~.uvms_feedback.UVMS_FEEDBACK`): the printed robust law plus a hand-set
-  body-frame PD residual on the measured vehicle offset (:class:`~.uvms_feedback.UVMSOffsetFeedback`,
-  not from the papers: what a linear correction does);
+* ``uvms-robust-pd``, ``uvms-robust-pid`` (:data:`~.uvms_feedback.UVMS_FEEDBACK`): the printed robust law
+  plus a hand-set body-frame PD (PID) residual on the measured vehicle offset
+  (:class:`~.uvms_feedback.UVMSOffsetFeedback`, not from the papers: what a linear correction does);
 * ``sb3:RUN_DIR`` (a ``shoal-train --env uvms --residual`` run folder) and the shipped trained
   policies of :data:`~.uvms_policy.UVMS_SHIPPED`: the scenario's law plus the trained residual
   (:class:`~.uvms_policy.UVMSTrainedPolicy`).
@@ -201,8 +201,7 @@ def _agent(name: str) -> UVMSResidualAgent:
     """The residual policy of ``name``: a feedback baseline of :data:`~.uvms_feedback.UVMS_FEEDBACK`, or a
     trained policy loaded once per process."""
     if name in UVMS_FEEDBACK:
-        kp, kd, _ = UVMS_FEEDBACK[name]
-        return UVMSOffsetFeedback(kp, kd, name=name)
+        return UVMSOffsetFeedback(**UVMS_FEEDBACK[name][0], name=name)
     return UVMSTrainedPolicy(resolve_trained_policy(name), name=name)
 
 
@@ -229,7 +228,7 @@ def listing() -> list[str]:
         lines.append("    randomises: " + ("; ".join(drawn.describe()) if drawn else "nothing (deterministic)"))
     lines.append("uvms policies (for uvms-* scenarios; the uvms- prefix is optional):")
     lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_POLICIES.items()]
-    lines += [f"  {name}: {desc}" for name, (_, _, desc) in UVMS_FEEDBACK.items()]
+    lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_FEEDBACK.items()]
     lines += [f"  {name}: shipped residual PPO on the adaptive-robust law" for name in shipped_uvms()]
     lines.append("  sb3:RUN_DIR: a shoal-train --env uvms --residual run folder (train extra)")
     return lines

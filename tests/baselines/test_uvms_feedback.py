@@ -25,6 +25,21 @@ def test_the_residual_is_body_frame_pd_on_the_measured_offset() -> None:
     assert np.all(agent.core.residual_scale[3:] == 0.0) and np.all(agent.core.residual_scale[:3] == 40.0)
 
 
+def test_the_integral_term_acts_on_the_observed_offset_integral() -> None:
+    agent = UVMSOffsetFeedback(kp=200.0, kd=100.0, ki=50.0, integral_time=10.0, force_limit=40.0)
+    agent.start(uvms_scenario("uvms-robust-disturbed", duration=1.0), [11])
+    assert agent.core.obs_size == 23 + 3 and agent.core.offset_integral_time == 10.0
+    obs = np.zeros((1, agent.core.obs_size), dtype=np.float32)
+    obs[0, 23:26] = [0.1, 0.0, -0.2]  # I_o (m s) follows the 23 entries of 3 links
+    np.testing.assert_allclose(agent.act(obs)[0, :3] * 40.0, [-5.0, 0.0, 10.0], rtol=1e-6)
+    for _ in range(3):  # the core integrates the offset: the integral entries move with the episode
+        agent.advance(agent.core.world)
+    assert np.any(agent._obs[0, 23:26] != 0.0)
+    pd = UVMSOffsetFeedback(kp=200.0, kd=100.0)
+    pd.start(uvms_scenario("uvms-robust-disturbed", duration=1.0), [11])
+    assert pd.core.obs_size == 23  # no integral asked for: none observed
+
+
 def test_pd_holds_the_vehicle_where_the_printed_law_leaves() -> None:
     sc = uvms_scenario("uvms-robust", duration=15.0)  # the paper's 0.3 m/s current
     printed, _ = UR.evaluate_episode(sc, "uvms-robust", 0, 0)
@@ -51,6 +66,8 @@ def test_batched_pd_episodes_equal_single_ones() -> None:
     ({"kp": float("nan"), "kd": 1.0}, "kp: must be finite"),
     ({"kp": 1.0, "kd": -1.0}, "kd: must be finite and >= 0"),
     ({"kp": 1.0, "kd": 1.0, "force_limit": float("inf")}, "force_limit: must be finite"),
+    ({"kp": 1.0, "kd": 1.0, "ki": -2.0}, "ki: must be finite and >= 0"),
+    ({"kp": 1.0, "kd": 1.0, "ki": 1.0, "integral_time": 0.0}, "integral_time: must be finite and > 0"),
 ])  # fmt: skip
 def test_bad_gains_are_refused(kwargs, match) -> None:
     with pytest.raises(ValueError, match=match):
@@ -58,7 +75,8 @@ def test_bad_gains_are_refused(kwargs, match) -> None:
 
 
 def test_the_baseline_is_a_listed_policy_and_refuses_a_perturbed_plant() -> None:
-    assert "uvms-robust-pd" in UVMS_FEEDBACK and UR.resolve_policy("robust-pd") == "uvms-robust-pd"
+    assert {"uvms-robust-pd", "uvms-robust-pid"} <= set(UVMS_FEEDBACK)
+    assert UR.resolve_policy("robust-pd") == "uvms-robust-pd"
     assert any("uvms-robust-pd" in line for line in UR.listing())
     with pytest.raises(ValueError, match="model_mismatch"):
         UR.evaluate_episode(uvms_scenario("uvms-robust", duration=0.1, model_mismatch=0.1), "uvms-robust-pd", 0, 5)
