@@ -44,7 +44,8 @@ def run(tmp_path_factory):
 
 def test_shipped_configs_validate_and_build_the_uvms_vec_env():
     shipped = ("ppo_uvms-residual", "ppo_uvms", "ppo_uvms-residual-margin", "ppo_uvms-residual-fast",
-               "td3_uvms-residual", "sac_uvms-residual", "ppo_uvms-residual-dob")  # fmt: skip
+               "td3_uvms-residual", "sac_uvms-residual", "ppo_uvms-residual-dob",
+               "ppo_uvms-residual-linear")  # fmt: skip
     for name in shipped:
         cfg = load_config(name)
         assert cfg["env"] == "uvms" and cfg["scenario"] == "uvms-robust-disturbed"
@@ -56,6 +57,22 @@ def test_shipped_configs_validate_and_build_the_uvms_vec_env():
                     "offset_integral_time", "disturbance_observer_time"):  # fmt: skip
             assert getattr(core, key) == cfg["env_kwargs"].get(key, 0.0), (name, key)
         venv.close()
+
+
+def test_the_linear_config_builds_an_affine_policy_that_starts_at_the_printed_law():
+    from stable_baselines3 import PPO
+
+    from shoal.train.residual import zero_init_policy_output
+
+    cfg = load_config("ppo_uvms-residual-linear")
+    venv = make_vec_env(cfg, 2, seed=0, training=False)
+    model = PPO(cfg["policy"], venv, policy_kwargs=cfg["hyperparams"]["policy_kwargs"], seed=0)
+    assert len(model.policy.mlp_extractor.policy_net) == 0 and len(model.policy.mlp_extractor.value_net) == 4
+    assert model.policy.action_net.in_features == venv.observation_space.shape[0]  # the observation itself
+    zero_init_policy_output(model)
+    action, _ = model.predict(venv.reset(), deterministic=True)
+    assert np.all(action == 0.0)
+    venv.close()
 
 
 def test_tiny_run_writes_the_run_folder(run):
