@@ -170,8 +170,8 @@ def _simulate(sc: UVMSScenario, policy: str, seeds: list[int]) -> list[dict[str,
         if mismatch:
             raise ValueError(f"policy {policy!r}: a residual policy's env core simulates the nominal plant; "
                              f"model_mismatch={mismatch} (a perturbed plant) is not supported for it")
-        agent = _agent(policy)
-        agent.start(sc, seeds)
+        agent = _agent(policy)  # a feedback baseline corrects the printed robust law, whatever the scenario's
+        agent.start(sc, seeds, UVMS_POLICIES["uvms-robust"][0] if policy in UVMS_FEEDBACK else None)
         world = agent.core.world
         return simulate_uvms_batch(world.scenario, n, world=world, advance=agent.advance)
     over = dict(UVMS_POLICIES[policy][0])

@@ -49,6 +49,12 @@ def test_pd_holds_the_vehicle_where_the_printed_law_leaves() -> None:
     assert pd["ee_fraction_inside"] >= 0.99 and pd["energy_vehicle"] < 1.1 * printed["energy_vehicle"]
 
 
+def test_the_baseline_corrects_the_printed_robust_law_on_any_scenario() -> None:
+    UR.evaluate_episode(uvms_scenario("uvms-sim1", duration=0.1), "uvms-robust-pd", 0, 0)  # an adaptive-law scenario
+    ctrl = UR._agent("uvms-robust-pd").core.world.controller
+    assert (ctrl.law, ctrl.regressor) == ("robust", "blockdiag")
+
+
 def test_batched_pd_episodes_equal_single_ones() -> None:
     sc = uvms_scenario("uvms-robust-disturbed", duration=0.5)
     batch = UR.evaluate_episodes(sc, "uvms-robust-pd", [0, 1], [31, 32])
