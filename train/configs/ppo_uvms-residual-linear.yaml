@@ -5,7 +5,7 @@
 # body-frame PD term on the vehicle offset holds every episode, and that is an affine map of the
 # observation, so the policy class is cut to what the correction needs (216 weights instead of 6,500),
 # and the exploration noise is wider (log_std_init -1.0: 0.37, 15 N in surge, instead of -1.5).
-# Session 16, seed 0: 499,904 steps in 30 min, 13 of 20 held-out episodes (README, "A linear residual").
+# Session 16: 499,904 steps in 30 min, 13 (seed 0) and 19 (seed 1) of 20 held-out episodes (README, "A linear residual").
 #   shoal-train --config ppo_uvms-residual-linear --max-minutes 30 --out runs/uvms-linear
 # Only what differs from the base config is written here (mappings merge, other values replace).
 base: ppo_uvms-residual-fast
