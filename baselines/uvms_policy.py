@@ -27,8 +27,14 @@ from .uvms_agent import DivergedInBatch, UVMSResidualAgent
 __all__ = ["UVMS_SHIPPED", "DivergedInBatch", "UVMSTrainedPolicy", "is_trained_policy", "resolve_trained_policy"]
 
 #: Trained UVMS policies shipped with the package: name -> folder under ``shoal/baselines/models``
-#: (listed and accepted once the folder holds a model).
-UVMS_SHIPPED = {"uvms-residual-ppo": "uvms_residual_ppo", "uvms-residual-margin-ppo": "uvms_residual_margin_ppo"}
+#: (listed and accepted once the folder holds a model). ``uvms-residual-ppo`` is the affine policy of
+#: ``ppo_uvms-residual-linear-euler`` (30 minutes); the two others are earlier MLP recipes (60 and 72
+#: minutes), kept so that the README's earlier rows stay reproducible; each folder's RESULTS.md says more.
+UVMS_SHIPPED = {
+    "uvms-residual-ppo": "uvms_residual_ppo",
+    "uvms-residual-mlp-ppo": "uvms_residual_mlp_ppo",
+    "uvms-residual-margin-ppo": "uvms_residual_margin_ppo",
+}
 
 
 def shipped_uvms() -> list[str]:

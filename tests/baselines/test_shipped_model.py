@@ -48,14 +48,15 @@ def _number(folder, pattern: str) -> int:
 
 def test_model_is_the_best_evaluation_or_the_stated_snapshot(folder):
     """``best_model.zip``: the best evaluation of the log; ``model.zip``: a kept snapshot
-    (``keep_checkpoints``) that RESULTS.md names, selected after the run, within the logged run."""
+    (``keep_checkpoints``) that RESULTS.md names, selected after the run, within the run's stated steps."""
     steps, results = _log(folder)
     assert steps.ndim == 1 and results.shape[0] == len(steps) and np.all(np.diff(steps) > 0)
     best = int(np.argmax(results.mean(axis=1)))  # EvalCallback keeps the first strict maximum
     if model_file(folder).name == "best_model.zip":
         assert steps[best] == _model_steps(folder)
     else:
-        assert _number(folder, r"selected snapshot: ([\d,]+) agent-steps") == _model_steps(folder) <= steps[-1]
+        trained = _number(folder, r"trained: ([\d,]+) agent-steps")  # the final snapshot may follow the last evaluation
+        assert _number(folder, r"selected snapshot: ([\d,]+) agent-steps") == _model_steps(folder) <= trained
         assert yaml.safe_load((folder / "config.yaml").read_text())["keep_checkpoints"] is True
 
 

@@ -45,7 +45,7 @@ def run(tmp_path_factory):
 def test_shipped_configs_validate_and_build_the_uvms_vec_env():
     shipped = ("ppo_uvms-residual", "ppo_uvms", "ppo_uvms-residual-margin", "ppo_uvms-residual-fast",
                "td3_uvms-residual", "sac_uvms-residual", "ppo_uvms-residual-dob",
-               "ppo_uvms-residual-linear")  # fmt: skip
+               "ppo_uvms-residual-linear", "ppo_uvms-residual-linear-euler")  # fmt: skip
     for name in shipped:
         cfg = load_config(name)
         assert cfg["env"] == "uvms" and cfg["scenario"] == "uvms-robust-disturbed"
@@ -73,6 +73,21 @@ def test_the_linear_config_builds_an_affine_policy_that_starts_at_the_printed_la
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert np.all(action == 0.0)
     venv.close()
+
+
+def test_the_shipped_uvms_policy_is_its_config_s_run_and_is_evaluated_on_rk4():
+    """``uvms-residual-ppo`` was trained on the semi-implicit Euler plant by the config its RESULTS.md names;
+    ``shoal-eval`` steps it on the evaluated scenario's plant (RK4 by default), not on its training plant."""
+    folder = resolve_trained_policy("uvms-residual-ppo")
+    shipped = yaml.safe_load((folder / "config.yaml").read_text())
+    assert shipped == load_config("ppo_uvms-residual-linear-euler")  # the RESULTS.md command reproduces it
+    assert shipped["env_kwargs"]["scenario_options"]["integrator"] == "semi-implicit-euler"
+    assert shipped["hyperparams"]["policy_kwargs"]["net_arch"]["pi"] == []  # affine
+    sc = UR.resolve("uvms-robust-disturbed", "uvms-residual-ppo", {"duration": "0.1"})[0][0]
+    assert sc.integrator == "rk4"
+    UR.evaluate_episode(sc, "uvms-residual-ppo", 0, 2_000_000)
+    agent = UR._agent("uvms-residual-ppo")
+    assert agent.core.world.scenario.integrator == "rk4"
 
 
 def test_tiny_run_writes_the_run_folder(run):
@@ -131,7 +146,7 @@ def test_other_seeds_are_other_episodes():
 def test_shipped_policies_run_and_a_missing_one_is_named(monkeypatch):
     sc = UR.resolve("uvms-robust-disturbed", "uvms-robust", {"duration": "0.5"})[0][0]
     base, _ = UR.evaluate_episode(sc, "uvms-robust", 0, 2_000_000)
-    assert set(UVMS_SHIPPED) == {"uvms-residual-ppo", "uvms-residual-margin-ppo"}
+    assert set(UVMS_SHIPPED) == {"uvms-residual-ppo", "uvms-residual-mlp-ppo", "uvms-residual-margin-ppo"}
     for name in UVMS_SHIPPED:
         ours, _ = UR.evaluate_episode(sc, name, 0, 2_000_000)  # raises if the worlds drift apart
         assert ours["energy_vehicle"] != base["energy_vehicle"] and np.isfinite(ours["vehicle_final_distance"])
