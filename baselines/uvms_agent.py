@@ -70,9 +70,10 @@ class UVMSResidualAgent:
 
     def advance(self, world: Any) -> np.ndarray:
         """One step of the episode: the agent acts on its core's observation and the core steps its world
-        (the law plus the residual, the measurement noise of the env); returns the newly diverged mask
-        ``(B,)``. ``world`` must be the core's own (:func:`~shoal.envs.uvms_sim.simulate_uvms_batch` records
-        it with ``world=agent.core.world, advance=agent.advance``)."""
+        (the law plus the residual, 0 before the scenario's ``residual_start``; the measurement noise of the
+        env); returns the newly diverged mask ``(B,)``. ``world`` must be the core's own
+        (:func:`~shoal.envs.uvms_sim.simulate_uvms_batch` records it with ``world=agent.core.world,
+        advance=agent.advance``)."""
         core = self.core
         if core is None or self._obs is None:
             raise RuntimeError(f"{self.name}: call start(scenario, seed) first")
@@ -80,7 +81,9 @@ class UVMSResidualAgent:
             raise RuntimeError(f"{self.name}: advance() steps the world of its own core, not another")
         if np.any(core.done):  # only a diverged environment ends before the rollout does (EVAL_FIXED)
             raise DivergedInBatch(f"{self.name}: environment(s) {np.flatnonzero(core.done).tolist()} diverged")
-        action = np.asarray(self.act(self._obs), dtype=float).reshape(core.n_envs, -1)
+        action = np.array(self.act(self._obs), dtype=float).reshape(core.n_envs, -1)
+        waiting = core.env_steps * core.scenario.env_dt < core.scenario.residual_start - 1e-9
+        action[waiting] = 0.0  # the law alone until the scenario's residual_start (s)
         res = core.step(np.clip(action, -1.0, 1.0))
         self._obs = res["obs"]
         return res["diverged"]

@@ -16,7 +16,9 @@ Overrides (keywords of ``get_scenario``, or ``--set KEY=VALUE``; :data:`UVMS_OVE
 before anything runs): ``duration``, ``control_dt``, ``env_dt`` (s), ``integrator`` (``"rk4"`` or
 ``"semi-implicit-euler"``, :data:`~.uvms_scenarios.PLANT_INTEGRATORS`), ``k_sub``, ``manipulability`` (sim
 scenarios), ``divide_by_gain`` (robust scenarios) and ``p0`` (the vehicle's start position, NED m, a
-JSON list of three: ``p0=[2.7,0,-1.6]`` starts it 0.5 m north of the printed start) shape the scenario;
+JSON list of three: ``p0=[2.7,0,-1.6]`` starts it 0.5 m north of the printed start) shape the scenario,
+as does ``residual_start`` (s, >= 0: when a residual policy of ``shoal-eval`` starts to act,
+:class:`~.uvms_scenarios.UVMSScenario`);
 ``robust_sign``, ``sigma_r``, ``rho``,
 ``robust_delta``, ``phi0_scale`` (robust scenarios) go to the scenario's ``controller_overrides`` (they
 win over a policy's choices); ``model_mismatch`` (the relative spread of a plant drawn by
@@ -56,9 +58,9 @@ UVMS_SCENARIO_TABLE: dict[str, tuple[str, dict[str, Any], str]] = {
 }
 
 
-_SIM_KEYS = ("duration", "control_dt", "env_dt", "integrator", "k_sub", "manipulability", "p0")
+_SIM_KEYS = ("duration", "control_dt", "env_dt", "integrator", "k_sub", "manipulability", "p0", "residual_start")
 _ROBUST_KEYS = ("duration", "control_dt", "env_dt", "integrator", "k_sub", "divide_by_gain", "robust_sign", "sigma_r",
-                "rho", "robust_delta", "phi0_scale", "p0")  # fmt: skip
+                "rho", "robust_delta", "phi0_scale", "p0", "residual_start")  # fmt: skip
 #: Valid ``--set`` keys per base scenario (``model_mismatch`` is valid for all).
 UVMS_OVERRIDES: dict[str, tuple[str, ...]] = {
     "uvms-sim1": _SIM_KEYS,
@@ -128,6 +130,8 @@ def _split_overrides(base: str, name: str, overrides: Mapping[str, Any] | None) 
             continue
         if key in ("duration", "control_dt", "env_dt", "sigma_r") and v <= 0:
             raise ValueError(f"--set {key}: must be positive, got {value!r}")
+        if key == "residual_start" and v < 0:
+            raise ValueError(f"--set residual_start: must be >= 0 (s), got {value!r}")
         if key == "robust_sign" and v not in (-1.0, 1.0):
             raise ValueError(f"--set robust_sign: expected -1 or +1, got {value!r}")
         (ctrl if key in _CONTROLLER_KEYS else opts)[key] = v
@@ -147,8 +151,9 @@ def build_uvms_scenario(name: str, overrides: Mapping[str, Any] | None = None) -
     if "control_dt" in merged:  # keep env_dt a multiple of control_dt
         merged.setdefault("env_dt", 0.05)
     start, integrator = merged.pop("p0", None), merged.pop("integrator", "rk4")
+    residual_start = merged.pop("residual_start", 0.0)
     sc = make_uvms_scenario(base, **merged)
     if start is not None:
         sc = replace(sc, p0=start)
     return replace(sc, name=name, description=description, controller_overrides=ctrl, model_mismatch=mismatch,
-                   integrator=integrator)
+                   integrator=integrator, residual_start=residual_start)

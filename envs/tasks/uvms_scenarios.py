@@ -106,6 +106,11 @@ class UVMSScenario:
     ``--set rho=5``) and win over both (:meth:`UVMSSubRegionController.from_scenario
     <shoal.controllers.uvms.UVMSSubRegionController.from_scenario>`). ``model_mismatch``: the relative
     spread of the simulated plant drawn from each episode's seed (``UVMSParams.perturbed``; 0: nominal).
+    ``residual_start`` (s, >= 0, default 0): when a residual policy of ``shoal-eval`` (a trained one or a
+    hand-set baseline of :mod:`shoal.baselines.uvms_feedback`) starts to act; before it the law acts
+    alone (the residual is 0). A demonstration option (``--set residual_start=10`` on ``uvms-robust``:
+    the printed law lets the vehicle leave, then the residual brings it back); the RL envs do not read
+    it, their learner acts from the first step.
     """
 
     name: str
@@ -132,6 +137,7 @@ class UVMSScenario:
     controller_overrides: dict[str, Any] = field(default_factory=dict)
     model_mismatch: float = 0.0
     integrator: str = "rk4"
+    residual_start: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "disturbance", UVMSDisturbance.coerce(self.disturbance))
@@ -145,6 +151,9 @@ class UVMSScenario:
         ratio = self.env_dt / self.control_dt
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("UVMSScenario.env_dt: must be an integer multiple of control_dt")
+        start = self.residual_start
+        if isinstance(start, bool) or not isinstance(start, int | float) or not (np.isfinite(start) and start >= 0):
+            raise ValueError(f"UVMSScenario.residual_start: expected a finite number >= 0 (s), got {start!r}")
         if self.integrator not in PLANT_INTEGRATORS:
             raise ValueError(f"UVMSScenario.integrator: expected one of {PLANT_INTEGRATORS}, got {self.integrator!r}")
 
@@ -166,7 +175,7 @@ class UVMSScenario:
             "current": None if self.current is None else repr(self.current),
             "p0": list(self.p0), "q0": list(self.q0),
             "controller_options": {**self.controller_options, **self.controller_overrides},
-            "model_mismatch": self.model_mismatch, "integrator": self.integrator,
+            "model_mismatch": self.model_mismatch, "integrator": self.integrator, "residual_start": self.residual_start,
             "disturbance": None if self.disturbance is None else self.disturbance.to_dict(),
         }  # fmt: skip
 
