@@ -24,7 +24,8 @@ from .sb3_files import find_normalization, load_model, load_vecnormalize
 from .sb3_policy import SHIPPED, model_file, read_policy_config, resolve_policy_dir
 from .uvms_agent import DivergedInBatch, UVMSResidualAgent
 
-__all__ = ["UVMS_SHIPPED", "DivergedInBatch", "UVMSTrainedPolicy", "is_trained_policy", "resolve_trained_policy"]
+__all__ = ["UVMS_SHIPPED", "UVMS_SHIPPED_ABOUT", "DivergedInBatch", "UVMSTrainedPolicy", "is_trained_policy",
+           "resolve_trained_policy"]  # fmt: skip
 
 #: Trained UVMS policies shipped with the package: name -> folder under ``shoal/baselines/models``
 #: (listed and accepted once the folder holds a model). ``uvms-residual-ppo`` is the affine policy of
@@ -35,6 +36,13 @@ UVMS_SHIPPED = {
     "uvms-residual-mlp-ppo": "uvms_residual_mlp_ppo",
     "uvms-residual-margin-ppo": "uvms_residual_margin_ppo",
 }
+#: One line per shipped policy for ``shoal-eval --list``.
+UVMS_SHIPPED_ABOUT = {
+    "uvms-residual-ppo": "shipped residual PPO on the adaptive-robust law (affine policy, 30 min of training)",
+    "uvms-residual-mlp-ppo": "shipped residual PPO on the adaptive-robust law (MLP 64-64, 60 min; "
+                             "uvms-residual-ppo before session 17)",
+    "uvms-residual-margin-ppo": "shipped residual PPO on the adaptive-robust law (MLP 64-64, margin reward, 72 min)",
+}  # fmt: skip
 
 
 def shipped_uvms() -> list[str]:

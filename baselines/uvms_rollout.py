@@ -50,7 +50,13 @@ from shoal.envs.uvms_sim import simulate_uvms_batch
 from .uvms_agent import DivergedInBatch, UVMSResidualAgent
 from .uvms_eval import plot_uvms_episode, uvms_episode_metrics
 from .uvms_feedback import UVMS_FEEDBACK, UVMSOffsetFeedback
-from .uvms_policy import UVMSTrainedPolicy, is_trained_policy, resolve_trained_policy, shipped_uvms
+from .uvms_policy import (
+    UVMS_SHIPPED_ABOUT,
+    UVMSTrainedPolicy,
+    is_trained_policy,
+    resolve_trained_policy,
+    shipped_uvms,
+)
 
 __all__ = ["UVMS_POLICIES", "evaluate_episode", "evaluate_episodes", "format_episode", "listing", "plot_files",
            "resolve", "resolve_policy"]  # fmt: skip
@@ -229,6 +235,6 @@ def listing() -> list[str]:
     lines.append("uvms policies (for uvms-* scenarios; the uvms- prefix is optional):")
     lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_POLICIES.items()]
     lines += [f"  {name}: {desc}" for name, (_, desc) in UVMS_FEEDBACK.items()]
-    lines += [f"  {name}: shipped residual PPO on the adaptive-robust law" for name in shipped_uvms()]
+    lines += [f"  {name}: {UVMS_SHIPPED_ABOUT.get(name, 'shipped residual PPO')}" for name in shipped_uvms()]
     lines.append("  sb3:RUN_DIR: a shoal-train --env uvms --residual run folder (train extra)")
     return lines

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from shoal.baselines import uvms_rollout as UR
-from shoal.baselines.uvms_policy import UVMS_SHIPPED, UVMSTrainedPolicy, resolve_trained_policy
+from shoal.baselines.uvms_policy import UVMS_SHIPPED, UVMS_SHIPPED_ABOUT, UVMSTrainedPolicy, resolve_trained_policy
 from shoal.envs.tasks.scenarios import get_scenario
 from shoal.envs.uvms_vec_env import UVMSVecEnv
 from shoal.train.cli import main, make_vec_env
@@ -147,6 +147,9 @@ def test_shipped_policies_run_and_a_missing_one_is_named(monkeypatch):
     sc = UR.resolve("uvms-robust-disturbed", "uvms-robust", {"duration": "0.5"})[0][0]
     base, _ = UR.evaluate_episode(sc, "uvms-robust", 0, 2_000_000)
     assert set(UVMS_SHIPPED) == {"uvms-residual-ppo", "uvms-residual-mlp-ppo", "uvms-residual-margin-ppo"}
+    listed = UR.listing()
+    for name, about in UVMS_SHIPPED_ABOUT.items():  # each listed with its own line
+        assert f"  {name}: {about}" in listed
     for name in UVMS_SHIPPED:
         ours, _ = UR.evaluate_episode(sc, name, 0, 2_000_000)  # raises if the worlds drift apart
         assert ours["energy_vehicle"] != base["energy_vehicle"] and np.isfinite(ours["vehicle_final_distance"])
