@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .frontend import check_reset_options, real_array
 from .infos import check_info_level, numeric_infos, numeric_reset_info
 from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario, auv_scenario
@@ -80,6 +81,7 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
         return self.core.world
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_reset_options(options, type(self).__name__)
         super().reset(seed=seed)
         obs = self.core.reset([world_seed(seed, self.np_random, self.core.started)])
         self._render_reset()
@@ -91,10 +93,7 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
 
     def step(self, action: Any):
         n = self.core.n_vehicles
-        try:
-            a = np.asarray(action, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"action: not a numeric array: {action!r}") from None
+        a = real_array(action, "action")
         if a.shape != (n * 6,):
             raise ValueError(f"action: expected shape {(n * 6,)}, got {a.shape}")
         out = self.core.step(a.reshape(1, n, 6))

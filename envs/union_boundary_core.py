@@ -29,13 +29,14 @@ the observation and the reward (``P_T`` is then taken as ``1e12``).
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .episode_end import EpisodeEnd
-from .frontend import CORE_KWARGS, split_kwargs, world_seed
+from .frontend import CORE_KWARGS, real_array, split_kwargs, world_seed
 from .infos import StepOutput, numeric_keys, numeric_reset_info
 from .observation import (
     ObservationBuilder,
@@ -105,8 +106,9 @@ class UnionBoundaryCore:
             reward, bool(team_reward), float(gamma), float(p0), float(on_boundary_bonus),
             float(effort_weight), float(collision_penalty),
         )  # fmt: skip
-        if not (math.isfinite(residual_scale) and residual_scale >= 0):
-            raise ValueError(f"residual_scale: must be finite and >= 0, got {residual_scale}")
+        real = isinstance(residual_scale, numbers.Real) and not isinstance(residual_scale, bool)
+        if not (real and math.isfinite(residual_scale) and residual_scale >= 0):
+            raise ValueError(f"residual_scale: must be finite and >= 0, got {residual_scale!r}")
         self.episode_end = EpisodeEnd(float(max_offset), bool(terminate_on_collision))
         if int(n_neighbours) != n_neighbours or n_neighbours < 0:
             raise ValueError(f"n_neighbours: must be an integer >= 0, got {n_neighbours}")
@@ -303,10 +305,7 @@ class UnionBoundaryCore:
     def check_actions(self, actions: Any) -> Array:
         """Validate ``actions (B, N, 6)``: shape and finiteness (``ValueError`` naming the
         agent ``auv_i``)."""
-        try:
-            a = np.asarray(actions, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions: cannot convert to a float array ({exc})") from None
+        a = real_array(actions, "actions")
         expected = (*self.batch_shape, 6)
         if a.shape != expected:
             raise ValueError(f"actions: expected shape {expected}, got {a.shape}")

@@ -39,6 +39,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from .frontend import check_reset_options, real_array
 from .infos import check_info_level, numeric_infos
 from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario
@@ -163,7 +164,9 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         """Start an episode; ``seed`` seeds the world (``world.reset([seed])``), no seed
-        continues the world's generator (the first unseeded reset draws one)."""
+        continues the world's generator (the first unseeded reset draws one). ``options``:
+        ``None`` or ``{}`` (:func:`~.frontend.check_reset_options`)."""
+        check_reset_options(options, type(self).__name__)
         if seed is not None or self._np_random is None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         obs = self.core.reset([world_seed(seed, self.np_random, self.core.started)])
@@ -188,12 +191,10 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
             raise ValueError(f"actions: missing action for agent(s) {missing}")
         batch = np.zeros((1, self.core.n_vehicles, 6))
         for agent, action in actions.items():
-            if np.shape(action) != (6,):
-                self._raise_bad_action(agent, action)
-            try:
-                batch[0, self._index[agent]] = action
-            except (TypeError, ValueError):
-                self._raise_bad_action(agent, action)
+            a = real_array(action, f"action for agent {agent}")
+            if a.shape != (6,):
+                raise ValueError(f"action for agent {agent}: expected shape (6,), got {a.shape}")
+            batch[0, self._index[agent]] = a
         if not np.isfinite(batch).all():
             agent = next(a for a in actions if not np.isfinite(batch[0, self._index[a]]).all())
             raise ValueError(f"action for agent {agent}: contains non-finite values {batch[0, self._index[agent]]}")
@@ -213,17 +214,6 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
             self.agents = []
         self._render_step()
         return observations, rewards, terminations, truncations, infos
-
-    @staticmethod
-    def _raise_bad_action(agent: str, action: Any) -> None:
-        """The clear error for an action that is not a numeric array of shape ``(6,)``."""
-        try:
-            a = np.asarray(action, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"action for agent {agent}: not a numeric array: {action!r}") from None
-        if a.shape != (6,):
-            raise ValueError(f"action for agent {agent}: expected shape (6,), got {a.shape}")
-        raise ValueError(f"action for agent {agent}: not a numeric array: {action!r}")
 
     def state(self) -> np.ndarray:
         """Global state (``state_space``): every agent's observation, concatenated."""

@@ -76,6 +76,7 @@ from numpy.typing import NDArray
 
 from shoal.controllers.uvms import UVMSSubRegionController
 
+from .frontend import real_array
 from .physics import arm
 from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
@@ -135,6 +136,8 @@ class UVMSCore:
                 raise ValueError("UVMSSubRegionEnv.scenario_options: only with a scenario name")
             self.scenario = scenario
         elif isinstance(scenario, str):
+            if scenario_options is not None and not isinstance(scenario_options, dict):
+                raise TypeError(f"UVMSSubRegionEnv.scenario_options: expected a dict, got {scenario_options!r}")
             self.scenario = uvms_scenario(scenario, **(scenario_options or {}))
         else:
             raise ValueError(f"UVMSSubRegionEnv.scenario: expected a UVMS scenario name, got {scenario!r}")
@@ -274,10 +277,7 @@ class UVMSCore:
     # ------------------------------------------------------------------ actions
     def check_actions(self, actions: Any) -> tuple[Array, Array]:
         """``(clipped actions (B, 6 + n), clipped count (B,))``; ``ValueError`` for a wrong shape or NaN/inf."""
-        try:
-            a = np.asarray(actions, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action: expected numbers, got {actions!r}") from exc
+        a = real_array(actions, "action")
         if a.shape != (self.n_envs, self.n_dof):
             want = (self.n_dof,) if self.n_envs == 1 else (self.n_envs, self.n_dof)
             raise ValueError(f"action: expected shape {want}, got {np.shape(actions)}")

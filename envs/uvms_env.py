@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .frontend import check_reset_options, real_array
 from .uvms_core import UVMSCore
 from .uvms_rendering import UVMSRenderer
 
@@ -73,6 +74,7 @@ class UVMSSubRegionEnv(gym.Env):
         return self.core.world.controller
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        check_reset_options(options, type(self).__name__)
         super().reset(seed=seed)
         obs, clipped = self.core.reset_all([self.np_random])
         if self._renderer is not None:
@@ -80,7 +82,7 @@ class UVMSSubRegionEnv(gym.Env):
         return obs[0], {"t": 0.0, "clipped_observations": int(clipped[0])}
 
     def step(self, action):
-        a = np.asarray(action)
+        a = real_array(action, "action")
         if a.shape != (self.core.n_dof,):
             raise ValueError(f"action: expected shape {(self.core.n_dof,)}, got {a.shape}")
         res = self.core.step(a[None])

@@ -60,6 +60,7 @@ class UVMSVecEnv(VecEnv):
         return list(self._seeds)
 
     def reset(self) -> np.ndarray:
+        self._reset_options()
         self._rngs = [seeding.np_random(s)[0] for s in self._seeds]
         self._seeds = [None] * self.num_envs
         obs, _ = self.core.reset_all(self._rngs)

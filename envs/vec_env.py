@@ -31,6 +31,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
+from .frontend import real_array
 from .infos import check_info_level, numeric_infos
 from .rendering import UnionBoundaryRenderer
 from .tasks.scenarios import Scenario
@@ -111,7 +112,7 @@ class UnionBoundaryVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
-        actions = np.asarray(self._actions, dtype=float)
+        actions = real_array(self._actions, "actions")
         self._actions = None
         if actions.shape not in ((self.num_envs, 6), (self.num_envs * 6,)):
             raise ValueError(f"actions: expected shape {(self.num_envs, 6)}, got {actions.shape}")

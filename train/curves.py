@@ -38,7 +38,7 @@ def learning_curve(run: str | Path, level: float = 0.95) -> dict[str, np.ndarray
     path = run / "evaluations.npz"
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist (run the evaluation callback first)")
-    data = np.load(path)
+    data = np.load(path, allow_pickle=False)  # a user-pointed file: never unpickled
     steps, returns = data["timesteps"], np.asarray(data["results"], dtype=float)
     n_vehicles = _vehicles_per_episode(run)
     if returns.shape[1] % n_vehicles:
