@@ -3,7 +3,7 @@
 :data:`CORE_KWARGS` are the union-boundary core's keyword arguments (everything else a
 front end receives is a scenario override, :func:`split_kwargs`); :func:`world_seed` is
 the seed rule every front end applies on ``reset(seed)``; :func:`check_reset_options`
-and :func:`real_array` are the checks the Gymnasium, PettingZoo and VecEnv front ends of
+and :func:`~.physics.validation.real_array` are the checks the Gymnasium, PettingZoo and VecEnv front ends of
 the multi-AUV and the UVMS system apply to ``reset(options=...)`` and to actions.
 """
 
@@ -13,7 +13,10 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+
+from .physics.validation import real_array
+
+__all__ = ["CORE_KWARGS", "check_reset_options", "real_array", "split_kwargs", "world_seed"]
 
 #: Keyword arguments of the core (and of every front end) that are not scenario fields.
 CORE_KWARGS = (
@@ -61,17 +64,3 @@ def check_reset_options(options: Any, owner: str) -> None:
     PettingZoo's envs ignore them."""
     if options is not None and not isinstance(options, Mapping):
         raise TypeError(f"{owner}.reset: options must be a dict or None, got {type(options).__name__}")
-
-
-def real_array(value: Any, name: str) -> NDArray[np.float64]:
-    """``value`` as a float64 array; ``ValueError`` naming ``name`` for anything that is not
-    real numbers (strings, ``None``, objects, and complex values, whose imaginary part a
-    plain float conversion would drop silently). Shape and finiteness are the caller's."""
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: not a numeric array: {value!r} ({exc})") from None
-    if raw.dtype.kind not in "biuf":
-        what = "complex numbers" if raw.dtype.kind == "c" else f"dtype {raw.dtype}"
-        raise ValueError(f"{name}: expected real numbers, got {what}: {value!r}")
-    return raw.astype(np.float64, copy=False)

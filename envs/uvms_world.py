@@ -43,6 +43,7 @@ from .physics.kernel_arrays import kernel_array
 from .physics.uvms_dynamics import body_mass, flat_current, geometry, layout, true_terms
 from .physics.uvms_params import UVMSParams
 from .physics.uvms_state import UVMSState
+from .physics.validation import real_array
 from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import PLANT_INTEGRATORS, UVMSScenario
 
@@ -254,20 +255,22 @@ class UVMSWorld:
         per period the law at the measured state and time, the sum saturated at :attr:`force_limit`,
         then one step of the plant (the scenario's ``integrator``).
         """
+        if substeps is not None and (isinstance(substeps, bool) or int(substeps) != substeps):
+            raise ValueError(f"UVMSWorld.step: substeps must be an integer >= 1, got {substeps!r}")
         sub = self.substeps if substeps is None else int(substeps)
         if sub < 1:
             raise ValueError(f"UVMSWorld.step: substeps must be >= 1, got {substeps!r}")
         nb, nd = self.n_envs, self.n_dof
         extra = np.zeros((nb, nd))
         if tau_extra is not None:
-            extra = kernel_array(tau_extra)
+            extra = kernel_array(real_array(tau_extra, "tau_extra"))
             if extra.shape != (nb, nd):
                 raise ValueError(f"tau_extra: expected shape {(nb, nd)}, got {extra.shape}")
             if not np.all(np.isfinite(extra)):
                 raise ValueError("tau_extra: contains non-finite values")
         offset = self._zero_offset
         if measurement_offset is not None:
-            offset = kernel_array(measurement_offset)
+            offset = kernel_array(real_array(measurement_offset, "measurement_offset"))
             if offset.shape != self.state.shape:
                 raise ValueError(f"measurement_offset: expected shape {self.state.shape}, got {offset.shape}")
             if not np.all(np.isfinite(offset)):

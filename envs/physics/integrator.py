@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from .params import VehicleParams
 from .rotations import gravity_direction_body
 from .state import QUATERNION, VELOCITY, VehicleState
+from .validation import real_array
 
 Array = NDArray[np.float64]
 CurrentFn = Callable[[float], tuple[Array, Array]]
@@ -141,8 +142,9 @@ def _rk4_cf(
 
 
 def check_force(tau: Array, batch_shape: tuple[int, ...]) -> Array:
-    """Validate a generalised force against the state's batch shape; clear errors."""
-    tau = np.asarray(tau, dtype=float)
+    """Validate a generalised force against the state's batch shape; clear errors (real numbers
+    only: a complex force would lose its imaginary part in a float conversion)."""
+    tau = real_array(tau, "tau")
     if tau.shape == (*batch_shape, 6):
         if not np.isfinite(tau).all():
             raise ValueError("tau: contains non-finite values")

@@ -95,6 +95,8 @@ def finite_array(
     """``value`` as a new finite float array of ``shape`` (``None``: any size >= 1 on that
     axis), read-only if asked; ``ValueError`` naming ``owner.name`` otherwise."""
     label = _label(owner, name)
+    if np.iscomplexobj(value):
+        raise ValueError(f"{label}: expected real numbers, got complex numbers: {value!r}")
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -110,3 +112,18 @@ def finite_array(
     if readonly:
         a.setflags(write=False)
     return a
+
+
+def real_array(value: Any, name: str) -> NDArray[np.float64]:
+    """``value`` as a float64 array; ``ValueError`` naming ``name`` for anything that is not
+    real numbers (strings, ``None``, objects, and complex values, whose imaginary part a
+    plain float conversion would drop silently). Shape and finiteness are the caller's."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: not a numeric array ({exc})") from None
+    if raw.dtype.kind not in "biuf":
+        what = "complex numbers" if raw.dtype.kind == "c" else f"dtype {raw.dtype}"
+        shown = repr(value) if raw.size <= 8 else f"an array of shape {raw.shape}"
+        raise ValueError(f"{name}: expected real numbers, got {what}: {shown}")
+    return raw.astype(np.float64, copy=False)

@@ -131,3 +131,32 @@ def test_residual_scale_must_be_a_real_number(bad):
 def test_uvms_scenario_options_must_be_a_dict():
     with pytest.raises(TypeError, match="scenario_options: expected a dict, got 5"):
         gym.make("shoal/UVMSSubRegion-v0", scenario_options=5)
+
+
+def test_worlds_reject_complex_inputs_and_fractional_substeps():
+    from shoal.envs.physics.validation import finite_array
+    from shoal.envs.tasks.scenarios import get_scenario
+    from shoal.envs.uvms_world import UVMSWorld
+    from shoal.envs.world import MultiAUVWorld
+
+    world = MultiAUVWorld(get_scenario("ismail2012"), n_envs=2)
+    world.reset([0, 1])
+    before = world.state.data.copy()
+    with pytest.raises(ValueError, match="tau: expected real numbers, got complex numbers: an array of shape"):
+        world.step(np.zeros((2, 4, 6), dtype=complex))
+    assert np.array_equal(world.state.data, before) and np.all(world.time == 0)
+    uvms = UVMSWorld("uvms-sim1", 2)
+    uvms.reset()
+    x0 = uvms.state.copy()
+    with pytest.raises(ValueError, match="tau_extra: expected real numbers, got complex"):
+        uvms.step(np.zeros((2, uvms.n_dof), dtype=complex))
+    with pytest.raises(ValueError, match="measurement_offset: expected real numbers, got complex"):
+        uvms.step(measurement_offset=np.zeros(uvms.state.shape, dtype=complex))
+    for bad in (1.5, True):
+        with pytest.raises(ValueError, match="substeps must be an integer >= 1"):
+            uvms.step(substeps=bad)
+    assert np.array_equal(uvms.state, x0) and np.all(uvms.steps == 0)
+    uvms.step(substeps=np.int64(2))
+    assert np.all(uvms.steps == 2)
+    with pytest.raises(ValueError, match=r"X\.y: expected real numbers, got complex"):
+        finite_array("X", "y", [1 + 1j], (None,))
