@@ -11,7 +11,9 @@ For the metric (region error by default) it prints the mean per-episode relative
 share of episodes above +5 %, and the relative change of the means; for ``success`` the
 two rates and the discordant pairs with the exact McNemar p-value; for the collision
 counts the episodes with one in each set and the 95 % Wilson interval of that share.
-Only episodes present in both sets are compared (their number is printed).
+Only episodes present in both sets are compared (their number is printed); the relative
+change leaves out pairs without finite values or with a zero baseline (e.g. the time to
+slot of an episode that never settled), and says how many.
 """
 
 from __future__ import annotations
@@ -56,24 +58,30 @@ def compare(with_: dict, without: dict, metric: str = "region_error") -> list[di
     out = []
     for scenario, policy in pairs:
         seeds = sorted(k[2] for k in with_ if k[:2] == (scenario, policy) and k in without)
+        if not seeds:  # the same scenario and policy, but run on other seeds
+            continue
         a = [with_[(scenario, policy, s)] for s in seeds]
         b = [without[(scenario, policy, s)] for s in seeds]
-        if metric not in a[0]:
+        if any(metric not in e for e in (*a, *b)):
             raise ValueError(f"unknown metric {metric!r}; the episodes have {sorted(a[0])}")
-        xa = np.array([e[metric] for e in a], dtype=float)
-        xb = np.array([e[metric] for e in b], dtype=float)
-        rel = (xa - xb) / xb
+        xa, xb = (_values(eps, metric) for eps in (a, b))
+        defined = np.isfinite(xa) & np.isfinite(xb) & (xb != 0)
+        rel = (xa[defined] - xb[defined]) / xb[defined]
         sa = np.array([bool(e["success"]) for e in a])
         sb = np.array([bool(e["success"]) for e in b])
         lost, gained = int((~sa & sb).sum()), int((sa & ~sb).sum())
         p = stats.binomtest(min(lost, gained), lost + gained).pvalue if lost + gained else 1.0
         coll = [int(sum(e["collision_steps"] > 0 for e in eps)) for eps in (a, b)]
-        ci = mean_ci(rel)
+        ci = mean_ci(rel) if rel.size else {"mean": math.nan, "ci95": math.nan}
+        some = bool(rel.size)
         out.append({
             "scenario": scenario, "policy": policy, "n": len(seeds), "metric": metric,
             "relative_mean": ci["mean"], "relative_ci95": ci["ci95"],
-            "relative_min": float(np.min(rel)), "relative_max": float(np.max(rel)),
-            "share_above_5pct": float(np.mean(rel > 0.05)), "ratio_of_means": float(xa.mean() / xb.mean() - 1),
+            "relative_min": float(np.min(rel)) if some else math.nan,
+            "relative_max": float(np.max(rel)) if some else math.nan,
+            "n_relative": int(defined.sum()),
+            "share_above_5pct": float(np.mean(rel > 0.05)) if some else math.nan,
+            "ratio_of_means": float(xa[defined].mean() / xb[defined].mean() - 1) if some else math.nan,
             "success_with": float(sa.mean()), "success_without": float(sb.mean()),
             "success_lost": lost, "success_gained": gained, "mcnemar_p": float(p),
             "collided_with": coll[0], "collided_without": coll[1],
@@ -82,14 +90,32 @@ def compare(with_: dict, without: dict, metric: str = "region_error") -> list[di
     return out
 
 
+def _values(episodes: list[dict[str, Any]], metric: str) -> np.ndarray:
+    """The metric of each episode as floats (``None``, e.g. the time to slot of an episode
+    that never settled, is ``nan``); ``ValueError`` for a value that is not a number."""
+    try:
+        return np.array([np.nan if e[metric] is None else float(e[metric]) for e in episodes])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"metric {metric!r}: not a number in every episode ({exc})") from None
+
+
 def format_comparison(row: dict[str, Any]) -> str:
     lo, hi = row["collided_with_wilson95"]
+    missing = row["n"] - row["n_relative"]
+    if not row["n_relative"]:
+        change = "undefined (no pair with finite values and a nonzero baseline)"
+    else:
+        change = (
+            f"{100 * row['relative_mean']:+.2f} % +/- {100 * row['relative_ci95']:.2f} % per episode "
+            f"({100 * row['relative_min']:+.1f} % .. {100 * row['relative_max']:+.1f} %, "
+            f"{100 * row['share_above_5pct']:.1f} % of episodes above +5 %), ratio of the means "
+            f"{100 * row['ratio_of_means']:+.2f} %"
+        )
+        if missing:
+            change += f" (over {row['n_relative']} pairs; {missing} without finite values or with a zero baseline)"
     return (
-        f"{row['scenario']} {row['policy']} (n = {row['n']} paired): {row['metric']} "
-        f"{100 * row['relative_mean']:+.2f} % +/- {100 * row['relative_ci95']:.2f} % per episode "
-        f"({100 * row['relative_min']:+.1f} % .. {100 * row['relative_max']:+.1f} %, "
-        f"{100 * row['share_above_5pct']:.1f} % of episodes above +5 %), ratio of the means "
-        f"{100 * row['ratio_of_means']:+.2f} %; success {row['success_with']:.3f} vs {row['success_without']:.3f} "
+        f"{row['scenario']} {row['policy']} (n = {row['n']} paired): {row['metric']} {change}; "
+        f"success {row['success_with']:.3f} vs {row['success_without']:.3f} "
         f"(lost {row['success_lost']}, gained {row['success_gained']}, exact McNemar p = {row['mcnemar_p']:.3g}); "
         f"episodes with a collision {row['collided_with']} vs {row['collided_without']} "
         f"(first set: 95 % Wilson [{lo:.4f}, {hi:.4f}])"
@@ -107,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
     if not rows:
-        parser.error("the two result sets share no (scenario, policy) pair")
+        parser.error("the two result sets share no episode (the same scenario, policy and seed)")
     for row in rows:
         print(format_comparison(row))
     return 0

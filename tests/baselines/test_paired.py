@@ -61,3 +61,35 @@ def test_cli_and_bad_input(two_sets, tmp_path, capsys) -> None:
     with pytest.raises(SystemExit):
         paired.main([str(two_sets[0]), str(other)])
     assert "share no" in capsys.readouterr().err
+
+
+def _episode(seed: int, value, success: bool = True) -> dict:
+    return {"scenario": "s", "policy": "p", "seed": seed, "time_to_slot": value, "success": success,
+            "collision_steps": 0}  # fmt: skip
+
+
+def test_compare_leaves_out_undefined_relative_changes() -> None:
+    with_ = {("s", "p", k): _episode(k, v) for k, v in enumerate([2.0, None, 3.0, 1.0])}
+    without = {("s", "p", k): _episode(k, v) for k, v in enumerate([1.0, 2.0, None, 0.0])}
+    (row,) = paired.compare(with_, without, "time_to_slot")
+    assert row["n"] == 4 and row["n_relative"] == 1  # only seed 0 has two finite values and a nonzero baseline
+    assert row["relative_mean"] == pytest.approx(1.0) and row["ratio_of_means"] == pytest.approx(1.0)
+    assert "over 1 pairs; 3 without finite values" in paired.format_comparison(row)
+    never = {k: {**e, "time_to_slot": None} for k, e in without.items()}
+    (row,) = paired.compare(with_, never, "time_to_slot")
+    assert row["n_relative"] == 0 and np.isnan(row["relative_mean"])
+    assert "undefined (no pair with finite values" in paired.format_comparison(row)
+    bad = {k: {**e, "time_to_slot": "fast"} for k, e in without.items()}
+    with pytest.raises(ValueError, match="metric 'time_to_slot': not a number in every episode"):
+        paired.compare(with_, bad, "time_to_slot")
+
+
+def test_same_policy_on_other_seeds_is_no_pairing(tmp_path, capsys) -> None:
+    for name, seeds in (("a", range(3)), ("b", range(10, 13))):
+        (tmp_path / name).mkdir()
+        episodes = [_episode(k, 1.0) | {"region_error": 1.0} for k in seeds]
+        (tmp_path / name / "results.json").write_text(json.dumps({"episodes": episodes}))
+    assert paired.compare(paired.load_episodes(tmp_path / "a"), paired.load_episodes(tmp_path / "b")) == []
+    with pytest.raises(SystemExit):
+        paired.main([str(tmp_path / "a"), str(tmp_path / "b")])
+    assert "share no episode (the same scenario, policy and seed)" in capsys.readouterr().err
