@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .region_base import _array, _as_tuple, _axes_pair, _positive, _real
+from .region_base import _array, _as_tuple, _axes_pair, _flag, _positive, _real
 
 __all__ = [
     "RAMP_HOLDS_AFTER_T_F",
@@ -79,7 +79,7 @@ def smooth_ramp(t: Any, t_f: Any, hold: bool = RAMP_HOLDS_AFTER_T_F) -> tuple[np
     t_f_arr = np.asarray(t_f, dtype=float)
     if not np.all(np.isfinite(t_f_arr) & (t_f_arr > 0.0)):
         raise ValueError(f"smooth_ramp: t_f must be finite and > 0; got {t_f!r}")
-    return _ramp(np.asarray(t, dtype=float), t_f_arr, bool(hold))
+    return _ramp(np.asarray(t, dtype=float), t_f_arr, _flag("smooth_ramp", "hold", hold))
 
 
 def _time(t: Any) -> np.ndarray:
@@ -183,6 +183,7 @@ class SmoothRamp(Trajectory):
             self, "delta", _as_tuple(_array("SmoothRamp", "delta", self.delta, (3,)))
         )
         object.__setattr__(self, "t_f", _positive("SmoothRamp", "t_f", self.t_f))
+        object.__setattr__(self, "hold", _flag("SmoothRamp", "hold", self.hold))
 
     def sample(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s, s_dot, s_ddot = _ramp(_time(t), self.t_f, self.hold)

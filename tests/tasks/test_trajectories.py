@@ -184,6 +184,9 @@ def test_time_shapes(traj: Trajectory) -> None:
         (lambda: Polyline(WAYPOINTS, 1.0, time_factor=-1.0), "Polyline.time_factor"),
         (lambda: smooth_ramp(1.0, 0.0), "t_f"),
         (lambda: smooth_ramp(1.0, np.nan), "t_f"),
+        (lambda: SmoothRamp((0, 0, 0), (1, 0, 0), 1.0, hold="no"), "SmoothRamp.hold"),  # truthy string
+        (lambda: SmoothRamp((0, 0, 0), (1, 0, 0), 1.0, hold=np.nan), "SmoothRamp.hold"),
+        (lambda: smooth_ramp(1.0, 2.0, hold=0), "smooth_ramp.hold"),
     ],
 )
 def test_invalid_parameters_raise(build, field: str) -> None:
