@@ -104,7 +104,9 @@ class UVMSVecEnv(VecEnv):
         return self._renderer.render()
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        return [self.render("rgb_array")] + [None] * (self.num_envs - 1)
+        """One entry per environment, as SB3 expects: the frame of environment 0 in the first
+        (``render_mode="rgb_array"``; the others ``None``), all ``None`` otherwise."""
+        return [self.render()] + [None] * (self.num_envs - 1)
 
     # ------------------------------------------------------------------ attributes
     def _indices(self, indices: VecEnvIndices) -> list[int]:
@@ -115,7 +117,12 @@ class UVMSVecEnv(VecEnv):
         return [int(i) for i in indices]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self.core, attr_name) if attr_name != "render_mode" else self.render_mode
+        if attr_name == "render_mode":
+            value = self.render_mode
+        elif hasattr(self.core, attr_name):
+            value = getattr(self.core, attr_name)
+        else:
+            raise AttributeError(f"UVMSVecEnv: no attribute {attr_name!r}")
         return [value for _ in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:

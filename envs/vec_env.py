@@ -157,13 +157,14 @@ class UnionBoundaryVecEnv(VecEnv):
             self._renderer = None
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        """One frame of environment 0 (``render_mode="rgb_array"``)."""
+        """One entry per slot, as SB3 expects: the frame of environment 0 in the first
+        (``render_mode="rgb_array"``; the others ``None``), all ``None`` otherwise."""
         if self._attrs["render_mode"] != "rgb_array":
-            return [None]
+            return [None] * self.num_envs
         if self._renderer is None:
             self._renderer = UnionBoundaryRenderer(self.core.world, "rgb_array")
             self._renderer.reset()
-        return [self._renderer.render()]
+        return [self._renderer.render()] + [None] * (self.num_envs - 1)
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
         return self.get_images()[0]
@@ -204,7 +205,10 @@ class UnionBoundaryVecEnv(VecEnv):
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
         """Call a method of the shared core once; its result is returned for each slot."""
-        result = getattr(self.core, method_name)(*method_args, **method_kwargs)
+        method = getattr(self.core, method_name, None)
+        if not callable(method):
+            raise AttributeError(f"UnionBoundaryVecEnv.env_method: the core has no method {method_name!r}")
+        result = method(*method_args, **method_kwargs)
         return [result for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:

@@ -160,3 +160,23 @@ def test_worlds_reject_complex_inputs_and_fractional_substeps():
     assert np.all(uvms.steps == 2)
     with pytest.raises(ValueError, match=r"X\.y: expected real numbers, got complex"):
         finite_array("X", "y", [1 + 1j], (None,))
+
+
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_vec_envs_follow_sb3s_attribute_and_image_contract(render_mode):
+    auv = UnionBoundaryVecEnv(2, duration=1.0, render_mode=render_mode)
+    uvms = UVMSVecEnv(2, "uvms-sim1", duration=0.5, render_mode=render_mode)
+    for venv, name in ((auv, "UnionBoundaryVecEnv"), (uvms, "UVMSVecEnv")):
+        venv.reset()
+        images = venv.get_images()
+        assert len(images) == venv.num_envs  # one entry per slot, as SB3's DummyVecEnv
+        assert all(im is None for im in images[1:])
+        if render_mode == "rgb_array":
+            assert images[0].ndim == 3 and images[0].dtype == np.uint8
+        else:
+            assert images[0] is None
+        with pytest.raises(AttributeError, match=rf"^{name}: no attribute 'nope'$"):
+            venv.get_attr("nope")
+        with pytest.raises(AttributeError, match=rf"^{name}\.env_method: "):
+            venv.env_method("nope")
+        venv.close()
