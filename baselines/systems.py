@@ -115,8 +115,10 @@ def check_grid_arguments(episodes: Any, seed: Any) -> None:
     """``ValueError`` unless ``episodes`` is a positive and ``seed`` a non-negative integer."""
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    if episodes > 2**32:
+        raise ValueError(f"episodes: at most 2**32 (one seed each, seeds are 32-bit), got {episodes}")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0 or seed + episodes > 2**32:
-        raise ValueError(f"seed: must be an integer in [0, 2**32 - episodes], got {seed!r}")
+        raise ValueError(f"seed: must be an integer in [0, 2**32 - episodes] = [0, {2**32 - episodes}], got {seed!r}")
 
 
 

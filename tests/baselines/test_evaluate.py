@@ -100,6 +100,10 @@ def test_validation_before_simulation(monkeypatch, tmp_path):
         run("ismail2012", "adaptive", overrides={"no_such_field": 1}, out=tmp_path)
     with pytest.raises(ValueError):
         run("ismail2012", "adaptive", episodes=0)
+    with pytest.raises(ValueError, match=r"episodes: at most 2\*\*32"):
+        run("ismail2012", "adaptive", episodes=2**32 + 1)
+    with pytest.raises(ValueError, match=r"seed: must be an integer in \[0, 2\*\*32 - episodes\] = \[0, 4294967286\]"):
+        run("ismail2012", "adaptive", episodes=10, seed=2**32 - 5)
     assert not list(tmp_path.iterdir())
     with pytest.raises(SystemExit):
         main(["--scenario", "nope", "--out", str(tmp_path)])
