@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .episode_end import EpisodeEnd
-from .frontend import CORE_KWARGS, real_array, split_kwargs, world_seed
+from .frontend import CORE_KWARGS, split_kwargs, world_seed
 from .infos import StepOutput, numeric_keys, numeric_reset_info
 from .observation import (
     ObservationBuilder,
@@ -46,7 +46,7 @@ from .observation import (
     neighbour_view,
 )
 from .physics.state import VehicleState
-from .physics.validation import UnknownKeywordError
+from .physics.validation import UnknownKeywordError, real_array
 from .rewards import REWARDS, RewardTerms
 from .task_terms import finite_envs, sanitise, union_terms
 from .tasks.scenarios import Scenario, auv_scenario

@@ -165,7 +165,7 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         """Start an episode; ``seed`` seeds the world (``world.reset([seed])``), no seed
         continues the world's generator (the first unseeded reset draws one). ``options``:
-        ``None`` or ``{}`` (:func:`~.frontend.check_reset_options`)."""
+        ``None`` or a dict, whose keys are not read (:func:`~.frontend.check_reset_options`)."""
         check_reset_options(options, type(self).__name__)
         if seed is not None or self._np_random is None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)

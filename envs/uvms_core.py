@@ -76,10 +76,10 @@ from numpy.typing import NDArray
 
 from shoal.controllers.uvms import UVMSSubRegionController
 
-from .frontend import real_array
 from .physics import arm
 from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
+from .physics.validation import real_array
 from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import UVMSScenario, episode_scenario
 from .uvms_obs_features import ObservationMemory
