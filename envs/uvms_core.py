@@ -290,18 +290,17 @@ class UVMSCore:
     def step(self, actions: Any) -> dict[str, Any]:
         """One environment step of every environment; returns the batched results (see :meth:`_results`)."""
         if np.any(self.done):
-            raise RuntimeError(
-                f"UVMSSubRegionEnv: the episode of environment(s) {np.flatnonzero(self.done).tolist()} has ended; "
-                "call reset() first"
-            )
+            ended = np.flatnonzero(self.done).tolist()
+            raise RuntimeError(f"UVMSSubRegionEnv: the episode of environment(s) {ended} has ended; call reset() first")
         a, clipped = self.check_actions(actions)
         scale = self.residual_scale if self.action_mode == "residual" else self.force_scale
         law = self._law_estimate
         offset = None if law is None else law(self._measured - self.world.state)
         diverged = self.world.step(scale * a, measurement_offset=offset)
         self.env_steps += 1
-        obs, obs_clipped = self.observe(integrate=True)
-        pot_v, pot_m, dist, e0, f_v, out_m = self._measures()
+        true = self._errors(self.world.state)  # once: the measures, and the observation when noise-free
+        obs, obs_clipped = self.observe(integrate=True, true=true)
+        pot_v, pot_m, dist, e0, f_v, out_m = self._measures(true)
         terminated = diverged | (dist > self.max_vehicle_distance)
         truncated = (self.env_steps >= self.max_steps) & ~terminated
         terms = {
@@ -344,8 +343,9 @@ class UVMSCore:
         }
 
     # ------------------------------------------------------------------ observation
-    def _errors(self, state: Array) -> tuple[dict[str, Array], Any]:
-        ref = self.world.reference()
+    def _errors(self, state: Array, ref: Any = None) -> tuple[dict[str, Array], Any]:
+        """The law's errors [B 16]-[B 28] of ``state`` at the reference ``ref`` (default: the world's now)."""
+        ref = self.world.reference() if ref is None else ref
         return self._probe.reference_velocity(state, ref), ref
 
     def measured_state(self, envs: Array | None = None) -> Array:
@@ -359,11 +359,11 @@ class UVMSCore:
         self._measured[rows] = state[rows]
         return state
 
-    def _measures(self) -> tuple[Array, Array, Array, Array, Array, Array]:
-        """``(P_v, P_m, |p_v - p_vd|, e~0, f_v, o_m)`` at the true state: ``f_v`` the vehicle intersection's largest
-        region-function value (signed, about m; ``o_v = max(0, f_v)``), ``o_m`` the metres outside the end-effector's
-        (both 0 unless ``outside_weight``, ``inside_bonus`` or ``margin_weight`` is set)."""
-        s, ref = self._errors(self.world.state)
+    def _measures(self, true: Any = None) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """``(P_v, P_m, |p_v - p_vd|, e~0, f_v, o_m)`` at the true state (``true``: its :meth:`_errors`): ``f_v`` the
+        vehicle intersection's largest region-function value (signed, about m; ``o_v = max(0, f_v)``), ``o_m`` the
+        metres outside the end-effector's (both 0 unless ``outside_weight``, ``inside_bonus`` or ``margin_weight``)."""
+        s, ref = self._errors(self.world.state) if true is None else true
         view = self.world.view
         f_v = out_m = np.zeros(self.n_envs)
         if self.outside_weight > 0 or self.inside_bonus > 0 or self.margin_weight > 0:
@@ -372,13 +372,13 @@ class UVMSCore:
             f_v, out_m = sc.vehicle_region.largest_value(view.position - ref.p_v), sc.ee_region.outside(pm - ref.p_m)
         return s["P_v"], s["P_m"], np.linalg.norm(view.position - ref.p_v, axis=-1), s["e0"], f_v, out_m
 
-    def observe(self, envs: Array | None = None, integrate: bool = False) -> tuple[np.ndarray, Array]:
+    def observe(self, envs: Array | None = None, integrate: bool = False, true: Any = None) -> tuple[np.ndarray, Array]:
         """Observations ``(B, obs)`` float32 clipped to the bounds, and the clipped count per environment;
-        measurement noise (if any) is drawn for the environments of the mask ``envs`` only (default all);
-        ``integrate`` advances the features with memory by one step (what :meth:`step` does), else
-        they restart for ``envs`` (a reset)."""
-        state = self.measured_state(envs)
-        s, ref = self._errors(state)
+        measurement noise (if any) is drawn for the environments of the mask ``envs`` only (default all); ``integrate``
+        advances the features with memory by one step (what :meth:`step` does), else they restart for ``envs`` (a
+        reset); ``true``: :meth:`_errors` of the true state, reused when the measured state is the true one."""
+        state, ref = self.measured_state(envs), None if true is None else true[1]
+        s, ref = true if true is not None and state is self.world.state else self._errors(state, ref)
         view = UVMSState.of(self.params, state)
         rot = quat_to_rot(view.quaternion)
         offset = (np.swapaxes(rot, -1, -2) @ (view.position - ref.p_v)[..., None])[..., 0]
