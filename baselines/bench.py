@@ -282,6 +282,37 @@ def bench_uvms_integrators(rounds: int, min_time: float, b: int = 64) -> list[st
     return lines
 
 
+def bench_uvms_period(rounds: int, min_time: float, b: int = 256) -> list[str]:
+    """Where a UVMS control period goes: ``UVMSWorld`` of ``uvms-sim1`` at ``B = b`` on every core, with
+    the law and with no controller (the plant alone), on the RK4 and the semi-implicit Euler plant,
+    alternated ``rounds`` times; microseconds per period and environment, and the aggregate rate."""
+    import os
+
+    from shoal.envs.tasks.scenarios import uvms_scenario
+    from shoal.envs.tasks.uvms_scenarios import PLANT_INTEGRATORS
+    from shoal.envs.uvms_world import UVMSWorld
+
+    cores = os.cpu_count() or 1
+    lines = []
+    for r in range(rounds):
+        for integrator in PLANT_INTEGRATORS:
+            scenario = uvms_scenario("uvms-sim1", integrator=integrator)
+            per_period = {}
+            for label, controller in (("law + plant", "scenario"), ("plant alone", None)):
+                world = UVMSWorld(scenario, b, controller=controller, threads=cores)
+                world.reset()
+                world.step()
+                per_period[label] = _timeit(world.step, min_time)
+            law, plant = per_period["law + plant"], per_period["plant alone"]
+            scale = 1e6 / (b * world.substeps)
+            lines.append(
+                f"UVMS period uvms-sim1 B={b} threads={cores} integrator={integrator:19s} round {r + 1}: "
+                f"{law * scale:5.1f} us per period and env ({plant * scale:5.1f} plant alone, "
+                f"{(law - plant) * scale:5.1f} the law)  {b * scenario.env_dt / law:6.1f} sim-s/s aggregate"
+            )
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
@@ -319,7 +350,8 @@ def main(argv: list[str] | None = None) -> None:
             print(line, flush=True)
         return
     if args.uvms_only:
-        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time)):
+        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time),
+                     *bench_uvms_period(2, args.min_time)):  # fmt: skip
             print(line, flush=True)
         return
     for line in bench_physics((1, 64, 1024), args.min_time):
@@ -337,7 +369,8 @@ def main(argv: list[str] | None = None) -> None:
     for line in bench_safety_filter(args.safety_rounds, args.min_time):
         print(line, flush=True)
     if args.uvms:
-        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time)):
+        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time),
+                     *bench_uvms_period(2, args.min_time)):  # fmt: skip
             print(line, flush=True)
     if args.eval:
         for line in evaluation():

@@ -14,3 +14,13 @@ def test_the_safety_filter_bench_returns_its_lines():
 def test_the_safety_only_cli_prints_them(capsys):
     main(["--safety-only", "--safety-rounds", "1", "--min-time", "0.01"])
     assert "safety filter call" in capsys.readouterr().out
+
+
+def test_the_uvms_period_bench_returns_a_line_per_integrator_and_round():
+    from shoal.baselines.bench import bench_uvms_period
+    from shoal.envs.tasks.uvms_scenarios import PLANT_INTEGRATORS
+
+    lines = bench_uvms_period(1, 0.01, b=2)
+    assert len(lines) == len(PLANT_INTEGRATORS)
+    for line, integrator in zip(lines, PLANT_INTEGRATORS, strict=True):
+        assert f"integrator={integrator}" in line and "plant alone" in line and "the law" in line
