@@ -255,7 +255,7 @@ class UVMSWorld:
         per period the law at the measured state and time, the sum saturated at :attr:`force_limit`,
         then one step of the plant (the scenario's ``integrator``).
         """
-        if substeps is not None and (isinstance(substeps, bool) or int(substeps) != substeps):
+        if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int | np.integer)):
             raise ValueError(f"UVMSWorld.step: substeps must be an integer >= 1, got {substeps!r}")
         sub = self.substeps if substeps is None else int(substeps)
         if sub < 1:

@@ -152,7 +152,7 @@ def test_worlds_reject_complex_inputs_and_fractional_substeps():
         uvms.step(np.zeros((2, uvms.n_dof), dtype=complex))
     with pytest.raises(ValueError, match="measurement_offset: expected real numbers, got complex"):
         uvms.step(measurement_offset=np.zeros(uvms.state.shape, dtype=complex))
-    for bad in (1.5, True):
+    for bad in (1.5, True, "2", [1], 2.0):
         with pytest.raises(ValueError, match="substeps must be an integer >= 1"):
             uvms.step(substeps=bad)
     assert np.array_equal(uvms.state, x0) and np.all(uvms.steps == 0)
