@@ -341,6 +341,10 @@ def main(argv: list[str] | None = None) -> None:
             lines += bench_uvms_evaluation(name, args.eval_batch, args.eval_rounds)
         return lines
 
+    def uvms() -> list[str]:
+        return [*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time),
+                *bench_uvms_period(2, args.min_time)]  # fmt: skip
+
     if args.eval_only:
         for line in evaluation():
             print(line, flush=True)
@@ -350,8 +354,7 @@ def main(argv: list[str] | None = None) -> None:
             print(line, flush=True)
         return
     if args.uvms_only:
-        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time),
-                     *bench_uvms_period(2, args.min_time)):  # fmt: skip
+        for line in uvms():
             print(line, flush=True)
         return
     for line in bench_physics((1, 64, 1024), args.min_time):
@@ -369,8 +372,7 @@ def main(argv: list[str] | None = None) -> None:
     for line in bench_safety_filter(args.safety_rounds, args.min_time):
         print(line, flush=True)
     if args.uvms:
-        for line in (*bench_uvms((1, 256), args.min_time), *bench_uvms_integrators(2, args.min_time),
-                     *bench_uvms_period(2, args.min_time)):  # fmt: skip
+        for line in uvms():
             print(line, flush=True)
     if args.eval:
         for line in evaluation():
