@@ -13,8 +13,8 @@ Action (``Box(-1, 1, (6 + n,))``, float32), by ``action_mode``:
 * ``"force"``: ``tau = force_scale * a``, no controller; ``force_scale`` defaults to
   ``(200, 200, 200, 50, 50, 50, 20, ..., 20)``.
 
-An action of the wrong shape, or with NaN or inf, raises ``ValueError``; finite components
-outside ``[-1, 1]`` are clipped and counted (``info["clipped_actions"]``).
+An action of a wrong shape, with NaN or inf, or before ``reset`` raises; finite components outside
+``[-1, 1]`` are clipped and counted (``info["clipped_actions"]``).
 
 Observation (``Box(low, high, (17 + 2 n,))``, float32; 23 entries for 3 links, 3 more with
 ``offset_integral_time``, ``6 + n`` more with ``disturbance_observer_time``), each field
@@ -187,8 +187,7 @@ class UVMSCore:
                 raise ValueError("UVMSSubRegionEnv.controller_overrides: tau_max is the disturbed scenario's "
                                  "thruster_limit (set that instead)")  # fmt: skip
             overrides["tau_max"] = np.concatenate((self.disturbance.thruster_limit, np.full(nd - 6, np.inf)))
-        self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller,
-                               controller_overrides=overrides or None)  # fmt: skip
+        self.world = UVMSWorld(self.scenario, self.n_envs, controller=controller, controller_overrides=overrides or {})
         self._rngs: list[np.random.Generator | None] = [None] * self.n_envs
         #: the state as last measured (what the observation and, with ``law_sensor_noise``, the law saw)
         self._measured = self.world.state.copy()
@@ -290,8 +289,9 @@ class UVMSCore:
     def step(self, actions: Any) -> dict[str, Any]:
         """One environment step of every environment; returns the batched results (see :meth:`_results`)."""
         if np.any(self.done):
-            ended = np.flatnonzero(self.done).tolist()
-            raise RuntimeError(f"UVMSSubRegionEnv: the episode of environment(s) {ended} has ended; call reset() first")
+            ended = f"the episode of environment(s) {np.flatnonzero(self.done).tolist()} has ended"
+            what = "step() called before reset()" if self._rngs[0] is None else ended
+            raise RuntimeError(f"UVMSSubRegionEnv: {what}; call reset() first")
         a, clipped = self.check_actions(actions)
         scale = self.residual_scale if self.action_mode == "residual" else self.force_scale
         law = self._law_estimate

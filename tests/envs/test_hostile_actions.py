@@ -180,3 +180,19 @@ def test_vec_envs_follow_sb3s_attribute_and_image_contract(render_mode):
         with pytest.raises(AttributeError, match=rf"^{name}\.env_method: "):
             venv.env_method("nope")
         venv.close()
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_step_before_reset_says_so_on_every_front_end(env_id):
+    env = gym.make(env_id, disable_env_checker=True, **SHORT[env_id]).unwrapped
+    with pytest.raises(RuntimeError, match=r"before reset\(\)"):
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+
+
+def test_vec_and_parallel_step_before_reset_say_so():
+    par = union_boundary_v0.parallel_env(duration=1.0)
+    with pytest.raises(RuntimeError, match=r"before reset\(\)"):
+        par.step({a: np.zeros(par.action_space(a).shape, dtype=np.float32) for a in par.possible_agents})
+    for vec in (UnionBoundaryVecEnv(2, duration=1.0), UVMSVecEnv(2, "uvms-sim1", duration=0.5)):
+        with pytest.raises(RuntimeError, match=r"before reset\(\)"):
+            vec.step(np.zeros((vec.num_envs, *vec.action_space.shape), dtype=np.float32))
