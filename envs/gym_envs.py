@@ -32,7 +32,14 @@ from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario, auv_scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
 
-__all__ = ["RegionTrackingGymEnv", "UnionBoundaryGymEnv", "single_vehicle_scenario"]
+__all__ = [
+    "RegionTrackingGymEnv",
+    "UnionBoundaryGymEnv",
+    "centralised_info",
+    "centralised_reset_info",
+    "centralised_spaces",
+    "single_vehicle_scenario",
+]
 
 
 def single_vehicle_scenario(scenario: str | Scenario = "ismail2012", vehicle: int = 3, **overrides: Any) -> Scenario:
@@ -52,6 +59,37 @@ def single_vehicle_scenario(scenario: str | Scenario = "ismail2012", vehicle: in
     return base.with_overrides(**single)
 
 
+def centralised_reset_info(core: UnionBoundaryCore, info_level: str) -> dict[str, Any]:
+    """The reset info of the centralised envs (``info_level`` ``"full"`` or ``"numeric"``)."""
+    if info_level == "numeric":
+        return numeric_reset_info(core.info_keys, 0, numpy=True)
+    return {"termination_reason": "", "steps": 0}
+
+
+def centralised_info(out: Any, b: int, info_level: str, core: UnionBoundaryCore) -> dict[str, Any]:
+    """Environment ``b``'s step info of the centralised envs from the core's step output ``out``:
+    reward terms averaged over the vehicles, counts summed, per-vehicle arrays kept."""
+    if info_level == "numeric":
+        return numeric_infos(out, core.info_keys, mean=True)[b][0]
+    return {
+        "reward_terms": {k: float(v[b].mean()) for k, v in out.reward_terms.items()},
+        "union_potential": out.union_potential[b].copy(),
+        "on_boundary": out.on_boundary[b].copy(),
+        "collisions": int(out.collisions[b].sum()),
+        "clipped_actions": int(out.clipped_actions[b].sum()),
+        "termination_reason": out.termination_reason[b],
+        "steps": int(out.steps[b]),
+        **{k: v[b].copy() for k, v in out.extra.items()},
+    }
+
+
+def centralised_spaces(core: UnionBoundaryCore) -> tuple[spaces.Box, spaces.Box]:
+    """Observation ``(N * obs_dim,)`` and action ``(N * 6,)`` spaces of one centralised env."""
+    n, d = core.n_vehicles, core.obs_dim
+    obs = spaces.Box(np.tile(core.obs_low, n), np.tile(core.obs_high, n), (n * d,), np.float32)
+    return obs, spaces.Box(-1.0, 1.0, (n * 6,), np.float32)
+
+
 class _CoreGymEnv(RenderingMixin, gym.Env):
     """Shared Gymnasium adapter over a :class:`UnionBoundaryCore` with ``n_envs = 1``."""
 
@@ -69,11 +107,7 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
         self.scenario = self.core.scenario
         self.render_mode = render_mode
         self.metadata = dict(self.metadata, render_fps=max(1, round(1.0 / self.scenario.dt)))
-        n, d = self.core.n_vehicles, self.core.obs_dim
-        self.observation_space = spaces.Box(
-            np.tile(self.core.obs_low, n), np.tile(self.core.obs_high, n), (n * d,), np.float32
-        )
-        self.action_space = spaces.Box(-1.0, 1.0, (n * 6,), np.float32)
+        self.observation_space, self.action_space = centralised_spaces(self.core)
         self._renderer: UnionBoundaryRenderer | None = None
 
     @property
@@ -87,9 +121,7 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
         self._render_reset()
         if self.render_mode == "human":
             self.render()
-        if self.info_level == "numeric":
-            return obs[0].reshape(-1), numeric_reset_info(self.core.info_keys, 0, numpy=True)
-        return obs[0].reshape(-1), {"termination_reason": "", "steps": 0}
+        return obs[0].reshape(-1), centralised_reset_info(self.core, self.info_level)
 
     def step(self, action: Any):
         n = self.core.n_vehicles
@@ -97,22 +129,9 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
         if a.shape != (n * 6,):
             raise ValueError(f"action: expected shape {(n * 6,)}, got {a.shape}")
         out = self.core.step(a.reshape(1, n, 6))
-        reward = float(out.reward[0].mean())
         self._render_step()
         obs, term, trunc = out.obs[0].reshape(-1), bool(out.terminated[0]), bool(out.truncated[0])
-        if self.info_level == "numeric":
-            return obs, reward, term, trunc, numeric_infos(out, self.core.info_keys, mean=True)[0][0]
-        info = {
-            "reward_terms": {k: float(v[0].mean()) for k, v in out.reward_terms.items()},
-            "union_potential": out.union_potential[0].copy(),
-            "on_boundary": out.on_boundary[0].copy(),
-            "collisions": int(out.collisions[0].sum()),
-            "clipped_actions": int(out.clipped_actions[0].sum()),
-            "termination_reason": out.termination_reason[0],
-            "steps": int(out.steps[0]),
-            **{k: v[0].copy() for k, v in out.extra.items()},
-        }
-        return obs, reward, term, trunc, info
+        return obs, float(out.reward[0].mean()), term, trunc, centralised_info(out, 0, self.info_level, self.core)
 
 
 class UnionBoundaryGymEnv(_CoreGymEnv):

@@ -188,6 +188,10 @@ class UnionBoundaryCore:
         """``(B,)``: the environment's episode has ended (it must be reset before stepping)."""
         return self._done.copy()
 
+    def mark_ended(self, mask: Any) -> None:
+        """End the episodes of ``mask (B,)`` (a front end's own time limit): they must be reset to step."""
+        self._done |= np.asarray(mask, dtype=bool)
+
     @property
     def observation(self) -> NDArray[np.float32]:
         """The latest observations ``(B, N, obs_dim)``."""

@@ -246,10 +246,9 @@ class UVMSCore:
         self.done[:] = False
         return self.observe()
 
-    def reset_some(self, mask: Array, rngs: list[np.random.Generator]) -> None:
-        """Restart the environments of ``mask`` (generators in mask order). The world's clock is
-        shared, so a restarted environment's sub-region reference continues from the shared time:
-        only :meth:`reset_all` restarts the scenario's trajectory."""
+    def reset_some(self, mask: Array, rngs: list[np.random.Generator]) -> tuple[np.ndarray, Array]:
+        """Restart the environments of ``mask`` (generators in mask order; each one's clock restarts at 0);
+        returns :meth:`observe` ``(envs=mask)``, whose rows of ``mask`` are their first observations."""
         mask = np.asarray(mask, dtype=bool)
         ids = np.flatnonzero(mask)
         for b, rng in zip(ids, rngs, strict=True):
@@ -262,6 +261,7 @@ class UVMSCore:
         if self._law_estimate is not None:
             self._law_estimate.restart(mask)
         self.done[mask] = False
+        return self.observe(envs=mask)
 
     def _restart_estimates(self, mask: Array) -> None:
         """The restarted environments' ``Phi_hat(0)`` from their drawn nominal models (``UVMSWorld.reset_envs``

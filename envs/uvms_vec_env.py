@@ -85,9 +85,8 @@ class UVMSVecEnv(VecEnv):
             for b in np.flatnonzero(done):
                 infos[b]["terminal_observation"] = obs[b].copy()
                 infos[b]["TimeLimit.truncated"] = bool(res["truncated"][b])
-            self.core.reset_some(done, [self._rngs[b] for b in np.flatnonzero(done)])
             obs = obs.copy()
-            obs[done] = self.core.observe(envs=done)[0][done]
+            obs[done] = self.core.reset_some(done, [self._rngs[b] for b in np.flatnonzero(done)])[0][done]
         return obs, res["reward"].astype(np.float32), done, infos
 
     def close(self) -> None:
