@@ -1,0 +1,95 @@
+"""Gymnasium ``VectorEnv`` of ``B`` UVMS sub-region environments, one batched world.
+
+``UVMSVectorEnv(num_envs=B, scenario=..., **kwargs)`` steps one
+:class:`~shoal.envs.uvms_core.UVMSCore` (one :class:`~shoal.envs.uvms_world.UVMSWorld` of ``B``
+environments, the law batched over them) behind Gymnasium's vector API: environment ``b`` gives
+what ``gymnasium.vector.SyncVectorEnv`` of ``B`` :class:`~shoal.envs.uvms_env.UVMSSubRegionEnv`
+gives, bit for bit, for the same seeds and actions, in each ``autoreset_mode`` (tested; the modes,
+seeding and ``max_episode_steps`` are those of :mod:`.vector_base`). ``kwargs`` are that env's
+(``action_mode``, ``duration``, ``init_noise``, ...); ``action_mode`` defaults to ``"residual"``
+(pass ``"force"`` for what ``shoal/UVMSSubRegion-v0`` gives).
+
+Not registered as the ids' ``vector_entry_point``: that would make it ``gym.make_vec``'s default,
+which then refuses the ``wrappers=`` argument; ``gym.make_vec(id, n)`` keeps giving a
+``SyncVectorEnv``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
+
+from .uvms_core import UVMSCore
+from .uvms_rendering import UVMSRenderer
+from .vector_base import BatchedVectorEnv
+
+__all__ = ["UVMSVectorEnv"]
+
+
+class UVMSVectorEnv(BatchedVectorEnv):
+    """``B`` UVMS environments in one batched world (see the module docstring).
+
+    Args:
+        num_envs: number of environments ``B``.
+        scenario: a UVMS scenario name (``"uvms-sim1"``, ``"uvms-robust-disturbed"``, ...).
+        action_mode: ``"residual"`` (on the analytic law) or ``"force"``.
+        render_mode: ``None`` or ``"rgb_array"`` (:meth:`render` gives one frame per environment).
+        max_episode_steps: truncate after this many steps (``None``: the scenario's ``duration`` only).
+        autoreset_mode: an ``AutoresetMode`` or its value (``"NextStep"``, ``"SameStep"``, ``"Disabled"``).
+        **kwargs: the other :class:`~shoal.envs.uvms_env.UVMSSubRegionEnv` options.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str = "uvms-sim1",
+        action_mode: str = "residual",
+        render_mode: str | None = None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.core = UVMSCore(scenario, int(num_envs), action_mode, **kwargs)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.core.scenario.env_dt)}
+        obs_space = spaces.Box(self.core.obs_low, self.core.obs_high, dtype=np.float32)
+        act_space = spaces.Box(-1.0, 1.0, (self.core.n_dof,), np.float32)
+        self._setup(self.core.n_envs, obs_space, act_space, render_mode, max_episode_steps, autoreset_mode)
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+
+    def _reset_rows(self, mask: np.ndarray, seeds: list[int | None]) -> tuple[np.ndarray, dict[int, dict]]:
+        ids = np.flatnonzero(mask)
+        for b in ids:  # as gym.Env.reset: a seed replaces the generator, None keeps it (entropy the first time)
+            if seeds[b] is not None or self._rngs[b] is None:
+                self._rngs[b] = seeding.np_random(seeds[b])[0]
+        rngs = [self._rngs[b] for b in ids]
+        obs, clipped = self.core.reset_all(rngs) if mask.all() else self.core.reset_some(mask, rngs)
+        return obs, {int(b): {"t": 0.0, "clipped_observations": int(clipped[b])} for b in ids}
+
+    def _step_rows(self, actions: np.ndarray):
+        res = self.core.step(actions)
+        return res["obs"], res["reward"], res["terminated"], res["truncated"], lambda b: self.core.info(res, b)
+
+    def _episode_steps(self) -> np.ndarray:
+        return self.core.env_steps
+
+    def _generator(self, b: int) -> np.random.Generator:
+        return self._rngs[b]
+
+    def _set_generator(self, b: int, generator: np.random.Generator) -> None:
+        self._rngs[b] = generator
+
+    def _hold(self, mask: np.ndarray) -> None:
+        self.core.done |= mask
+
+    def _renderer(self, b: int) -> UVMSRenderer:
+        return UVMSRenderer(self.core.world, b)
