@@ -17,7 +17,8 @@ safety filter, one at a time and as batches of ``--eval-batch`` (:func:`~.rollou
 path of ``shoal-eval --batch``), alternately, in seconds per episode; the policies of
 ``--eval-uvms-policy`` are timed the same way on ``uvms-robust-disturbed`` (e.g. ``--eval-only
 --eval-policy "" --eval-uvms-policy uvms-residual-margin-ppo --eval-batch 8``).
-Numbers only; nothing here asserts a speed.
+With ``--vector-only``: the Gymnasium VectorEnvs against ``SyncVectorEnv`` of the single envs
+(:mod:`.bench_vector`). Numbers only; nothing here asserts a speed.
 """
 
 from __future__ import annotations
@@ -30,24 +31,12 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .bench_timing import timeit as _timeit
+from .bench_vector import bench_gym_vector
+
 
 def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def _timeit(fn: Callable[[], object], min_time: float) -> float:
-    """Seconds per call, repeating ``fn`` for at least ``min_time`` seconds after a warm-up
-    of ``min_time / 2`` (the first second of a process runs up to 25 % slower here)."""
-    start = time.perf_counter()
-    while time.perf_counter() - start < 0.5 * min_time:
-        fn()
-    n, start = 0, time.perf_counter()
-    while True:
-        fn()
-        n += 1
-        elapsed = time.perf_counter() - start
-        if elapsed >= min_time:
-            return elapsed / n
 
 
 def bench_physics(batch_sizes: tuple[int, ...], min_time: float) -> list[str]:
@@ -324,6 +313,8 @@ def main(argv: list[str] | None = None) -> None:
                         "(needs mpe2; the machine's speed drifts, so compare within one run)")  # fmt: skip
     parser.add_argument("--safety-rounds", type=int, default=3, help="alternating rounds of the filter cost")
     parser.add_argument("--safety-only", action="store_true", help="only the safety-filter cost")
+    parser.add_argument("--vector-only", action="store_true", help="only the Gymnasium VectorEnvs against "
+                        "SyncVectorEnv (B = 16, 2 rounds)")  # fmt: skip
     parser.add_argument("--eval", action="store_true", help="also time evaluation episodes alone and batched")
     parser.add_argument("--eval-only", action="store_true", help="only the evaluation episodes")
     parser.add_argument("--eval-batch", type=int, default=50, help="episodes per batch for --eval (default 50)")
@@ -351,6 +342,10 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.safety_only:
         for line in bench_safety_filter(args.safety_rounds, args.min_time):
+            print(line, flush=True)
+        return
+    if args.vector_only:
+        for line in bench_gym_vector(2, args.min_time):
             print(line, flush=True)
         return
     if args.uvms_only:

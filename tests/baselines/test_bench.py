@@ -24,3 +24,10 @@ def test_the_uvms_period_bench_returns_a_line_per_integrator_and_round():
     assert len(lines) == len(PLANT_INTEGRATORS)
     for line, integrator in zip(lines, PLANT_INTEGRATORS, strict=True):
         assert f"integrator={integrator}" in line and "plant alone" in line and "the law" in line
+
+
+def test_the_vector_bench_returns_a_line_per_system_and_round():
+    from shoal.baselines.bench_vector import bench_gym_vector
+
+    lines = bench_gym_vector(1, 0.01, b=2)
+    assert len(lines) == 2 and all("VectorEnv" in line and "SyncVectorEnv" in line for line in lines)
