@@ -26,7 +26,7 @@ from .infos import check_info_level, numeric_infos
 from .rendering import UnionBoundaryRenderer
 from .tasks.scenarios import Scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs
-from .vector_base import BatchedVectorEnv
+from .vector_base import BatchedVectorEnv, check_vector_arguments
 
 __all__ = ["RegionTrackingVectorEnv", "UnionBoundaryVectorEnv"]
 
@@ -55,15 +55,12 @@ class UnionBoundaryVectorEnv(BatchedVectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
-            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        num_envs = check_vector_arguments(num_envs, render_mode)
         kwargs = dict(kwargs)
         self.info_level = check_info_level(kwargs.pop("info_level", "full"))
         core_kwargs, overrides = split_kwargs(kwargs)
         scenario, overrides = self._scenario(scenario, overrides)
-        self.core = UnionBoundaryCore(scenario, int(num_envs), overrides, **core_kwargs)
+        self.core = UnionBoundaryCore(scenario, num_envs, overrides, **core_kwargs)
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.core.scenario.dt))}
         obs_space, act_space = centralised_spaces(self.core)
         self._setup(self.core.n_envs, obs_space, act_space, render_mode, max_episode_steps, autoreset_mode)

@@ -25,7 +25,7 @@ from gymnasium.vector import AutoresetMode
 
 from .uvms_core import UVMSCore
 from .uvms_rendering import UVMSRenderer
-from .vector_base import BatchedVectorEnv
+from .vector_base import BatchedVectorEnv, check_vector_arguments
 
 __all__ = ["UVMSVectorEnv"]
 
@@ -55,11 +55,8 @@ class UVMSVectorEnv(BatchedVectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
-            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
-        self.core = UVMSCore(scenario, int(num_envs), action_mode, **kwargs)
+        num_envs = check_vector_arguments(num_envs, render_mode)
+        self.core = UVMSCore(scenario, num_envs, action_mode, **kwargs)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.core.scenario.env_dt)}
         obs_space = spaces.Box(self.core.obs_low, self.core.obs_high, dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.core.n_dof,), np.float32)

@@ -34,7 +34,7 @@ from gymnasium.vector.utils import batch_space
 
 from .frontend import check_reset_options, real_array
 
-__all__ = ["BatchedVectorEnv", "autoreset_mode", "vector_seeds"]
+__all__ = ["BatchedVectorEnv", "autoreset_mode", "check_vector_arguments", "vector_seeds"]
 
 
 def autoreset_mode(mode: Any) -> AutoresetMode:
@@ -56,6 +56,16 @@ def vector_seeds(seed: Any, n: int) -> list[int | None]:
     if ok and all(s is None or (isinstance(s, int | np.integer) and not isinstance(s, bool)) for s in seed):
         return [None if s is None else int(s) for s in seed]
     raise ValueError(f"seed: expected None, an int or a list of {n} ints (or None), got {seed!r}")
+
+
+def check_vector_arguments(num_envs: Any, render_mode: Any) -> int:
+    """``num_envs`` (an integer >= 1) as an int; ``render_mode`` must be ``None`` or ``"rgb_array"``
+    (checked before a subclass builds its core)."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+        raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+    return int(num_envs)
 
 
 def _positive_int_or_none(value: Any, name: str) -> int | None:
@@ -123,7 +133,9 @@ class BatchedVectorEnv(VectorEnv):
         raise NotImplementedError
 
     # ------------------------------------------------------------------ the API
-    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every environment, or those of ``options["reset_mask"]`` (a bool array ``(B,)``)."""
         check_reset_options(options, type(self).__name__)
         seeds = vector_seeds(seed, self.num_envs)
@@ -143,7 +155,7 @@ class BatchedVectorEnv(VectorEnv):
             merged = self._add_info(merged, infos[b], b)
         return self._obs.copy(), merged
 
-    def step(self, actions: Any):
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """One step of every environment (``actions (B, ...)``; see the module docstring)."""
         if self._obs is None:
             raise RuntimeError(f"{type(self).__name__}: step() called before reset()")
