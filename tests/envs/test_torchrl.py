@@ -77,3 +77,20 @@ def test_full_info_level_is_rejected_by_torchrl_and_unknown_levels_raise() -> No
         union_boundary_v0.parallel_env(info_level="compact")
     with pytest.raises(ValueError, match="info_level"):
         gym.make("shoal/RegionTracking-v0", info_level="compact")
+
+
+@pytest.mark.parametrize("system", ["uvms", "auv"])
+def test_torchrl_wraps_the_vector_envs_in_its_preferred_disabled_autoreset(system: str) -> None:
+    from shoal.envs.gym_vector_env import UnionBoundaryVectorEnv
+    from shoal.envs.uvms_vector_env import UVMSVectorEnv
+
+    with pytest.raises(RuntimeError, match="auto-reset mode"):  # TorchRL refuses Gymnasium's NEXT_STEP default
+        GymWrapper(UVMSVectorEnv(2, duration=0.3) if system == "uvms" else UnionBoundaryVectorEnv(2, duration=0.5))
+    venv = (UVMSVectorEnv(2, duration=0.3, autoreset_mode="Disabled") if system == "uvms"
+            else UnionBoundaryVectorEnv(2, duration=0.5, autoreset_mode="Disabled"))  # fmt: skip
+    env = GymWrapper(venv)
+    assert tuple(env.batch_size) == (2,)
+    check_env_specs(env, seed=0)
+    rollout = env.rollout(25, break_when_any_done=False)  # TorchRL resets ended environments with reset_mask
+    assert rollout.shape == (2, 25)
+    assert rollout["next", "done"].sum() >= 4  # both environments ended (and restarted) at least twice
