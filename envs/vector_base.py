@@ -46,16 +46,20 @@ def autoreset_mode(mode: Any) -> AutoresetMode:
         raise ValueError(f"autoreset_mode: expected one of {names} (or an AutoresetMode), got {mode!r}") from None
 
 
+def _is_seed(s: Any) -> bool:
+    return isinstance(s, int | np.integer) and not isinstance(s, bool) and s >= 0
+
+
 def vector_seeds(seed: Any, n: int) -> list[int | None]:
-    """Per-environment seeds of ``reset(seed=...)``: ``None``, ``s`` (``s + b``) or a list of ``n``."""
+    """Per-environment seeds of ``reset(seed=...)``: ``None``, ``s`` (``s + b``) or a list of ``n``
+    (integers >= 0, or ``None`` for an environment whose generator continues)."""
     if seed is None:
         return [None] * n
-    if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+    if _is_seed(seed):
         return [int(seed) + b for b in range(n)]
-    ok = isinstance(seed, list | tuple) and len(seed) == n
-    if ok and all(s is None or (isinstance(s, int | np.integer) and not isinstance(s, bool)) for s in seed):
+    if isinstance(seed, list | tuple) and len(seed) == n and all(s is None or _is_seed(s) for s in seed):
         return [None if s is None else int(s) for s in seed]
-    raise ValueError(f"seed: expected None, an int or a list of {n} ints (or None), got {seed!r}")
+    raise ValueError(f"seed: expected None, an integer >= 0 or a list of {n} of them (or None), got {seed!r}")
 
 
 def check_vector_arguments(num_envs: Any, render_mode: Any) -> int:

@@ -162,7 +162,7 @@ def test_bad_input_names_what_is_wrong(cls):
     for actions in (np.zeros(shape[1]), np.full(shape, np.nan), np.full(shape, 0.1 + 1j), None):
         with pytest.raises(ValueError, match="action"):
             venv.step(actions)
-    for seed in ([1], [1, "2"], 1.5, True):
+    for seed in ([1], [1, "2"], 1.5, True, -1, [0, -3]):
         with pytest.raises(ValueError, match="seed"):
             venv.reset(seed=seed)
     for mask in (np.array([1, 0]), np.array([False, False]), np.array([True])):
