@@ -21,7 +21,7 @@ duration=10.0)``.
 
 from __future__ import annotations
 
-import gymnasium as gym
+from typing import Any
 
 from .tasks.scenarios import get_scenario
 
@@ -42,8 +42,38 @@ UVMS_ENV_IDS: dict[str, tuple[str, dict]] = {
 UVMS_MAX_EPISODE_STEPS = 1200
 
 
+#: The batched Gymnasium VectorEnv of each single env (:mod:`.vector_base`): ``entry point -> class``.
+VECTOR_ENTRY_POINTS: dict[str, str] = {
+    "shoal.envs.gym_envs:UnionBoundaryGymEnv": "shoal.envs.gym_vector_env:UnionBoundaryVectorEnv",
+    "shoal.envs.gym_envs:RegionTrackingGymEnv": "shoal.envs.gym_vector_env:RegionTrackingVectorEnv",
+    "shoal.envs.uvms_env:UVMSSubRegionEnv": "shoal.envs.uvms_vector_env:UVMSVectorEnv",
+}
+
+
+def make_vector_env(env_id: str, num_envs: int = 1, **kwargs: Any) -> Any:
+    """The batched ``VectorEnv`` of a registered shoal id: what ``gym.make_vec(env_id, num_envs,
+    vectorization_mode="sync", **kwargs)`` gives, bit for bit, stepped as one core of ``num_envs``
+    environments. The id's own keyword arguments and ``max_episode_steps`` apply as ``gym.make``
+    applies them (``kwargs`` override them; ``autoreset_mode`` too, default ``NEXT_STEP``)."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    register_envs()
+    spec = gym.spec(env_id)
+    if spec.entry_point not in VECTOR_ENTRY_POINTS:
+        raise ValueError(f"make_vector_env: {env_id!r} is not a shoal id; shoal ids: {[*ENV_IDS, *UVMS_ENV_IDS]}")
+    vector_class = load_env_creator(VECTOR_ENTRY_POINTS[spec.entry_point])
+    merged = {**spec.kwargs, **kwargs}
+    merged.setdefault("max_episode_steps", spec.max_episode_steps)
+    return vector_class(num_envs, **merged)
+
+
 def register_envs() -> list[str]:
-    """Register the ids above (idempotent); returns them."""
+    """Register the ids above (idempotent); returns them. gymnasium is imported here, not at the top of
+    this module: its first import runs :mod:`.gym_hook`'s registration, which imports this module, and
+    would find it half-initialised (``from shoal.envs.registration import ...`` in a fresh process)."""
+    import gymnasium as gym
+
     max_steps = get_scenario("ismail2012").max_steps
     for ids, steps in ((ENV_IDS, max_steps), (UVMS_ENV_IDS, UVMS_MAX_EPISODE_STEPS)):
         for env_id, (entry_point, kwargs) in ids.items():

@@ -44,3 +44,25 @@ print("TABLE", sorted(shoal.envs.ENV_IDS))
     out = _run(code)
     assert "shoal/UnionBoundary-v0" in out and "shoal/UVMSSubRegion-v0" in out
     assert "TABLE ['shoal/RegionTracking-v0'" in out
+
+
+#: Every module of ``shoal.envs`` that imports gymnasium or the registration (in a fresh process the first
+#: gymnasium import runs the registration hook, which imports :mod:`shoal.envs.registration`).
+FIRST_IMPORTS = ["registration", "gym_envs", "gym_vector_env", "uvms_env", "uvms_vector_env", "vector_base",
+                 "vec_env", "uvms_vec_env", "union_boundary_v0", "training_envs"]  # fmt: skip
+
+
+@pytest.mark.parametrize("module", FIRST_IMPORTS)
+def test_any_env_module_can_be_the_first_import_of_a_process(module):
+    # `from shoal.envs.registration import ...` first used to fail: importing gymnasium at its top ran the
+    # hook, which imported the half-initialised module again (ImportError, "partially initialized module")
+    code = f"""
+import importlib
+importlib.import_module("shoal.envs.{module}")
+import gymnasium as gym
+from shoal.envs.registration import make_vector_env
+venv = make_vector_env("shoal/RegionTracking-v0", 2, duration=0.5)
+venv.reset(seed=0)
+print("IDS", len([i for i in gym.registry if i.startswith("shoal/")]))
+"""
+    assert "IDS 6" in _run(code)

@@ -12,7 +12,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import vector as vw
 
-import shoal.envs  # noqa: F401  (registers the ids)
+import shoal.envs
 from shoal.envs.gym_envs import RegionTrackingGymEnv, UnionBoundaryGymEnv
 from shoal.envs.gym_vector_env import RegionTrackingVectorEnv, UnionBoundaryVectorEnv
 from shoal.envs.uvms_env import UVMSSubRegionEnv
@@ -181,3 +181,21 @@ def test_bad_input_names_what_is_wrong(cls):
 def test_make_vec_keeps_its_sync_default():
     venv = gym.make_vec("shoal/UVMSSubRegion-v0", num_envs=2, duration=0.2)
     assert isinstance(venv.unwrapped, SyncVectorEnv)
+
+
+@pytest.mark.parametrize("env_id", shoal.envs.register_envs())
+def test_make_vector_env_is_make_vec_sync_of_every_id(env_id):
+    from shoal.envs.registration import make_vector_env
+
+    kwargs = {"duration": 0.3 if "UVMS" in env_id else 0.5}
+    venv = make_vector_env(env_id, 2, **kwargs)
+    sync = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync", **kwargs)
+    assert venv.single_observation_space == sync.single_observation_space
+    assert venv.single_action_space == sync.single_action_space
+    assert_same(venv.reset(seed=4), sync.reset(seed=4))
+    rng = np.random.default_rng(1)
+    for k in range(13):  # through an episode end and the restart
+        a = rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32)
+        assert_same(venv.step(a), sync.step(a), f"step {k}")
+    with pytest.raises(ValueError, match="not a shoal id"):
+        make_vector_env("CartPole-v1", 2)
