@@ -116,12 +116,14 @@ def bench_vec_env(batch_sizes: tuple[int, ...], min_time: float, info_level: str
 def bench_safety_filter(rounds: int, min_time: float, b: int = 64) -> list[str]:
     """Cost of ``safety_filter="cbf"``: the VecEnv step at ``B = b`` (``ismail2012-disturbed``,
     residual actions 0, i.e. the adaptive law drives and the filter acts where it must)
-    without and with the filter, measured alternately ``rounds`` times; then one filter call
-    on a batch where every vehicle violates a row, by each solver."""
-    from shoal.controllers.safety_filter import CBFSafetyFilter, NeighbourEstimate
+    without and with the filter: over the first 8 s after the reset second by second (the transit,
+    where the filter acts most), then alternately ``rounds`` times; then the filter call alone, and
+    one call on a batch where every vehicle violates a row, by each solver."""
+    from shoal.controllers.safety_filter import CBFSafetyFilter, NeighbourEstimate, hildreth
     from shoal.envs.physics.state import VehicleState
     from shoal.envs.vec_env import UnionBoundaryVecEnv
 
+    hildreth(np.zeros((1, 6)), np.ones((1, 1, 6)), np.zeros((1, 1)))  # TMP  # the solver's machine code, before timing
     envs = {}
     for name in ("none", "cbf"):
         venv = UnionBoundaryVecEnv(n_envs=b, scenario="ismail2012-disturbed", residual=True, info_level="minimal",
@@ -131,6 +133,16 @@ def bench_safety_filter(rounds: int, min_time: float, b: int = 64) -> list[str]:
         envs[name] = venv
     actions = np.zeros((b * 4, 6), dtype=np.float32)
     lines = []
+    for w in range(8):  # the first 8 s from the reset, second by second: the filter acts most in the transit
+        sec = {}
+        for k, v in envs.items():
+            start = time.perf_counter()
+            for _ in range(20):
+                v.step(actions)
+            sec[k] = (time.perf_counter() - start) / 20
+        none, cbf = sec["none"] * 1e3, sec["cbf"] * 1e3
+        lines.append(f"safety filter t = {w}-{w + 1} s from the reset: VecEnv B={b} x 4 step {none:.2f} ms without, "
+                     f"{cbf:.2f} ms with cbf: {100 * (cbf / none - 1):+.1f} %")  # fmt: skip
     for r in range(rounds):
         sec = {k: _timeit(lambda v=v: v.step(actions), min_time) for k, v in envs.items()}
         lines.append(

@@ -83,9 +83,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from shoal.envs.physics.integrator import acceleration
+from shoal.envs.physics.kernel_arrays import kernel_array
 from shoal.envs.physics.params import VehicleParams
 from shoal.envs.physics.state import VehicleState
 from shoal.envs.tasks.obstacles import ObstacleGeometry
+
+from .safety_kernels import hildreth_batch
 
 Array = NDArray[np.float64]
 
@@ -311,30 +314,13 @@ def hildreth(u_nom: Array, g: Array, c: Array, max_sweeps: int = MAX_SWEEPS) -> 
     and whether it satisfies every row (the safety-relevant part: a feasible iterate
     that is not yet optimal is accepted, one that violates a row counts as infeasible).
     Each problem stops on its own, so its result does not depend on the other problems
-    of the batch (an environment of a batch equals a single one)."""
-    u = u_nom.copy()
-    todo = np.arange(u.shape[0])
-    uu, gg, cc = u, g, c
-    lam = np.zeros(c.shape)
-    norm2 = np.maximum((g * g).sum(axis=2), 1e-12)
-    m = c.shape[1]
-    for _ in range(max_sweeps):
-        for r in range(m):
-            gr = gg[:, r]
-            step = (cc[:, r] - (gr * uu).sum(axis=1)) / norm2[:, r]
-            new = np.maximum(lam[:, r] + step, 0.0)
-            uu += (new - lam[:, r])[:, None] * gr
-            lam[:, r] = new
-        slack = (gg * uu[:, None, :]).sum(axis=2) - cc
-        # KKT: u = u_nom + sum lam g and lam >= 0 hold by construction; primal feasibility
-        # and complementary slackness (lam_r slack_r = 0) make it the exact optimum
-        done = (slack >= -TOLERANCE).all(axis=1) & ((lam * np.maximum(slack, 0.0)).max(axis=1) <= TOLERANCE)
-        u[todo] = uu
-        if done.all():
-            break
-        keep = ~done
-        todo, uu, gg, cc, lam, norm2 = todo[keep], uu[keep], gg[keep], cc[keep], lam[keep], norm2[keep]
-    ok = ((g * u[:, None, :]).sum(axis=2) - c >= -TOLERANCE).all(axis=1)
+    of the batch (an environment of a batch equals a single one). Compiled
+    (:func:`.safety_kernels.hildreth_batch`): the sweeps of a vehicle whose barrier is active ran
+    as numpy calls on the batch before, row by row, and cost most of a VecEnv step in the transit."""
+    u_nom, g, c = kernel_array(u_nom), kernel_array(g), kernel_array(c)
+    u = np.empty_like(u_nom)
+    ok = np.empty(u_nom.shape[0], dtype=bool)
+    hildreth_batch(u_nom, g, c, int(max_sweeps), TOLERANCE, u, ok)
     return u, ok
 
 
