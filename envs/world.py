@@ -278,13 +278,11 @@ class MultiAUVWorld:
             return self.state
         s = self.scenario.sensor_noise
         data = self.state.data.copy()
-        for b in range(self.n_envs) if env_ids is None else env_ids:
-            rng = self.rngs[b]
-            noise = rng.standard_normal((self.n_vehicles, 13))
-            data[b, :, 0:3] += s * SENSOR_NOISE_STD["position"] * noise[:, 0:3]
-            data[b, :, 3:7] += s * SENSOR_NOISE_STD["attitude"] * noise[:, 3:7]
-            data[b, :, 7:10] += s * SENSOR_NOISE_STD["linear"] * noise[:, 7:10]
-            data[b, :, 10:13] += s * SENSOR_NOISE_STD["angular"] * noise[:, 10:13]
+        rows = list(range(self.n_envs) if env_ids is None else env_ids)
+        if rows:  # one draw per environment from its own generator, scaled per state component in one go
+            std = [s * SENSOR_NOISE_STD[k] for k in ("position", "attitude", "linear", "angular")]
+            noise = np.stack([self.rngs[b].standard_normal((self.n_vehicles, 13)) for b in rows])
+            data[rows] += noise * np.repeat(std, (3, 4, 3, 3))
         q = data[..., 3:7]
         data[..., 3:7] = q / np.linalg.norm(q, axis=-1, keepdims=True)
         return VehicleState(data)

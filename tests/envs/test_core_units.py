@@ -141,3 +141,23 @@ def test_world_measure_of_some_environments_advances_only_their_generators() -> 
 if __name__ == "__main__":
     GOLDEN.parent.mkdir(exist_ok=True)
     np.savez_compressed(GOLDEN, **golden_record())
+
+
+def test_world_measure_scales_each_state_component_by_its_noise_std() -> None:
+    import copy
+
+    from shoal.envs.world import SENSOR_NOISE_STD
+
+    world = MultiAUVWorld(get_scenario("ismail2012-disturbed"), 3)
+    world.reset([5, 6, 7])
+    rngs = [copy.deepcopy(r) for r in world.rngs]
+    measured = world.measure().data
+    s = world.scenario.sensor_noise
+    for b in range(3):
+        noise = rngs[b].standard_normal((world.n_vehicles, 13))
+        want = world.state.data[b].copy()
+        for name, cols in (("position", slice(0, 3)), ("attitude", slice(3, 7)), ("linear", slice(7, 10)),
+                           ("angular", slice(10, 13))):  # fmt: skip
+            want[:, cols] += s * SENSOR_NOISE_STD[name] * noise[:, cols]
+        want[:, 3:7] /= np.linalg.norm(want[:, 3:7], axis=-1, keepdims=True)
+        np.testing.assert_array_equal(measured[b], want)
