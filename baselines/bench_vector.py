@@ -31,6 +31,10 @@ def _cases(b: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
             lambda: UnionBoundaryVectorEnv(b),
             lambda: SyncVectorEnv([lambda: UnionBoundaryGymEnv() for _ in range(b)]),
         ),
+        "UnionBoundary ismail2012, VectorEnv info_level=minimal": (
+            lambda: UnionBoundaryVectorEnv(b, info_level="minimal"),
+            lambda: SyncVectorEnv([lambda: UnionBoundaryGymEnv() for _ in range(b)]),
+        ),
         "UVMSSubRegionResidual uvms-robust-disturbed": (
             lambda: UVMSVectorEnv(b, "uvms-robust-disturbed"),
             lambda: SyncVectorEnv([lambda: UVMSSubRegionEnv("uvms-robust-disturbed") for _ in range(b)]),

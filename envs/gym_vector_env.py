@@ -40,8 +40,9 @@ class UnionBoundaryVectorEnv(BatchedVectorEnv):
         render_mode: ``None`` or ``"rgb_array"`` (:meth:`render` gives one frame per environment).
         max_episode_steps: truncate after this many steps (``None``: the scenario's horizon only).
         autoreset_mode: an ``AutoresetMode`` or its value (``"NextStep"``, ``"SameStep"``, ``"Disabled"``).
-        **kwargs: the :class:`~shoal.envs.gym_envs.UnionBoundaryGymEnv` options (``info_level``,
-            reward options, ``residual``, scenario overrides).
+        **kwargs: the :class:`~shoal.envs.gym_envs.UnionBoundaryGymEnv` options (``info_level``: also
+            ``"minimal"``, no infos but the autoreset keys, faster for a large ``B``; reward options,
+            ``residual``, scenario overrides).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
@@ -57,7 +58,7 @@ class UnionBoundaryVectorEnv(BatchedVectorEnv):
     ) -> None:
         num_envs = check_vector_arguments(num_envs, render_mode)
         kwargs = dict(kwargs)
-        self.info_level = check_info_level(kwargs.pop("info_level", "full"))
+        self.info_level = check_info_level(kwargs.pop("info_level", "full"), ("full", "numeric", "minimal"))
         core_kwargs, overrides = split_kwargs(kwargs)
         scenario, overrides = self._scenario(scenario, overrides)
         self.core = UnionBoundaryCore(scenario, num_envs, overrides, **core_kwargs)
@@ -76,18 +77,21 @@ class UnionBoundaryVectorEnv(BatchedVectorEnv):
             seeds = [int(entropy.integers(0, 2**31 - 1)) if s is None else s for s in seeds]
         ids = [int(b) for b in np.flatnonzero(mask)]
         obs = core.reset(seeds) if mask.all() else core.reset_envs(ids, [seeds[b] for b in ids])
+        if self.info_level == "minimal":
+            return obs.reshape(self.num_envs, -1), {}
         return obs.reshape(self.num_envs, -1), {b: centralised_reset_info(core, self.info_level) for b in ids}
 
     def _step_rows(self, actions: np.ndarray):
         core = self.core
         out = core.step(actions.reshape(self.num_envs, core.n_vehicles, 6))
-        reward = np.array([out.reward[b].mean() for b in range(self.num_envs)])
+        reward = out.reward.mean(axis=1)  # each row's mean, as the single env's float(reward.mean())
+        info_of = None
         if self.info_level == "numeric":
             numeric = numeric_infos(out, core.info_keys, mean=True)
 
             def info_of(b: int) -> dict[str, Any]:
                 return numeric[b][0]
-        else:
+        elif self.info_level == "full":
 
             def info_of(b: int) -> dict[str, Any]:
                 return centralised_info(out, b, self.info_level, core)

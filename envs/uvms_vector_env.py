@@ -23,6 +23,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 
+from .infos import check_info_level
 from .uvms_core import UVMSCore
 from .uvms_rendering import UVMSRenderer
 from .vector_base import BatchedVectorEnv, check_vector_arguments
@@ -39,6 +40,8 @@ class UVMSVectorEnv(BatchedVectorEnv):
         action_mode: ``"residual"`` (on the analytic law) or ``"force"``.
         render_mode: ``None`` or ``"rgb_array"`` (:meth:`render` gives one frame per environment).
         max_episode_steps: truncate after this many steps (``None``: the scenario's ``duration`` only).
+        info_level: ``"full"`` (the single env's infos) or ``"minimal"`` (none but the autoreset keys;
+            faster for a large ``B``).
         autoreset_mode: an ``AutoresetMode`` or its value (``"NextStep"``, ``"SameStep"``, ``"Disabled"``).
         **kwargs: the other :class:`~shoal.envs.uvms_env.UVMSSubRegionEnv` options.
     """
@@ -53,9 +56,11 @@ class UVMSVectorEnv(BatchedVectorEnv):
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        info_level: str = "full",
         **kwargs: Any,
     ) -> None:
         num_envs = check_vector_arguments(num_envs, render_mode)
+        self.info_level = check_info_level(info_level, ("full", "minimal"))
         self.core = UVMSCore(scenario, num_envs, action_mode, **kwargs)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.core.scenario.env_dt)}
         obs_space = spaces.Box(self.core.obs_low, self.core.obs_high, dtype=np.float32)
@@ -70,11 +75,14 @@ class UVMSVectorEnv(BatchedVectorEnv):
                 self._rngs[b] = seeding.np_random(seeds[b])[0]
         rngs = [self._rngs[b] for b in ids]
         obs, clipped = self.core.reset_all(rngs) if mask.all() else self.core.reset_some(mask, rngs)
+        if self.info_level == "minimal":
+            return obs, {}
         return obs, {int(b): {"t": 0.0, "clipped_observations": int(clipped[b])} for b in ids}
 
     def _step_rows(self, actions: np.ndarray):
         res = self.core.step(actions)
-        return res["obs"], res["reward"], res["terminated"], res["truncated"], lambda b: self.core.info(res, b)
+        info_of = None if self.info_level == "minimal" else lambda b: self.core.info(res, b)
+        return res["obs"], res["reward"], res["terminated"], res["truncated"], info_of
 
     def _episode_steps(self) -> np.ndarray:
         return self.core.env_steps

@@ -113,7 +113,8 @@ class BatchedVectorEnv(VectorEnv):
 
     def _step_rows(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]:
         """Step the core: observations, rewards, terminations, truncations ``(B, ...)``, and a callable
-        ``info(b)`` giving environment ``b``'s step info."""
+        ``info(b)`` giving environment ``b``'s step info (``None`` with ``info_level="minimal"``: no
+        step or reset infos, only the autoreset keys)."""
         raise NotImplementedError
 
     def _episode_steps(self) -> np.ndarray:
@@ -181,8 +182,8 @@ class BatchedVectorEnv(VectorEnv):
         done = (terminated | truncated) & ~pending
         same_step = self.autoreset_mode == AutoresetMode.SAME_STEP
         infos: dict[str, Any] = {}
-        for b in np.flatnonzero(~pending):  # an environment that restarts now shows its reset info instead
-            info = info_of(b)
+        for b in np.flatnonzero(~pending if info_of is not None else done & same_step):
+            info = {} if info_of is None else info_of(b)  # a restarting environment shows its reset info instead
             infos = self._add_info(infos, {"final_obs": obs[b].copy(), "final_info": info} if same_step and done[b]
                                    else info, b)  # fmt: skip
         if self._renderers is not None:

@@ -30,4 +30,4 @@ def test_the_vector_bench_returns_a_line_per_system_and_round():
     from shoal.baselines.bench_vector import bench_gym_vector
 
     lines = bench_gym_vector(1, 0.01, b=2)
-    assert len(lines) == 2 and all("VectorEnv" in line and "SyncVectorEnv" in line for line in lines)
+    assert len(lines) == 3 and all("VectorEnv" in line and "SyncVectorEnv" in line for line in lines)

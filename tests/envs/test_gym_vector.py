@@ -199,3 +199,36 @@ def test_make_vector_env_is_make_vec_sync_of_every_id(env_id):
         assert_same(venv.step(a), sync.step(a), f"step {k}")
     with pytest.raises(ValueError, match="not a shoal id"):
         make_vector_env("CartPole-v1", 2)
+
+
+@pytest.mark.parametrize("mode", MODES, ids=lambda m: m.value)
+@pytest.mark.parametrize("system", ["uvms", "auv"])
+def test_minimal_info_level_keeps_everything_but_the_infos(system, mode):
+    make = (lambda level: UVMSVectorEnv(2, autoreset_mode=mode, info_level=level, **_UVMS)) if system == "uvms" else (
+        lambda level: UnionBoundaryVectorEnv(2, autoreset_mode=mode, info_level=level, **_AUV))  # fmt: skip
+    full, minimal = make("full"), make("minimal")
+    o_full, _ = full.reset(seed=3)
+    o_min, info = minimal.reset(seed=3)
+    np.testing.assert_array_equal(o_full, o_min)
+    assert info == {}
+    rng = np.random.default_rng(2)
+    restarted = False
+    for _ in range(14 if system == "uvms" else 70):
+        a = _actions(full.action_space, 0, rng)
+        f, m = full.step(a), minimal.step(a)
+        for x, y in zip(f[:4], m[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        keys = set(m[4])
+        assert keys <= {"final_obs", "_final_obs", "final_info", "_final_info"}
+        if "final_obs" in m[4]:
+            restarted = True
+            assert mode == AutoresetMode.SAME_STEP
+            for b in np.flatnonzero(m[4]["_final_obs"]):
+                np.testing.assert_array_equal(m[4]["final_obs"][b], f[4]["final_obs"][b])
+        done = f[2] | f[3]
+        if mode == AutoresetMode.DISABLED and done.any():
+            full.reset(options={"reset_mask": done})
+            minimal.reset(options={"reset_mask": done})
+    assert restarted == (mode == AutoresetMode.SAME_STEP)
+    with pytest.raises(ValueError, match="info_level"):
+        make("compact")
