@@ -123,7 +123,7 @@ def bench_safety_filter(rounds: int, min_time: float, b: int = 64) -> list[str]:
     from shoal.envs.physics.state import VehicleState
     from shoal.envs.vec_env import UnionBoundaryVecEnv
 
-    hildreth(np.zeros((1, 6)), np.ones((1, 1, 6)), np.zeros((1, 1)))  # TMP  # the solver's machine code, before timing
+    hildreth(np.zeros((1, 6)), np.ones((1, 1, 6)), np.zeros((1, 1)))  # the solver's machine code, before timing
     envs = {}
     for name in ("none", "cbf"):
         venv = UnionBoundaryVecEnv(n_envs=b, scenario="ismail2012-disturbed", residual=True, info_level="minimal",
