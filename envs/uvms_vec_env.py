@@ -13,7 +13,8 @@ An environment whose episode ends is reset automatically (its own clock restarts
 
 Seeding: ``seed(s)`` makes the next :meth:`reset` seed environment ``b`` with ``s + b`` (as
 ``UVMSSubRegionEnv.reset(seed=s + b)`` would); automatic resets continue each environment's
-generator. Environment ``b`` therefore follows the trajectory of a separate
+generator, and so does a :meth:`reset` without a new ``seed()`` (Gymnasium's ``reset(seed=None)``).
+Environment ``b`` therefore follows the trajectory of a separate
 ``UVMSSubRegionEnv`` reset with seed ``s + b``, given the same actions (tested bit for bit).
 """
 
@@ -61,7 +62,9 @@ class UVMSVecEnv(VecEnv):
 
     def reset(self) -> np.ndarray:
         self._reset_options()
-        self._rngs = [seeding.np_random(s)[0] for s in self._seeds]
+        # an unseeded reset continues each environment's generator (Gymnasium's ``reset(seed=None)``,
+        # as SB3's DummyVecEnv passes it after the first reset); only a pending seed replaces it
+        self._rngs = [rng if s is None else seeding.np_random(s)[0] for rng, s in zip(self._rngs, self._seeds)]
         self._seeds = [None] * self.num_envs
         obs, _ = self.core.reset_all(self._rngs)
         if self._renderer is not None:

@@ -56,6 +56,10 @@ def test_vec_env_slot_b_matches_a_single_env_seeded_s_plus_b():
             assert np.array_equal(obs[b], o), (k, b)
             assert rew[b] == np.float32(r)
     assert k == 11
+    # an explicit reset without a new seed continues each generator, as reset(seed=None) does
+    # (and as SB3's DummyVecEnv passes it), instead of drawing fresh entropy
+    obs = venv.reset()
+    assert np.array_equal(obs, np.stack([e.reset()[0] for e in envs]))
 
 
 def test_vec_env_checks_and_rejects_bad_actions():
