@@ -54,7 +54,8 @@ def make_vector_env(env_id: str, num_envs: int = 1, **kwargs: Any) -> Any:
     """The batched ``VectorEnv`` of a registered shoal id: what ``gym.make_vec(env_id, num_envs,
     vectorization_mode="sync", **kwargs)`` gives, bit for bit, stepped as one core of ``num_envs``
     environments. The id's own keyword arguments and ``max_episode_steps`` apply as ``gym.make``
-    applies them (``kwargs`` override them; ``autoreset_mode`` too, default ``NEXT_STEP``)."""
+    applies them (``kwargs`` override them; ``autoreset_mode`` too, default ``NEXT_STEP``):
+    ``max_episode_steps=None`` (or left out) keeps the registered limit, ``-1`` applies none."""
     import gymnasium as gym
     from gymnasium.envs.registration import load_env_creator
 
@@ -63,8 +64,12 @@ def make_vector_env(env_id: str, num_envs: int = 1, **kwargs: Any) -> Any:
     if spec.entry_point not in VECTOR_ENTRY_POINTS:
         raise ValueError(f"make_vector_env: {env_id!r} is not a shoal id; shoal ids: {[*ENV_IDS, *UVMS_ENV_IDS]}")
     vector_class = load_env_creator(VECTOR_ENTRY_POINTS[spec.entry_point])
-    merged = {**spec.kwargs, **kwargs}
-    merged.setdefault("max_episode_steps", spec.max_episode_steps)
+    steps = kwargs.pop("max_episode_steps", None)
+    if steps is None:
+        steps = spec.max_episode_steps
+    elif not isinstance(steps, bool) and steps == -1:
+        steps = None
+    merged = {**spec.kwargs, **kwargs, "max_episode_steps": steps}
     return vector_class(num_envs, **merged)
 
 

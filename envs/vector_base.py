@@ -171,14 +171,21 @@ class BatchedVectorEnv(VectorEnv):
         pending = self._pending.copy()
         saved = {}
         if pending.any():  # NEXT_STEP: a valid state to step with the batch, discarded below
+            a = a.copy()
+            a[pending] = 0.0  # a restarting environment's action is ignored (as SyncVectorEnv does), not checked
             # the whole generator: a reset may spawn children, whose counter is not in bit_generator.state
             saved = {b: copy.deepcopy(self._generator(b)) for b in np.flatnonzero(pending)}
             self._reset_rows(pending, [None] * self.num_envs)
-        obs, reward, terminated, truncated, info_of = self._step_rows(a)
+        try:
+            obs, reward, terminated, truncated, info_of = self._step_rows(a)
+        except BaseException:  # a rejected step leaves no trace: the next call restarts from the same draws
+            for b, generator in saved.items():
+                self._set_generator(b, generator)
+            raise
         reward = np.asarray(reward, dtype=np.float64).copy()
         terminated, truncated = terminated.copy(), truncated.copy()
         if self.max_episode_steps is not None:
-            truncated |= (self._episode_steps() >= self.max_episode_steps) & ~terminated
+            truncated |= self._episode_steps() >= self.max_episode_steps  # also when it terminates: TimeLimit's rule
         done = (terminated | truncated) & ~pending
         same_step = self.autoreset_mode == AutoresetMode.SAME_STEP
         infos: dict[str, Any] = {}

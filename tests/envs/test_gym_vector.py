@@ -81,12 +81,21 @@ def test_equals_sync_vector_env_of_single_envs(case, mode):
     assert_same(venv.reset(seed=10), sync.reset(seed=10), "reset")
     rng = np.random.default_rng(0)
     ends = []
+    restarting = np.zeros(n, dtype=bool)
     for k in range(steps):
         a = _actions(venv.action_space, k, rng)
+        if mode == AutoresetMode.NEXT_STEP and restarting.any():
+            if not restarting.all():  # a call rejected while some restart leaves no trace (their draws too)
+                bad = a.copy()
+                bad[np.flatnonzero(~restarting)[0]] = np.nan
+                with pytest.raises(ValueError, match="non-finite|NaN"):
+                    venv.step(bad)
+            a[restarting] = np.nan  # a restarting environment's action is ignored, as SyncVectorEnv does
         out = venv.step(a)
         assert_same(out, sync.step(a), f"step {k}")
         done = out[2] | out[3]
         ends.append(done)
+        restarting = done
         if mode == AutoresetMode.DISABLED and done.any():
             assert_same(venv.reset(options={"reset_mask": done}), sync.reset(options={"reset_mask": done}), "mask")
     ends = np.array(ends)
@@ -111,6 +120,22 @@ def test_max_episode_steps_is_what_gym_makes_time_limit_does(env_id, cls, kwargs
         assert_same(out, sync.step(zero), f"step {k}")
         truncs.append(bool(out[3].all()))
     assert truncs == [False, False, False, True, False] * 2  # the fifth call is the restart
+
+
+@pytest.mark.parametrize(
+    "env_id, cls, kwargs",
+    [("shoal/UVMSSubRegionResidual-v0", UVMSVectorEnv, {"max_vehicle_distance": 1e-9}),
+     ("shoal/UnionBoundary-v0", UnionBoundaryVectorEnv, {"max_offset": 0.05})],
+)  # fmt: skip
+def test_a_termination_on_the_last_allowed_step_is_also_a_truncation(env_id, cls, kwargs):
+    """``TimeLimit`` sets ``truncated`` whenever the step count reaches the limit, terminated or not."""
+    limited = cls(2, max_episode_steps=1, **kwargs)
+    sync = SyncVectorEnv([lambda: gym.make(env_id, max_episode_steps=1, **kwargs) for _ in range(2)])
+    assert_same(limited.reset(seed=1), sync.reset(seed=1))
+    zero = np.zeros(limited.action_space.shape, np.float32)
+    out = limited.step(zero)
+    assert out[2].all() and out[3].all()
+    assert_same(out, sync.step(zero))
 
 
 SMALL = {"uvms": lambda: UVMSVectorEnv(2, duration=0.3), "auv": lambda: UnionBoundaryVectorEnv(2, duration=1.0)}
@@ -176,6 +201,17 @@ def test_bad_input_names_what_is_wrong(cls):
         venv.step(np.zeros(shape))
     venv.reset(options={"reset_mask": np.array([True, True])})
     venv.step(np.zeros(shape))
+
+
+def test_make_vector_env_takes_max_episode_steps_as_gym_make_does():
+    from shoal.envs.registration import make_vector_env
+
+    registered = gym.spec("shoal/RegionTracking-v0").max_episode_steps
+    for given, limit in ((None, registered), (-1, None), (3, 3)):
+        made = gym.make("shoal/RegionTracking-v0", max_episode_steps=given)
+        assert getattr(made, "_max_episode_steps", None) == limit
+        assert make_vector_env("shoal/RegionTracking-v0", 2, max_episode_steps=given).max_episode_steps == limit
+    assert make_vector_env("shoal/RegionTracking-v0", 2).max_episode_steps == registered
 
 
 def test_make_vec_keeps_its_sync_default():
