@@ -88,7 +88,7 @@ def test_equals_sync_vector_env_of_single_envs(case, mode):
             if not restarting.all():  # a call rejected while some restart leaves no trace (their draws too)
                 bad = a.copy()
                 bad[np.flatnonzero(~restarting)[0]] = np.nan
-                with pytest.raises(ValueError, match="non-finite|NaN"):
+                with pytest.raises(ValueError, match=r"non-finite|NaN"):
                     venv.step(bad)
             a[restarting] = np.nan  # a restarting environment's action is ignored, as SyncVectorEnv does
         out = venv.step(a)
