@@ -64,7 +64,8 @@ class UVMSVecEnv(VecEnv):
         self._reset_options()
         # an unseeded reset continues each environment's generator (Gymnasium's ``reset(seed=None)``,
         # as SB3's DummyVecEnv passes it after the first reset); only a pending seed replaces it
-        self._rngs = [rng if s is None else seeding.np_random(s)[0] for rng, s in zip(self._rngs, self._seeds, strict=True)]
+        pairs = zip(self._rngs, self._seeds, strict=True)
+        self._rngs = [rng if s is None else seeding.np_random(s)[0] for rng, s in pairs]
         self._seeds = [None] * self.num_envs
         obs, _ = self.core.reset_all(self._rngs)
         if self._renderer is not None:
