@@ -14,6 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .physics.validation import positive_number
+from .tasks.field_types import parse_bool
+
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 
@@ -34,8 +37,9 @@ class EpisodeEnd:
     terminate_on_collision: bool = False
 
     def __post_init__(self) -> None:
-        if not self.max_offset > 0:
-            raise ValueError(f"max_offset: must be > 0, got {self.max_offset}")
+        object.__setattr__(self, "max_offset", positive_number("", "max_offset", self.max_offset))
+        object.__setattr__(self, "terminate_on_collision", parse_bool(self.terminate_on_collision,
+                                                                      "terminate_on_collision"))
 
     def evaluate(
         self, nonfinite: Mask, slot_offset: Array, collisions: Array, steps: NDArray[np.int64], horizon: int

@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from .physics.validation import real_array
+from .physics.validation import integer_at_least, real_array
 
-__all__ = ["CORE_KWARGS", "check_reset_options", "real_array", "split_kwargs", "world_seed"]
+__all__ = ["CORE_KWARGS", "check_reset_options", "real_array", "split_kwargs", "vec_env_indices", "vec_env_seed",
+           "world_seed"]  # fmt: skip
 
 #: Keyword arguments of the core (and of every front end) that are not scenario fields.
 CORE_KWARGS = (
@@ -64,3 +65,26 @@ def check_reset_options(options: Any, owner: str) -> None:
     PettingZoo's envs ignore them."""
     if options is not None and not isinstance(options, Mapping):
         raise TypeError(f"{owner}.reset: options must be a dict or None, got {type(options).__name__}")
+
+
+def vec_env_indices(indices: Any, num_envs: int, owner: str) -> list[int]:
+    """SB3's ``VecEnvIndices`` (``None``: all, an integer, or an iterable of them) as a list of slots;
+    ``IndexError`` for a slot outside ``[0, num_envs)`` (as ``DummyVecEnv``'s list lookup raises;
+    negative indices count from the end, as there)."""
+    if indices is None:
+        return list(range(num_envs))
+    items = [indices] if isinstance(indices, int | np.integer) else list(indices)
+    out = []
+    for i in items:
+        if isinstance(i, bool) or not isinstance(i, int | np.integer):
+            raise TypeError(f"{owner}: indices must be integers, got {i!r}")
+        if not -num_envs <= i < num_envs:
+            raise IndexError(f"{owner}: index {i} out of range for {num_envs} environments")
+        out.append(int(i) % num_envs)
+    return out
+
+
+def vec_env_seed(seed: Any, owner: str) -> int | None:
+    """The seed of an SB3 ``VecEnv.seed(seed)``: ``None`` or an integer ``>= 0`` (``ValueError`` otherwise,
+    before the reset that would use it)."""
+    return None if seed is None else integer_at_least(owner, "seed", seed, 0)

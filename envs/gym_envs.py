@@ -28,6 +28,7 @@ from gymnasium import spaces
 
 from .frontend import check_reset_options, real_array
 from .infos import check_info_level, numeric_infos, numeric_reset_info
+from .physics.validation import integer_at_least
 from .rendering import RenderingMixin, UnionBoundaryRenderer
 from .tasks.scenarios import Scenario, auv_scenario
 from .union_boundary_core import UnionBoundaryCore, split_kwargs, world_seed
@@ -42,13 +43,22 @@ __all__ = [
 ]
 
 
-def single_vehicle_scenario(scenario: str | Scenario = "ismail2012", vehicle: int = 3, **overrides: Any) -> Scenario:
+def single_vehicle_scenario(
+    scenario: str | Scenario = "ismail2012", vehicle: int = 3, vehicle_model: str | None = None, **overrides: Any
+) -> Scenario:
     """A one-vehicle variant of ``scenario`` keeping vehicle ``vehicle``'s initial pose
-    and slot (and the boundaries, reference and disturbances); ``overrides`` on top."""
+    and slot (and the boundaries, reference and disturbances); ``overrides`` on top.
+    ``vehicle`` is an index; the scenario field of the same name (the vehicle model, e.g.
+    ``"remus100"``) is ``vehicle_model`` here."""
     base = auv_scenario(scenario)
     n = base.n_vehicles
-    if not 0 <= vehicle < n:
-        raise ValueError(f"vehicle: expected an index in [0, {n}), got {vehicle}")
+    if isinstance(vehicle, str):
+        raise ValueError(f"vehicle: the index of the vehicle to keep, in [0, {n}), got {vehicle!r} "
+                         "(the vehicle model is vehicle_model=...)")  # fmt: skip
+    if integer_at_least("", "vehicle", vehicle, 0) >= n:
+        raise ValueError(f"vehicle: expected an index in [0, {n}), got {vehicle!r}")
+    if vehicle_model is not None:
+        overrides["vehicle"] = vehicle_model
     single: dict[str, Any] = {
         "name": f"{base.name}-single{vehicle}",
         "initial_positions": (base.initial_positions[vehicle],),
@@ -146,7 +156,9 @@ class RegionTrackingGymEnv(_CoreGymEnv):
 
     Args:
         scenario: the multi-vehicle scenario to take the vehicle from (``ismail2012``).
-        vehicle: which vehicle's initial position and slot to keep (default 3).
+        vehicle: which vehicle's initial position and slot to keep (an index, default 3).
+        vehicle_model: the scenario's ``vehicle`` field (the model, e.g. ``"remus100"``), which
+            the index's name hides here; ``None`` keeps the scenario's.
         **kwargs: as :class:`UnionBoundaryGymEnv`; scenario overrides apply to the
             single-vehicle scenario.
     """
@@ -156,9 +168,10 @@ class RegionTrackingGymEnv(_CoreGymEnv):
         scenario: str | Scenario = "ismail2012",
         render_mode: str | None = None,
         vehicle: int = 3,
+        vehicle_model: str | None = None,
         **kwargs: Any,
     ):
         info_level = kwargs.pop("info_level", "full")
         core_kwargs, overrides = split_kwargs(kwargs)
-        single = single_vehicle_scenario(scenario, vehicle, **overrides)
+        single = single_vehicle_scenario(scenario, vehicle, vehicle_model, **overrides)
         super().__init__(single, render_mode, {**core_kwargs, "info_level": info_level})

@@ -120,14 +120,14 @@ class RegionTrackingVectorEnv(UnionBoundaryVectorEnv):
     Args:
         num_envs, scenario, render_mode, max_episode_steps, autoreset_mode: as
             :class:`UnionBoundaryVectorEnv`.
-        vehicle: which vehicle's initial position and slot to keep (default 3).
+        vehicle, vehicle_model: as :class:`~shoal.envs.gym_envs.RegionTrackingGymEnv`.
         **kwargs: as :class:`UnionBoundaryVectorEnv`; scenario overrides apply to the single-vehicle scenario.
     """
 
     def __init__(self, num_envs: int = 1, scenario: str | Scenario = "ismail2012", vehicle: int = 3,
-                 **kwargs: Any) -> None:  # fmt: skip
-        self._vehicle = vehicle
+                 vehicle_model: str | None = None, **kwargs: Any) -> None:  # fmt: skip
+        self._vehicle, self._vehicle_model = vehicle, vehicle_model
         super().__init__(num_envs, scenario, **kwargs)
 
     def _scenario(self, scenario: str | Scenario, overrides: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-        return single_vehicle_scenario(scenario, self._vehicle, **overrides), {}
+        return single_vehicle_scenario(scenario, self._vehicle, self._vehicle_model, **overrides), {}

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .physics.validation import non_negative_numbers, positive_number
+from .physics.validation import non_negative_numbers, positive_number, real_number
+from .tasks.field_types import parse_bool
 
 Array = NDArray[np.float64]
 
@@ -44,6 +45,9 @@ class RewardTerms:
     def __post_init__(self) -> None:
         if self.kind not in REWARDS:
             raise ValueError(f"reward: expected one of {REWARDS}, got {self.kind!r}")
+        object.__setattr__(self, "team", parse_bool(self.team, "team_reward"))  # not bool(): "False" is true
+        for name in ("gamma", "p0", "on_boundary_bonus", "effort_weight", "collision_penalty"):
+            object.__setattr__(self, name, real_number("", name, getattr(self, name)))
         terms = ("on_boundary_bonus", "effort_weight", "collision_penalty")
         non_negative_numbers("", {k: getattr(self, k) for k in terms})
         if not 0 < self.gamma <= 1:

@@ -46,9 +46,10 @@ from .observation import (
     neighbour_view,
 )
 from .physics.state import VehicleState
-from .physics.validation import UnknownKeywordError, real_array
+from .physics.validation import UnknownKeywordError, integer_at_least, real_array
 from .rewards import REWARDS, RewardTerms
 from .task_terms import finite_envs, sanitise, union_terms
+from .tasks.field_types import parse_bool
 from .tasks.scenarios import Scenario, auv_scenario
 from .world import MultiAUVWorld
 
@@ -102,20 +103,15 @@ class UnionBoundaryCore:
             self.scenario = auv_scenario(scenario, **(scenario_overrides or {}))
         except UnknownKeywordError as exc:
             raise UnknownKeywordError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
-        self.rewards = RewardTerms(
-            reward, bool(team_reward), float(gamma), float(p0), float(on_boundary_bonus),
-            float(effort_weight), float(collision_penalty),
-        )  # fmt: skip
+        self.rewards = RewardTerms(reward, team_reward, gamma, p0, on_boundary_bonus, effort_weight, collision_penalty)
         real = isinstance(residual_scale, numbers.Real) and not isinstance(residual_scale, bool)
         if not (real and math.isfinite(residual_scale) and residual_scale >= 0):
             raise ValueError(f"residual_scale: must be finite and >= 0, got {residual_scale!r}")
-        self.episode_end = EpisodeEnd(float(max_offset), bool(terminate_on_collision))
-        if int(n_neighbours) != n_neighbours or n_neighbours < 0:
-            raise ValueError(f"n_neighbours: must be an integer >= 0, got {n_neighbours}")
-        self.residual = bool(residual)
+        self.episode_end = EpisodeEnd(max_offset, terminate_on_collision)
+        self.residual = parse_bool(residual, "residual")
         self.residual_controller = residual_controller
         self.residual_scale = float(residual_scale)
-        self.n_neighbours = int(n_neighbours)
+        self.n_neighbours = integer_at_least("", "n_neighbours", n_neighbours, 0)
         self.max_cycles = max_cycles  # validated by the setter
 
         self.world = MultiAUVWorld(self.scenario, n_envs)
@@ -169,9 +165,7 @@ class UnionBoundaryCore:
 
     @max_cycles.setter
     def max_cycles(self, value: int | None) -> None:
-        if value is not None and (int(value) != value or value < 1):
-            raise ValueError(f"max_cycles: must be a positive integer or None, got {value}")
-        self._max_cycles = None if value is None else int(value)
+        self._max_cycles = None if value is None else integer_at_least("", "max_cycles", value, 1)
 
     @property
     def horizon(self) -> int:

@@ -30,7 +30,6 @@ missing or unknown agent key); stepping after the episode ended raises ``Runtime
 
 from __future__ import annotations
 
-import functools
 from typing import Any, ClassVar
 
 import numpy as np
@@ -124,12 +123,11 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
         self._renderer: UnionBoundaryRenderer | None = None
 
     # ------------------------------------------------------------------ spaces
-    @functools.lru_cache(maxsize=None)  # noqa: B019, UP033 (PettingZoo's idiom)
+    # the same object every call, as PettingZoo asks, without its lru_cache idiom (which keeps the env alive)
     def observation_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._observation_space
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019, UP033 (PettingZoo's idiom)
     def action_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._action_space
@@ -217,6 +215,8 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
 
     def state(self) -> np.ndarray:
         """Global state (``state_space``): every agent's observation, concatenated."""
+        if not self.core.started:
+            raise RuntimeError("UnionBoundaryEnv: state() called before reset()")
         return self.core.state(0)
 
 

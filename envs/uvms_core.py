@@ -79,7 +79,7 @@ from shoal.controllers.uvms import UVMSSubRegionController
 from .physics import arm
 from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
-from .physics.validation import real_array
+from .physics.validation import integer_at_least, non_negative_number, positive_number, real_array, real_number
 from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import UVMSScenario, episode_scenario
 from .uvms_obs_features import ObservationMemory
@@ -90,6 +90,7 @@ Array = NDArray[np.float64]
 __all__ = ["REWARD_TERMS", "UVMSCore"]
 
 #: Names of ``info["reward_terms"]``, in the order they are added up.
+OWNER = "UVMSSubRegionEnv"  #: how errors name the options (the env's; the core takes them for it)
 REWARD_TERMS = ("region", "inside", "margin", "effort", "attitude", "termination")
 
 
@@ -150,8 +151,8 @@ class UVMSCore:
         self.params = self.scenario.params
         n, nd = self.params.n_links, self.params.n_dof
         self.action_mode = action_mode
-        self.duration = float(self.scenario.duration if duration is None else duration)
-        if not (np.isfinite(self.duration) and self.duration >= self.scenario.env_dt):
+        self.duration = real_number(OWNER, "duration", self.scenario.duration if duration is None else duration)
+        if self.duration < self.scenario.env_dt:
             raise ValueError(f"UVMSSubRegionEnv.duration: must be at least env_dt, got {duration!r}")
         self.residual_scale = np.asarray(
             residual_scale if residual_scale is not None else [20.0] * 3 + [5.0] * 3 + [2.0] * n, dtype=float
@@ -171,11 +172,9 @@ class UVMSCore:
                             ("termination_penalty", termination_penalty), ("init_noise", init_noise),
                             ("offset_integral_time", offset_integral_time),
                             ("disturbance_observer_time", disturbance_observer_time)):  # fmt: skip
-            v = float(value)
-            if not np.isfinite(v) or v < 0:
-                raise ValueError(f"UVMSSubRegionEnv.{name}: must be finite and >= 0, got {value!r}")
-            setattr(self, name, v)
-        self.n_envs = int(n_envs)
+            setattr(self, name, non_negative_number(OWNER, name, value))
+        positive_number(OWNER, "max_vehicle_distance", max_vehicle_distance)  # 0 would end every episode at once
+        self.n_envs = integer_at_least(OWNER, "n_envs", n_envs, 1)
         self.disturbance = self.scenario.disturbance
         self.scenario = episode_scenario(self.scenario, self.n_envs, self.duration)
         controller = "scenario" if action_mode == "residual" else None

@@ -28,6 +28,8 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
+from .frontend import vec_env_indices, vec_env_seed
+from .physics.validation import integer_at_least
 from .uvms_core import UVMSCore
 from .uvms_rendering import UVMSRenderer
 
@@ -42,10 +44,8 @@ class UVMSVecEnv(VecEnv):
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
-        if isinstance(n_envs, bool) or not isinstance(n_envs, int | np.integer) or n_envs < 1:
-            raise ValueError(f"n_envs: expected an integer >= 1, got {n_envs!r}")
         kwargs.setdefault("action_mode", "residual")
-        self.core = UVMSCore(scenario, int(n_envs), **kwargs)
+        self.core = UVMSCore(scenario, integer_at_least("", "n_envs", n_envs, 1), **kwargs)
         self.render_mode = render_mode
         self._seeds: list[int | None] = [None] * self.core.n_envs
         self._rngs = [seeding.np_random(None)[0] for _ in range(self.core.n_envs)]
@@ -57,7 +57,8 @@ class UVMSVecEnv(VecEnv):
 
     # ------------------------------------------------------------------ VecEnv API
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        self._seeds = [None if seed is None else int(seed) + b for b in range(self.num_envs)]
+        seed = vec_env_seed(seed, "UVMSVecEnv")
+        self._seeds = [None if seed is None else seed + b for b in range(self.num_envs)]
         return list(self._seeds)
 
     def reset(self) -> np.ndarray:
@@ -113,11 +114,7 @@ class UVMSVecEnv(VecEnv):
 
     # ------------------------------------------------------------------ attributes
     def _indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, int | np.integer):
-            return [int(indices)]
-        return [int(i) for i in indices]
+        return vec_env_indices(indices, self.num_envs, "UVMSVecEnv")
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         if attr_name == "render_mode":

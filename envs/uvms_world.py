@@ -43,7 +43,7 @@ from .physics.kernel_arrays import kernel_array
 from .physics.uvms_dynamics import body_mass, flat_current, geometry, layout, true_terms
 from .physics.uvms_params import UVMSParams
 from .physics.uvms_state import UVMSState
-from .physics.validation import real_array
+from .physics.validation import integer_at_least, real_array
 from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import PLANT_INTEGRATORS, UVMSScenario
 
@@ -82,14 +82,10 @@ class UVMSWorld:
         controller_overrides: dict[str, Any] | None = None,
         threads: int | None = None,
     ) -> None:
-        if isinstance(n_envs, bool) or not isinstance(n_envs, int | np.integer) or n_envs < 1:
-            raise ValueError(f"UVMSWorld.n_envs: expected an integer >= 1, got {n_envs!r}")
+        self.n_envs = integer_at_least("UVMSWorld", "n_envs", n_envs, 1)
         self.scenario = uvms_scenario(scenario)
-        self.n_envs = int(n_envs)
         threads = (os.cpu_count() or 1) if threads is None else threads
-        if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
-            raise ValueError(f"UVMSWorld.threads: expected an integer >= 1, got {threads!r}")
-        self.threads = int(threads)
+        self.threads = integer_at_least("UVMSWorld", "threads", threads, 1)
         self.plant = self.scenario.params if plant is None else plant
         if not isinstance(self.plant, UVMSParams):
             raise ValueError(f"UVMSWorld.plant: expected UVMSParams, got {type(self.plant).__name__}")

@@ -31,7 +31,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from .frontend import real_array
+from .frontend import real_array, vec_env_indices, vec_env_seed
 from .infos import check_info_level, numeric_infos
 from .rendering import UnionBoundaryRenderer
 from .tasks.scenarios import Scenario
@@ -82,6 +82,7 @@ class UnionBoundaryVecEnv(VecEnv):
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed the next reset: environment ``b`` gets ``seed + b``. Returns the seed of
         every slot (``seed + b`` for slot ``b * N + i``)."""
+        seed = vec_env_seed(seed, "UnionBoundaryVecEnv")
         if seed is None:
             seed = int(np.random.default_rng().integers(0, np.iinfo(np.int32).max))
         self._env_seeds = [int(seed) + b for b in range(self.n_envs)]
@@ -190,11 +191,13 @@ class UnionBoundaryVecEnv(VecEnv):
         value = self._resolve(attr_name)
         return [value for _ in self._get_indices(indices)]
 
+    def _get_indices(self, indices: VecEnvIndices) -> list[int]:  # SB3's, with IndexError for a bad slot
+        return vec_env_indices(indices, self.num_envs, "UnionBoundaryVecEnv")
+
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         """Set an attribute of the shared core; it applies to every slot, so ``indices``
         must be ``None`` or all slots."""
-        idx = list(self._get_indices(indices))
-        if sorted(idx) != list(range(self.num_envs)):
+        if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
             raise ValueError("set_attr: the slots share one core; set attributes for all slots")
         if attr_name in self._attrs:
             self._attrs[attr_name] = value
@@ -204,12 +207,16 @@ class UnionBoundaryVecEnv(VecEnv):
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
-        """Call a method of the shared core once; its result is returned for each slot."""
+        """Call a method of the shared core once; its result is returned for each slot of ``indices``
+        (checked: ``IndexError`` outside the slots). The one call acts on the core, i.e. on every
+        environment, whatever ``indices`` says: a method for one environment takes its index as an
+        argument (``env_method("state", b)``)."""
         method = getattr(self.core, method_name, None)
         if not callable(method):
             raise AttributeError(f"UnionBoundaryVecEnv.env_method: the core has no method {method_name!r}")
+        idx = self._get_indices(indices)
         result = method(*method_args, **method_kwargs)
-        return [result for _ in self._get_indices(indices)]
+        return [result for _ in idx]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]

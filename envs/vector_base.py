@@ -33,6 +33,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .frontend import check_reset_options, real_array
+from .physics.validation import integer_at_least
 
 __all__ = ["BatchedVectorEnv", "autoreset_mode", "check_vector_arguments", "vector_seeds"]
 
@@ -65,8 +66,7 @@ def vector_seeds(seed: Any, n: int) -> list[int | None]:
 def check_vector_arguments(num_envs: Any, render_mode: Any) -> int:
     """``num_envs`` (an integer >= 1) as an int; ``render_mode`` must be ``None`` or ``"rgb_array"``
     (checked before a subclass builds its core)."""
-    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
-        raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+    num_envs = integer_at_least("", "num_envs", num_envs, 1)
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
     return int(num_envs)
@@ -75,9 +75,7 @@ def check_vector_arguments(num_envs: Any, render_mode: Any) -> int:
 def _positive_int_or_none(value: Any, name: str) -> int | None:
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name}: expected an integer >= 1 or None, got {value!r}")
-    return int(value)
+    return integer_at_least("", name, value, 1)
 
 
 class BatchedVectorEnv(VectorEnv):

@@ -50,6 +50,7 @@ from .physics.integrator import advance, check_force
 from .physics.params import VehicleParams, get_vehicle
 from .physics.state import VehicleState
 from .physics.thrusters import ThrusterFault, ThrusterLayout
+from .physics.validation import integer_at_least
 from .tasks.obstacles import ObstacleGeometry, Obstacles
 from .tasks.scenarios import Scenario, auv_scenario
 from .tasks.task import PoseReference, TaskEvaluation
@@ -144,10 +145,8 @@ class MultiAUVWorld:
     def __init__(self, scenario: Scenario | str, n_envs: int = 1) -> None:
         if isinstance(scenario, str):
             scenario = auv_scenario(scenario)
-        if n_envs < 1:
-            raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
+        self.n_envs = integer_at_least("", "n_envs", n_envs, 1)
         self.scenario = scenario
-        self.n_envs = int(n_envs)
         self.n_vehicles = scenario.n_vehicles
         self.plant = plant_for(scenario)
         self.task = scenario.build_task()

@@ -63,6 +63,14 @@ def real_number(owner: str, name: str, value: Any) -> float:
     return v
 
 
+def integer_at_least(owner: str, name: str, value: Any, low: int) -> int:
+    """``value`` as an int ``>= low``: a Python or numpy integer, not a bool, float or string;
+    ``ValueError`` naming ``owner.name`` otherwise."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer) or value < low:
+        raise ValueError(f"{_label(owner, name)}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
 def positive_number(owner: str, name: str, value: Any) -> float:
     """``value`` as a finite float ``> 0``; ``ValueError`` naming ``owner.name`` otherwise."""
     v = real_number(owner, name, value)
