@@ -8,9 +8,12 @@ a sweep's ``--out``) goes through :func:`output_folder`:
 * it is locked for the whole run (``fcntl.flock`` on ``OUT/.shoal.lock``, released by
   the kernel even when the process is killed): a second process on the same folder
   fails at once with :class:`FolderLocked` naming the holder's pid;
-* temporary files left by a process killed mid-write (``.<name>.<random>.tmp``, the
+* temporary files left by a process killed mid-write (``.<name>.<random>.shoal-tmp``, the
   pattern of :func:`shoal.envs.fileio.atomic_write`, and staging folders of
-  :func:`publish`) are removed while the lock is held.
+  :func:`publish`) are removed while the lock is held, in the folder and its subfolders except
+  those with a lock file of their own (other output folders, maybe in use);
+* the lock file is opened without following a symbolic link and must be a regular file, so a
+  link planted in a shared folder cannot make a run overwrite the file it points to.
 
 :func:`publish` writes a set of files (``results.json`` with its CSVs) as a whole: all
 of them go into a hidden staging folder first, so a full disk or a file-size limit
@@ -25,11 +28,14 @@ import contextlib
 import datetime as _dt
 import errno
 import fcntl
+import functools
 import hashlib
+import importlib.util
 import json
 import os
 import re
 import shutil
+import stat
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -90,7 +96,14 @@ def output_folder(out: str | os.PathLike, what: str = "shoal") -> Iterator[Path]
     """Check, lock and clean ``out`` for a ``with`` block (see the module docstring)."""
     path = check_writable(out)
     lock_path = path / LOCK_FILE
-    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~current_umask())
+    try:  # O_NOFOLLOW: a planted symbolic link would have us truncate the file it points to
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o666 & ~current_umask())
+    except OSError as exc:
+        raise OutputFolderError(f"--out {path}: cannot open the lock file {LOCK_FILE} ({exc.strerror or exc}; "
+                                "a symbolic link there is refused: remove it)") from None  # fmt: skip
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OutputFolderError(f"--out {path}: {LOCK_FILE} is not a regular file; remove it")
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -102,7 +115,7 @@ def output_folder(out: str | os.PathLike, what: str = "shoal") -> Iterator[Path]
                                "choose another --out") from None  # fmt: skip
         os.ftruncate(fd, 0)
         os.write(fd, f"pid {os.getpid()}, {what}".encode())
-        clean_stale_temporaries(path, STAGING)
+        clean_stale_temporaries(path, STAGING, own_lock=LOCK_FILE)
         yield path
     finally:
         os.close(fd)  # releases the lock
@@ -113,6 +126,22 @@ def sha256_file(path: str | os.PathLike) -> str:
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
+    return h.hexdigest()
+
+
+@functools.cache
+def code_fingerprint() -> str:
+    """SHA-256 of shoal's Python source that computes a result (``shoal.envs``, ``shoal.controllers``,
+    ``shoal.baselines``, with their subpackages): part of the key of cached results, so an episode
+    cached before a change of the physics, a law or a metric is computed again. Read once per process."""
+    folders = []
+    for package in ("shoal.envs", "shoal.controllers", "shoal.baselines"):
+        spec = importlib.util.find_spec(package)
+        folders += [Path(p) for p in (spec.submodule_search_locations or [])] if spec is not None else []
+    files = sorted({f.resolve() for d in folders for f in d.rglob("*.py") if "__pycache__" not in f.parts})
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.name.encode() + b"\0" + sha256_file(f).encode())
     return h.hexdigest()
 
 

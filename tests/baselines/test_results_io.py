@@ -12,7 +12,14 @@ import pytest
 
 from shoal.baselines import evaluate, results_io
 from shoal.baselines.evaluate import format_table, main, run
-from shoal.baselines.results_io import FolderLocked, ResultsNotWritten, output_folder, safe_name, verify_result_set
+from shoal.baselines.results_io import (
+    FolderLocked,
+    OutputFolderError,
+    ResultsNotWritten,
+    output_folder,
+    safe_name,
+    verify_result_set,
+)
 from shoal.envs.fileio import atomic_write_text, clean_stale_temporaries
 
 SHORT = {"duration": 1.0}
@@ -116,16 +123,36 @@ def test_file_modes_follow_the_umask(tmp_path, mask):
 def test_stale_temporaries_are_cleaned_under_the_lock(tmp_path):
     out = tmp_path / "out"
     (out / "tasks").mkdir(parents=True)
-    ours = [out / ".results.json.k2j4_9xa.tmp", out / "tasks" / ".a.json.abcdefgh.tmp"]
-    theirs = [out / ".notes.tmp", out / "data.tmp", out / ".results.json.tmp"]
+    ours = [out / ".results.json.k2j4_9xa.shoal-tmp", out / "tasks" / ".a.json.abcdefgh.shoal-tmp"]
+    # other tools' temporaries (also one of the mkstemp shape shoal used before), and another output
+    # folder below this one, with a lock of its own and maybe a live writer: all left alone
+    other_run = out / "sub"
+    (other_run / ".publish-efgh5678").mkdir(parents=True)
+    (other_run / ".shoal.lock").write_text("pid 1, shoal-eval")
+    theirs = [out / ".notes.tmp", out / "data.tmp", out / ".results.json.tmp", out / ".notes.txt.ABCdef12.tmp",
+              other_run / ".results.json.k2j4_9xa.shoal-tmp"]  # fmt: skip
     for p in ours + theirs:
         p.write_text("x")
     (out / ".publish-abcd1234").mkdir()
     with output_folder(out):
         pass
     assert not any(p.exists() for p in ours) and not (out / ".publish-abcd1234").exists()
-    assert all(p.exists() for p in theirs)
+    assert all(p.exists() for p in theirs) and (other_run / ".publish-efgh5678").is_dir()
     assert clean_stale_temporaries(tmp_path / "missing") == []
+    path = atomic_write_text(out / "x.txt", "y")  # the names atomic_write uses are the ones cleaned
+    assert path.read_text() == "y" and not list(out.glob("*.shoal-tmp"))
+
+
+@pytest.mark.parametrize("planted", ["symlink", "fifo", "folder"])
+def test_a_lock_file_that_is_not_a_regular_file_is_refused_untouched(tmp_path, planted):
+    out, victim = tmp_path / "out", tmp_path / "victim.txt"
+    out.mkdir()
+    victim.write_text("DATA")
+    lock = out / ".shoal.lock"
+    {"symlink": lambda: lock.symlink_to(victim), "fifo": lambda: os.mkfifo(lock), "folder": lock.mkdir}[planted]()
+    with pytest.raises(OutputFolderError, match="lock"), output_folder(out):
+        pass
+    assert victim.read_text() == "DATA"
 
 
 @pytest.mark.parametrize(

@@ -49,6 +49,12 @@ def test_existing_run_is_refused_unless_overwrite(base_run, tmp_path, capsys):
     assert "already holds a shoal-train run" in err and "--resume" in err and "--overwrite" in err
     assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()} == before
     (run / "notes.txt").write_text("mine")
+    # a config that SB3 refuses fails in one line before anything of the old run is removed
+    bad = ["--overwrite", "--set", "hyperparams.policy_kwargs.net_arch=[-5]"]
+    assert _train(run, extra=bad) == 2
+    assert "SB3 cannot build the model" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.name != "notes.txt"} == before
+    assert (run / "checkpoints" / "last.zip").is_file()
     assert _train(run, extra=["--overwrite"]) == 0
     assert (run / "notes.txt").read_text() == "mine"  # overwrite removes only the run's own files
     assert _train(tmp_path / "fresh_folder_with_file", extra=[]) == 0
@@ -67,7 +73,7 @@ def test_resume_keeps_history_and_a_better_best_model(base_run, tmp_path):
     state["best_mean_reward"] = 1e9
     (run / "checkpoints" / "state.json").write_text(json.dumps(state))
     best_zip = (run / "best_model.zip").read_bytes()
-    stale = run / "checkpoints" / ".last.zip.k2j4_9xa.tmp"  # what a SIGKILL mid-write leaves
+    stale = run / "checkpoints" / ".last.zip.k2j4_9xa.shoal-tmp"  # what a SIGKILL mid-write leaves
     stale.write_bytes(b"half")
     assert main(["--resume", str(run), "--timesteps", str(state["num_timesteps"] + 256), "--no-progress"]) == 0
     after = run_state.read_evaluations(run)

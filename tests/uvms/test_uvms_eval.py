@@ -94,7 +94,7 @@ def test_shoal_eval_uvms_writes_schema(tmp_path, capsys):
         assert Path(f).exists()
     pngs = sorted(p.name for p in out.glob("*.png"))
     assert "uvms-sim1__uvms-adaptive__vertical_plane.png" in pngs and len(pngs) == 4
-    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
+    assert not list(out.glob(".*.shoal-tmp"))  # atomic writes leave no temporaries
 
 
 def test_uvms_eval_validation():
