@@ -272,11 +272,11 @@ def train(
     with output_folder(run_dir, "shoal-train --backend rllib"):
         run_state.prepare(run_dir, resume, overwrite)
         return _train_locked(config, run_dir, resume, max_seconds, address, num_cpus, torch_threads, max_iterations,
-                             verbose)  # fmt: skip
+                             verbose, overwrite)  # fmt: skip
 
 
 def _train_locked(config, run_dir: Path, resume, max_seconds, address, num_cpus, torch_threads, max_iterations,
-                  verbose) -> dict[str, Any]:  # fmt: skip
+                  verbose, overwrite=False) -> dict[str, Any]:  # fmt: skip
     import torch
 
     from shoal.baselines.ray_backend import ray_session
@@ -304,6 +304,8 @@ def _train_locked(config, run_dir: Path, resume, max_seconds, address, num_cpus,
         try:
             if restore_from is not None:
                 algo.restore_from_path(str(restore_from))
+            elif overwrite:  # only now that the new run's algorithm exists
+                run_state.clear_run(run_dir)
             checkpoints.atomic_write_bytes(
                 run_dir / "config.yaml", lambda fh: fh.write(yaml.safe_dump(config, sort_keys=False).encode())
             )

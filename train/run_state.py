@@ -4,8 +4,9 @@ Shared by the SB3 and the RLlib trainer. A run folder is *a run* once it holds
 ``config.yaml`` or ``checkpoints/``. :func:`prepare` decides what happens to it:
 
 * a new run into a folder that holds a run (or any other visible file) is refused
-  (:class:`RunExists`) unless ``overwrite`` (then the run's own entries are removed
-  first; files shoal did not write stay);
+  (:class:`RunExists`) unless ``overwrite``; then the trainer removes the run's own
+  entries (:func:`clear_run`; files shoal did not write stay) only once the new model is
+  built, so a config that SB3 or RLlib refuses leaves the old run intact;
 * ``resume`` needs ``checkpoints/state.json``; the config of the resumed run must be the
   stored ``config.yaml`` except for :data:`RESUMABLE` keys (:func:`check_resume`).
 
@@ -60,8 +61,9 @@ def precheck(run_dir: str | Path, resume: bool, overwrite: bool) -> Path:
 
 
 def prepare(run_dir: str | Path, resume: bool, overwrite: bool) -> Path:
-    """Check ``run_dir`` for a new (``resume=False``) or resumed run, and empty it for
-    ``overwrite``; see the module docstring. Call it holding the folder's lock."""
+    """Check ``run_dir`` for a new (``resume=False``) or resumed run (``RunExists`` for a new run into a
+    run without ``overwrite``); see the module docstring. Changes nothing. Call it holding the folder's
+    lock, and :func:`clear_run` once the new model is built."""
     run_dir = precheck(run_dir, resume, overwrite)
     if resume:
         return run_dir
@@ -70,14 +72,18 @@ def prepare(run_dir: str | Path, resume: bool, overwrite: bool) -> Path:
         what = "a shoal-train run" if is_run(run_dir) else f"files ({', '.join(visible[:3])}...)"
         raise RunExists(f"--out {run_dir} already holds {what}; pass --resume {run_dir} to continue it, "
                         "--overwrite to replace it, or choose another --out")  # fmt: skip
-    if overwrite:
-        for name in RUN_ENTRIES:
-            p = run_dir / name
-            if p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p)
-            elif p.exists() or p.is_symlink():
-                p.unlink()
     return run_dir
+
+
+def clear_run(run_dir: Path) -> None:
+    """Remove the entries a trainer wrote into ``run_dir`` (:data:`RUN_ENTRIES`; a symbolic link is removed,
+    not followed), for ``overwrite``, once the new run's model exists."""
+    for name in RUN_ENTRIES:
+        p = run_dir / name
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        elif p.exists() or p.is_symlink():
+            p.unlink()
 
 
 def check_resume(stored: dict[str, Any], config: dict[str, Any], steps_done: int) -> None:

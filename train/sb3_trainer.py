@@ -236,10 +236,18 @@ def train(
                 model.action_noise = noise
         else:
             hyper = sb3_hyperparams(config.get("hyperparams", {}), action_dim=math.prod(venv.action_space.shape))
-            model = algo_class(config["algo"])(config.get("policy", "MlpPolicy"), venv, seed=seed,
-                                               tensorboard_log=tb, verbose=verbose, device="cpu", **hyper)  # fmt: skip
+            try:
+                policy = config.get("policy", "MlpPolicy")
+                model = algo_class(config["algo"])(policy, venv, seed=seed, tensorboard_log=tb, verbose=verbose,
+                                                   device="cpu", **hyper)  # fmt: skip
+            except (TypeError, ValueError, RuntimeError, AssertionError, KeyError) as exc:
+                venv.close()
+                raise ValueError(f"config: SB3 cannot build the model from config.policy / config.hyperparams "
+                                 f"({type(exc).__name__}: {exc}); {run_dir} is unchanged") from None  # fmt: skip
             if config.get("residual"):
                 zero_init_policy_output(model)
+            if overwrite:
+                run_state.clear_run(run_dir)
             save_checkpoint(model, run_dir, state)
         # config.yaml last: a resumed run records its new step target once it can continue.
         checkpoints.atomic_write_bytes(
