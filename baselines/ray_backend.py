@@ -44,8 +44,7 @@ from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
 from .results import assemble_results, jsonable
-from .results_io import output_folder, safe_name
-from .rollout import policy_fingerprint
+from .results_io import code_fingerprint, output_folder, safe_name
 from .systems import SYSTEMS, _policy_name, check_batch, check_grid_arguments, run_episodes, system_of
 from .trust import granted, trusting
 
@@ -142,7 +141,8 @@ class Task:
     def key(self) -> dict[str, Any]:
         """What identifies the task's result (compared with the key stored in its file)."""
         key = {"scenario": self.scenario.to_dict(), "policy": self.policy_name, "episode": self.episode,
-               "seed": self.seed, "plots": self.record, "policy_sha256": self.policy_sha256}  # fmt: skip
+               "seed": self.seed, "plots": self.record, "policy_sha256": self.policy_sha256,
+               "code_sha256": code_fingerprint()}  # fmt: skip
         return json.loads(json.dumps(jsonable(key)))
 
 
@@ -249,7 +249,7 @@ def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, pr
     task_dir = None if out_dir is None else out_dir / "tasks"
     if task_dir is not None:
         task_dir.mkdir(parents=True, exist_ok=True)
-    sha = {_policy_name(p): policy_fingerprint(p) if system.name == "auv" else None for p in policies}
+    sha = {_policy_name(p): system.fingerprint(p) for p in policies}
     tasks = [Task(sc, pol, e, seed + e, plots and out_dir is not None and e == 0, sha[_policy_name(pol)],
                   system=system.name)
              for sc in scenarios for pol in policies for e in range(episodes)]  # fmt: skip

@@ -23,9 +23,10 @@ from shoal.envs.tasks.scenarios import SCENARIOS, Scenario, auv_scenario, list_s
 from . import uvms_rollout
 from .metrics import METRICS, episode_metrics
 from .results_io import safe_name
-from .rollout import POLICIES, check_policy, rollouts
+from .rollout import POLICIES, check_policy, policy_fingerprint, rollouts
 from .uvms_eval import TABLE_COLUMNS as UVMS_TABLE_COLUMNS
 from .uvms_eval import UVMS_METRICS
+from .uvms_policy import trained_policy_fingerprint
 
 __all__ = ["EPISODE_KEYS", "SYSTEMS", "TABLE_COLUMNS", "System", "auv_listing", "check_grid_arguments",
            "evaluate_episode", "evaluate_episodes", "plot_files", "resolve", "run_episodes", "system_of"]  # fmt: skip
@@ -234,6 +235,9 @@ class System:
     metrics: dict[str, str]
     columns: tuple[tuple[str, str, str], ...]
     listing: Callable[[], list[str]]
+    #: ``policy -> SHA-256`` of the files a trained policy is loaded from (``None`` for analytic ones): part of
+    #: the key of cached (Ray) results.
+    fingerprint: Callable[[Any], str | None]
     #: ``(sc, policy, episodes, seeds, record) -> [(entry, rec)]``: several episodes as one
     #: batched world, identical to ``episode`` per episode (``None``: one by one).
     episodes: Callable[..., list[tuple[dict[str, Any], dict[str, Any]]]] | None = None
@@ -252,11 +256,11 @@ def _system(scenario: Any) -> str | None:
 #: :func:`~shoal.envs.tasks.scenarios.scenario_system`).
 SYSTEMS: dict[str, System] = {
     "auv": System("auv", lambda s: _system(s) == "multi-auv", resolve, evaluate_episode,
-                  plot_files, _fmt_episode, METRICS, TABLE_COLUMNS, auv_listing, evaluate_episodes),
+                  plot_files, _fmt_episode, METRICS, TABLE_COLUMNS, auv_listing, policy_fingerprint, evaluate_episodes),
     "uvms": System("uvms", lambda s: _system(s) == "uvms", uvms_rollout.resolve, uvms_rollout.evaluate_episode,
                    uvms_rollout.plot_files,
                    uvms_rollout.format_episode, UVMS_METRICS, UVMS_TABLE_COLUMNS, uvms_rollout.listing,
-                   uvms_rollout.evaluate_episodes),
+                   trained_policy_fingerprint, uvms_rollout.evaluate_episodes),
 }  # fmt: skip
 
 

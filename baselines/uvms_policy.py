@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .sb3_files import find_normalization, load_model, load_vecnormalize
-from .sb3_policy import SHIPPED, model_file, read_policy_config, resolve_policy_dir
+from .sb3_policy import SHIPPED, model_file, policy_fingerprint, read_policy_config, resolve_policy_dir
 from .uvms_agent import DivergedInBatch, UVMSResidualAgent
 
 __all__ = ["UVMS_SHIPPED", "UVMS_SHIPPED_ABOUT", "DivergedInBatch", "UVMSTrainedPolicy", "is_trained_policy",
@@ -78,6 +78,12 @@ def resolve_trained_policy(name: str) -> Path:
         raise ValueError(f"policy {name!r}: a direct-force UVMS policy (residual: false); the UVMS evaluation "
                          "records the analytic law it corrects, so it evaluates residual policies only")  # fmt: skip
     return folder
+
+
+def trained_policy_fingerprint(name: Any) -> str | None:
+    """SHA-256 of the files a trained UVMS policy is loaded from (``None`` for the analytic ones): the
+    content key of cached results, so a retrained ``sb3:`` folder is evaluated again."""
+    return policy_fingerprint(resolve_trained_policy(name)) if is_trained_policy(name) else None
 
 
 class UVMSTrainedPolicy(UVMSResidualAgent):

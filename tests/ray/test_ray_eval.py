@@ -206,3 +206,40 @@ def test_batched_ray_grid_matches_local_and_resumes_with_any_batch(tmp_path):
     again, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False, batch=3)
     assert stats["executed"] == ["ismail2012__pd__6.json"] and len(stats["skipped"]) == 5
     assert json.dumps(strip(again)) == json.dumps(strip(local))
+
+
+def test_task_keys_hold_the_uvms_policy_files_and_the_code(tmp_path):
+    """A UVMS sb3: folder is part of its tasks' key as a multi-AUV one is, and so is shoal's source:
+    a task file written under another policy file or another code is stale."""
+    import shutil
+
+    from shoal.baselines.results_io import code_fingerprint
+    from shoal.baselines.systems import SYSTEMS
+    from shoal.baselines.uvms_policy import UVMS_SHIPPED, resolve_trained_policy
+    from shoal.envs.tasks.scenarios import uvms_scenario
+
+    uvms = SYSTEMS["uvms"]
+    shipped = next(iter(UVMS_SHIPPED))
+    folder = tmp_path / "uvms_policy"
+    shutil.copytree(resolve_trained_policy(shipped), folder)
+    name = f"sb3:{folder}"
+    before = uvms.fingerprint(name)
+    assert before == uvms.fingerprint(shipped) and len(before) == 64
+    assert uvms.fingerprint("uvms-adaptive") is None
+    stats = next(folder.glob("*vecnormalize*"))
+    stats.write_bytes(stats.read_bytes() + b"\0")  # "retrained": other bytes, same names
+    assert uvms.fingerprint(name) != before
+
+    sc = uvms_scenario("uvms-sim1", duration=0.1)
+    task = ray_backend.Task(sc, name, 0, 7, False, uvms.fingerprint(name), system="uvms")
+    assert task.key()["code_sha256"] == code_fingerprint() and len(code_fingerprint()) == 64
+    path = tmp_path / task.filename
+    ray_backend.write_task(path, task, {"seed": 7}, [])
+    assert ray_backend.read_task(path, task) == ({"seed": 7}, [])
+    stored = json.loads(path.read_text())
+    stored["key"]["code_sha256"] = "0" * 64  # written by another version of the code
+    path.write_text(json.dumps(stored))
+    assert ray_backend.read_task(path, task) is None
+    other = ray_backend.Task(sc, name, 0, 7, False, before, system="uvms")  # the policy before retraining
+    ray_backend.write_task(path, other, {"seed": 7}, [])
+    assert ray_backend.read_task(path, task) is None
