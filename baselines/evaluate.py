@@ -28,10 +28,14 @@ simulated. Files in ``out`` (each written atomically):
   :func:`~.results_io.safe_name`, so nothing lands outside ``out``).
 
 ``out`` is checked (a writable folder) and locked before the first episode
-(:func:`~.results_io.output_folder`: a second process on it fails); the three result
-files are published as one set (:func:`~.results_io.publish`, ``results.json`` last with
-the SHA-256 of the CSVs under ``sha256``). If writing fails, the computed episodes are
-saved to a fallback file under the system's temporary folder and the
+(:func:`~.results_io.output_folder`: a second process on it fails); a folder that already
+holds a result set is refused unless ``overwrite`` (:func:`~.results_io.previous_result_set`),
+and then the files of the old set that the new one does not replace are removed after it is
+published. The figures are drawn into a hidden staging folder, and the three result files and
+the figures are published as one set (:func:`~.results_io.publish`, ``results.json`` last with
+the SHA-256 of the others under ``sha256``): an interrupted run leaves ``out`` as it was. If
+writing fails, the computed episodes are saved to a fallback file under the system's temporary
+folder and the
 :class:`ResultsNotWritten` error names it (its ``results`` attribute holds them too).
 (:func:`~.results_io.verify_result_set` checks that the files of a folder belong together.)
 Trained policies whose files would be unpickled need the opt-ins of :mod:`.trust`
@@ -43,7 +47,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import shutil
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -63,6 +69,8 @@ from .results_io import (
     FolderLocked,
     ResultsNotWritten,
     output_folder,
+    previous_result_set,
+    remove_replaced,
 )
 from .rollout import POLICIES, rollout  # noqa: F401 - rollout re-exported (the AUV episode is in .systems)
 from .systems import (  # noqa: F401 - re-exported: the grid pieces callers know from here
@@ -100,10 +108,12 @@ def run(
     plots: bool = True,
     progress: bool = True,
     batch: int = 1,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Evaluate every policy on every scenario for ``episodes`` seeds (see the module
     docstring for the result layout and the files written into ``out``; ``out=None``
-    writes nothing). The system (multi-AUV or UVMS) comes from :func:`~.systems.system_of`.
+    writes nothing; a result set already in ``out`` needs ``overwrite``). The system
+    (multi-AUV or UVMS) comes from :func:`~.systems.system_of`.
 
     ``batch``: episodes of a (scenario, policy) pair stepped together as one batched
     world (:func:`~.systems.evaluate_episodes`; the multi-AUV system, the UVMS one runs
@@ -113,13 +123,22 @@ def run(
     check_batch(batch)
     system_of(scenario).resolve(scenario, policy, overrides)  # every name and value checked before the folder
     with contextlib.ExitStack() as stack:
+        figures = previous = None
         if out is not None:
             stack.enter_context(output_folder(out, "shoal-eval"))
-        return _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch)
+            previous = previous_result_set(out, overwrite)
+            figures = Path(tempfile.mkdtemp(prefix=".publish-", dir=out))  # published with the set, else removed
+            stack.callback(shutil.rmtree, figures, True)
+        results = _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch, figures)
+        if previous:
+            remove_replaced(previous, results["files"])
+        return results
 
 
-def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch=1) -> dict[str, Any]:
-    """The one grid loop of both systems (the Ray backend runs the same episodes as tasks)."""
+def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch=1,
+                figures: Path | None = None) -> dict[str, Any]:  # fmt: skip
+    """The one grid loop of both systems (the Ray backend runs the same episodes as tasks); the figures
+    are drawn into ``figures`` (a staging folder in ``out``) and published with the result files."""
     system = system_of(scenario)
     scenarios, policies = system.resolve(scenario, policy, overrides)
     out_dir = None if out is None else Path(out)
@@ -143,7 +162,7 @@ def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progres
                 rec = results[0][1]
                 if want_plot:
                     try:
-                        files += system.plot(rec, sc, pname, out_dir)
+                        files += system.plot(rec, sc, pname, figures)
                     except OSError as exc:  # a full disk costs the figure, not the episodes
                         print(f"shoal-eval: warning: the plots of {sc.name} x {pname} were not written: {exc}",
                               file=sys.stderr, flush=True)  # fmt: skip
@@ -185,6 +204,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "batched world (default 1; the numbers are the same for any batch, only faster)")  # fmt: skip
     parser.add_argument("--list", action="store_true", help="list scenarios and policies, then exit")
     parser.add_argument("--no-plots", action="store_true", help="do not write PNG figures")
+    parser.add_argument("--overwrite", action="store_true", help="replace the result set already in --out (refused "
+                        "without it)")  # fmt: skip
     parser.add_argument("--quiet", action="store_true", help="no per-episode progress on stderr")
     parser.add_argument("--backend", default="local", help="local (default): this process; ray: one Ray task "
                         "per episode, results kept per task under OUT/tasks/ (needs the ray extra)")  # fmt: skip
@@ -218,6 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             plots=not args.no_plots,
             progress=not args.quiet,
             batch=args.batch,
+            overwrite=args.overwrite,
         )
         trust = [k for k in TRUST_KINDS if getattr(args, f"trust_{k}")]
         with trusting(*trust):
@@ -237,8 +259,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"shoal-eval: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"shoal-eval: interrupted; no result files were written to {args.out} (figures of finished pairs "
-              "may be there; a Ray run keeps its finished tasks under OUT/tasks)", file=sys.stderr)  # fmt: skip
+        print(f"shoal-eval: interrupted; nothing of the result set was written to {args.out} (a Ray run keeps its "
+              "finished tasks under OUT/tasks)", file=sys.stderr)  # fmt: skip
         return 130
     except RuntimeError as exc:  # GridError of the Ray backend: some tasks failed, the others are kept
         if args.backend != "ray":

@@ -44,7 +44,7 @@ from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
 from .results import assemble_results, jsonable
-from .results_io import code_fingerprint, output_folder, safe_name
+from .results_io import code_fingerprint, output_folder, previous_result_set, remove_replaced, safe_name
 from .systems import SYSTEMS, _policy_name, check_batch, check_grid_arguments, run_episodes, system_of
 from .trust import granted, trusting
 
@@ -221,6 +221,7 @@ def run_grid(
     num_cpus: int | None = None,
     task_cpus: float = 1.0,
     batch: int = 1,
+    overwrite: bool = False,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Evaluate the grid on Ray: ``(results, stats)``, ``results`` exactly as
     :func:`shoal.baselines.evaluate.run` returns (and writes) it, ``stats`` with
@@ -235,10 +236,15 @@ def run_grid(
     check_batch(batch)
     system_of(scenario).resolve(scenario, policy, overrides)  # every name and value checked before the folder
     with contextlib.ExitStack() as stack:
+        previous = None
         if out is not None:
             stack.enter_context(output_folder(out, "shoal-eval --backend ray"))
-        return _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus,
-                                task_cpus, batch)  # fmt: skip
+            previous = previous_result_set(out, overwrite)
+        results, stats = _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address,
+                                          num_cpus, task_cpus, batch)  # fmt: skip
+        if previous:
+            remove_replaced(previous, results["files"])
+        return results, stats
 
 
 def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus, task_cpus,
@@ -281,7 +287,9 @@ def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, pr
                         continue
                     for i, (entry, rec) in zip(chunk, results, strict=True):
                         task = tasks[i]
-                        files = system.plot(rec, task.scenario, task.policy_name, out_dir) if task.record else []
+                        # figures beside the task file (kept with it), published with the set at the end
+                        figures = None if task_dir is None else task_dir / "figures" / Path(task.filename).stem
+                        files = system.plot(rec, task.scenario, task.policy_name, figures) if task.record else []
                         if task_dir is not None:
                             write_task(task_dir / task.filename, task, entry, files)
                         done[i] = (entry, files)

@@ -20,7 +20,7 @@ from typing import Any
 from shoal.envs.tasks.scenarios import Scenario
 
 from .metrics import summarise
-from .results_io import publish_result_set
+from .results_io import RESULT_FILES, publish_result_set
 from .systems import SYSTEMS, System, _policy_name
 
 #: Version of the ``results.json`` layout.
@@ -143,16 +143,18 @@ def results_document(
 
 
 def write_result_files(results: dict[str, Any], out_dir: Path) -> None:
-    """Publish ``results.csv`` (rows), ``episodes.csv`` and ``results.json`` into ``out_dir``
-    as one set (:func:`~.results_io.publish_result_set`: ``results.json`` last, with the
-    SHA-256 of the CSVs under ``sha256``), and list them first in ``results["files"]``
-    (before the plots). On an ``OSError`` the previous set is left intact and
-    :class:`~.results_io.ResultsNotWritten` says where the computed episodes were saved."""
-    names = ("results.json", "results.csv", "episodes.csv")
-    results["files"] = [str(out_dir / n) for n in names] + list(results["files"])
+    """Publish ``results.csv`` (rows), ``episodes.csv``, the figures and ``results.json`` into
+    ``out_dir`` as one set (:func:`~.results_io.publish_result_set`: ``results.json`` last, with the
+    SHA-256 of the other files under ``sha256``). ``results["files"]`` comes in holding the figures
+    where the backend drew them (a staging folder, the Ray task cache) and goes out holding the
+    published paths, the three result files first. On an ``OSError`` the previous set is left intact
+    and :class:`~.results_io.ResultsNotWritten` says where the computed episodes were saved."""
+    figures = [Path(f) for f in results["files"]]
+    results["files"] = [str(out_dir / n) for n in RESULT_FILES] + [str(out_dir / f.name) for f in figures]
     csvs = {"results.csv": csv_text(jsonable(results["rows"])),
             "episodes.csv": csv_text(jsonable(results["episodes"]))}  # fmt: skip
-    publish_result_set(out_dir, results, csvs, lambda r: json.dumps(jsonable(r), indent=2, allow_nan=False) + "\n")
+    publish_result_set(out_dir, results, csvs, lambda r: json.dumps(jsonable(r), indent=2, allow_nan=False) + "\n",
+                       figures)  # fmt: skip
 
 
 def format_rows(

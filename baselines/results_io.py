@@ -57,6 +57,36 @@ class OutputFolderError(ValueError):
     """An output folder that cannot be used (a file, not writable, ...)."""
 
 
+class ResultSetExists(OutputFolderError):
+    """A new evaluation was pointed at a folder that holds a result set (it needs ``overwrite``)."""
+
+
+#: The files of a result set besides its figures (``results.json`` is the manifest).
+RESULT_FILES = ("results.json", "results.csv", "episodes.csv")
+
+
+def previous_result_set(out_dir: str | os.PathLike, overwrite: bool) -> list[Path]:
+    """The files of a result set already in ``out_dir`` (:data:`RESULT_FILES` and the figures,
+    ``<scenario>__<policy>__<kind>.png``); :class:`ResultSetExists` if there are any and not
+    ``overwrite``. Called holding the folder's lock, before any episode runs."""
+    out = Path(out_dir)
+    found = [out / n for n in RESULT_FILES if (out / n).exists()] + sorted(out.glob("?*__?*__?*.png"))
+    if found and not overwrite:
+        shown = ", ".join(p.name for p in found[:3]) + (", ..." if len(found) > 3 else "")
+        raise ResultSetExists(f"--out {out} already holds a result set ({shown}); pass --overwrite to replace it, "
+                              "or choose another --out")  # fmt: skip
+    return found
+
+
+def remove_replaced(previous: Iterable[Path], published: Iterable[str | os.PathLike]) -> None:
+    """After an ``overwrite``: remove the files of the previous set that the new one did not replace
+    (figures of pairs it does not have), so the folder holds one set."""
+    keep = {Path(p).resolve() for p in published}
+    for p in previous:
+        if p.resolve() not in keep and (p.is_file() or p.is_symlink()):
+            p.unlink()
+
+
 class ResultsNotWritten(OSError):
     """Writing a result set failed; the computed episodes are in ``results`` and, when
     that worked, in the fallback file ``saved_to``."""
@@ -162,16 +192,22 @@ def fingerprint(paths: Iterable[str | os.PathLike], root: str | os.PathLike | No
     return h.hexdigest()
 
 
-def publish(out_dir: str | os.PathLike, files: dict[str, str], manifest: str) -> list[Path]:
-    """Write ``files`` (name -> text) into ``out_dir`` as one set: all into a staging
-    folder, then renamed into place with ``manifest`` (one of the names) last. An
-    ``OSError`` while staging leaves the previous set as it was."""
+def publish(
+    out_dir: str | os.PathLike, files: dict[str, str], manifest: str, figures: Iterable[Path] = ()
+) -> list[Path]:
+    """Write ``files`` (name -> text) and copies of the files ``figures`` (under their names) into
+    ``out_dir`` as one set: all into a staging folder, then renamed into place, the figures first and
+    ``manifest`` (one of the names of ``files``) last. An ``OSError`` while staging leaves the previous
+    set as it was."""
     out = Path(out_dir)
+    figures = [Path(f) for f in figures]
     stage = Path(tempfile.mkdtemp(prefix=".publish-", dir=out))
     try:
+        for fig in figures:
+            shutil.copyfile(fig, stage / fig.name)
         for name, text in files.items():
             atomic_write_text(stage / name, text)
-        order = [n for n in files if n != manifest] + [manifest]
+        order = [f.name for f in figures] + [n for n in files if n != manifest] + [manifest]
         for name in order:
             os.replace(stage / name, out / name)
     finally:
@@ -180,14 +216,17 @@ def publish(out_dir: str | os.PathLike, files: dict[str, str], manifest: str) ->
 
 
 def publish_result_set(out_dir: Path, results: dict[str, Any], csvs: dict[str, str],
-                       to_json: Callable[[dict[str, Any]], str]) -> None:  # fmt: skip
-    """Publish ``csvs`` (name -> text) and ``results.json`` (``to_json(results)``, with the
-    SHA-256 of every CSV stored as ``results["sha256"]``) as one set; on an ``OSError``
-    save the results to a fallback file and raise :class:`ResultsNotWritten` naming it."""
+                       to_json: Callable[[dict[str, Any]], str], figures: Iterable[Path] = ()) -> None:  # fmt: skip
+    """Publish ``csvs`` (name -> text), the ``figures`` (files, copied under their names) and
+    ``results.json`` (``to_json(results)``, with the SHA-256 of every CSV and figure stored as
+    ``results["sha256"]``) as one set; on an ``OSError`` save the results to a fallback file and
+    raise :class:`ResultsNotWritten` naming it."""
+    figures = [Path(f) for f in figures]
     results["sha256"] = {n: hashlib.sha256(t.encode()).hexdigest() for n, t in csvs.items()}
+    results["sha256"].update({f.name: sha256_file(f) for f in figures})
     text = to_json(results)
     try:
-        publish(out_dir, {**csvs, "results.json": text}, manifest="results.json")
+        publish(out_dir, {**csvs, "results.json": text}, manifest="results.json", figures=figures)
     except OSError as exc:
         saved = _save_fallback(text)
         where = f"saved to {saved}" if saved else "kept only in the returned results (the fallback write failed too)"

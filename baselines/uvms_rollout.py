@@ -47,6 +47,7 @@ from shoal.envs.tasks.uvms_registry import UVMS_OVERRIDES, UVMS_SCENARIO_TABLE
 from shoal.envs.tasks.uvms_scenarios import UVMSScenario, episode_scenario
 from shoal.envs.uvms_sim import simulate_uvms_batch
 
+from .results_io import safe_name
 from .uvms_agent import DivergedInBatch, UVMSResidualAgent
 from .uvms_eval import plot_uvms_episode, uvms_episode_metrics
 from .uvms_feedback import UVMS_FEEDBACK, UVMSOffsetFeedback
@@ -213,7 +214,7 @@ def _agent(name: str) -> UVMSResidualAgent:
 
 def plot_files(rec: dict[str, Any], sc: UVMSScenario, pname: str, out_dir: Path) -> list[str]:
     """The two PNGs of a pair's first episode (paths as strings)."""
-    return [str(p) for p in plot_uvms_episode(rec, sc, out_dir, prefix=f"{sc.name}__{pname}__")]
+    return [str(p) for p in plot_uvms_episode(rec, sc, out_dir, prefix=f"{safe_name(sc.name)}__{safe_name(pname)}__")]
 
 
 def format_episode(m: dict[str, Any]) -> str:

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import stat
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -63,17 +65,59 @@ def test_failing_write_keeps_previous_set_and_the_episodes(tmp_path, monkeypatch
 
     monkeypatch.setattr(results_io, "atomic_write_text", disk_full_on_second_file)
     with pytest.raises(ResultsNotWritten) as info:
-        run("ismail2012", ["zero", "pd"], overrides=SHORT, out=out, plots=False, progress=False)
+        run("ismail2012", ["zero", "pd"], overrides=SHORT, out=out, plots=False, progress=False, overwrite=True)
     assert (out / "results.json").read_text() == old and verify_result_set(out)  # the old set, whole
     assert len(info.value.results["episodes"]) == 2
     saved = json.loads(info.value.saved_to.read_text())
     assert [e["policy"] for e in saved["episodes"]] == ["zero", "pd"]
     assert not [p for p in out.iterdir() if p.name.startswith(".publish-")]
     calls.clear()
-    rc = _exit(["--policy", "zero,pd", "--set", "duration=1", "--no-plots", "--quiet", "--out", str(out)])
+    argv = ["--policy", "zero,pd", "--set", "duration=1", "--no-plots", "--quiet", "--out", str(out), "--overwrite"]
+    rc = _exit(argv)
     err = capsys.readouterr().err
     assert rc == 1 and "No space left" in err and "computed episodes were saved to" in err and "Traceback" not in err
     info.value.saved_to.unlink()
+
+
+def test_a_result_set_is_replaced_only_when_asked_and_then_whole(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    run("ismail2012", ["zero", "pd"], overrides=SHORT, out=out, progress=False)
+    first = {p.name: p.read_bytes() for p in out.iterdir() if not p.name.startswith(".")}
+    pd_figures = sorted(p.name for p in out.glob("ismail2012__pd__*.png"))
+    assert len(pd_figures) == 3 and verify_result_set(out)
+    sums = json.loads((out / "results.json").read_text())["sha256"]
+    assert set(pd_figures) <= set(sums)  # the figures are in the manifest too
+    # without --overwrite: refused before any episode, nothing touched
+    assert _exit(["--policy", "zero", "--set", "duration=1", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a result set" in err and "--overwrite" in err and "[1/1]" not in err
+    assert {p.name: p.read_bytes() for p in out.iterdir() if not p.name.startswith(".")} == first
+    # interrupted while drawing the second pair's figures: the old set stays whole, figures included
+    from shoal.baselines import systems
+
+    real_plot = systems.plot_files
+    calls = []
+
+    def interrupted(rec, sc, pname, folder):
+        calls.append(pname)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_plot(rec, sc, pname, folder)
+
+    monkeypatch.setitem(systems.SYSTEMS, "auv", dataclasses.replace(systems.SYSTEMS["auv"], plot=interrupted))
+    with pytest.raises(KeyboardInterrupt):
+        run("ismail2012", ["zero", "adaptive"], overrides=SHORT, out=out, progress=False, overwrite=True)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if not p.name.startswith(".")} == first
+    assert not [p for p in out.iterdir() if p.name.startswith(".publish-")] and verify_result_set(out)
+    monkeypatch.undo()
+    # with --overwrite: the new set, and no figure of the old one's pd pair beside it
+    run("ismail2012", ["zero", "adaptive"], overrides=SHORT, out=out, progress=False, overwrite=True)
+    assert not list(out.glob("ismail2012__pd__*.png")) and len(list(out.glob("ismail2012__adaptive__*.png"))) == 3
+    assert (out / "notes.txt").read_text() == "mine" and verify_result_set(out)
+    listed = json.loads((out / "results.json").read_text())["files"]
+    assert all(Path(f).parent == out and Path(f).is_file() for f in listed)
 
 
 def test_manifest_detects_a_mixed_set(tmp_path):
@@ -221,7 +265,8 @@ def test_file_size_limit_keeps_the_previous_set(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
     proc = subprocess.run([sys.executable, "-m", "shoal.baselines.evaluate", "--policy", "zero,pd", "--set",
-                           "duration=1", "--no-plots", "--quiet", "--out", str(out)], preexec_fn=small_files,
+                           "duration=1", "--no-plots", "--quiet", "--out", str(out), "--overwrite"],
+                          preexec_fn=small_files,
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 1 and "File too large" in proc.stderr and "Traceback" not in proc.stderr
     assert " pd " in proc.stdout  # the table of the computed episodes

@@ -71,7 +71,8 @@ def test_ray_grid_matches_local(tmp_path):
     assert sorted(p.name for p in (tmp_path / "ray").glob("*.png")) == sorted(
         p.name for p in (tmp_path / "local").glob("*.png")
     )
-    tasks = sorted(p.name for p in (tmp_path / "ray" / "tasks").iterdir())
+    tasks = sorted(p.name for p in (tmp_path / "ray" / "tasks").glob("*.json"))
+    assert (tmp_path / "ray" / "tasks" / "figures").is_dir()  # the figures stay with their tasks, copied into OUT
     assert tasks == sorted(f"ismail2012__{p}__{s}.json" for p in ("adaptive", "pd") for s in (3, 4))
 
 
@@ -80,11 +81,12 @@ def test_rerun_skips_finished_tasks(tmp_path):
     first, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False)
     assert len(stats["executed"]) == 4
     (tmp_path / "tasks" / "ismail2012__zero__1.json").unlink()
-    again, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False)
+    again, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False, overwrite=True)
     assert stats["executed"] == ["ismail2012__zero__1.json"] and len(stats["skipped"]) == 3
     assert _without_volatile(again)["rows"] == _without_volatile(first)["rows"]
     # Another scenario override makes every stored task stale: all recomputed.
-    _, stats = ray_backend.run_grid(**dict(grid, overrides={"duration": 1.0}), out=tmp_path, progress=False)
+    _, stats = ray_backend.run_grid(**dict(grid, overrides={"duration": 1.0}), out=tmp_path, progress=False,
+                                    overwrite=True)  # fmt: skip
     assert len(stats["executed"]) == 4 and not stats["skipped"]
 
 
@@ -140,11 +142,13 @@ def test_task_cache_follows_the_policy_files(tmp_path):
     grid = dict(scenario="ismail2012", policy=[f"sb3:{folder}", "zero"], episodes=1, overrides=SHORT, plots=False)
     _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False)
     assert len(stats["executed"]) == 2
-    _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False)
+    with pytest.raises(ValueError, match="already holds a result set"):  # a finished set is not replaced unasked
+        ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False)
+    _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False, overwrite=True)
     assert not stats["executed"] and len(stats["skipped"]) == 2
     venv.obs_rms.mean += 1.0  # "retrained": other statistics, same names
     save_vecnormalize(venv, folder / "final_vecnormalize.npz")
-    _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False)
+    _, stats = ray_backend.run_grid(**grid, out=tmp_path / "out", progress=False, overwrite=True)
     assert len(stats["executed"]) == 1 and stats["executed"][0].startswith("ismail2012__sb3_")
 
 
@@ -203,7 +207,7 @@ def test_batched_ray_grid_matches_local_and_resumes_with_any_batch(tmp_path):
     strip = lambda res: [{k: v for k, v in e.items() if k != "wall_s"} for e in res["episodes"]]  # noqa: E731
     assert json.dumps(strip(remote)) == json.dumps(strip(local))
     (tmp_path / "tasks" / "ismail2012__pd__6.json").unlink()
-    again, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False, batch=3)
+    again, stats = ray_backend.run_grid(**grid, out=tmp_path, progress=False, batch=3, overwrite=True)
     assert stats["executed"] == ["ismail2012__pd__6.json"] and len(stats["skipped"]) == 5
     assert json.dumps(strip(again)) == json.dumps(strip(local))
 

@@ -25,5 +25,5 @@ def test_uvms_grid_on_ray_matches_local(ray_local, tmp_path):
         assert {k: v for k, v in a.items() if k not in strip} == {k: v for k, v in b.items() if k not in strip}
     stored = json.loads((tmp_path / "results.json").read_text())
     assert [r["policy"] for r in stored["rows"]] == [r["policy"] for r in local["rows"]]
-    _, again = ray_backend.run_grid(*args, overrides=SHORT, out=tmp_path, plots=False, progress=False)
+    _, again = ray_backend.run_grid(*args, overrides=SHORT, out=tmp_path, plots=False, progress=False, overwrite=True)
     assert len(again["skipped"]) == 4 and not again["executed"]  # rerun: every task already done
