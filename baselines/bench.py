@@ -335,8 +335,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-uvms-policy", default="", help="UVMS policies for --eval, timed on "
                         "uvms-robust-disturbed (e.g. uvms-residual-margin-ppo,uvms-robust; default none)")  # fmt: skip
     args = parser.parse_args(argv)
-    if args.eval_batch < 1 or args.eval_rounds < 1:
-        parser.error("--eval-batch and --eval-rounds: must be positive integers")
+    if args.eval_batch < 1 or args.eval_rounds < 1 or args.safety_rounds < 1:
+        parser.error("--eval-batch, --eval-rounds and --safety-rounds: must be positive integers")
+    if not 0 < args.min_time < 3600:  # also NaN
+        parser.error(f"--min-time: seconds in (0, 3600), got {args.min_time}")
+    only = [f"--{k.replace('_', '-')}" for k in ("physics_only", "uvms_only", "safety_only", "vector_only",
+                                                 "eval_only") if getattr(args, k)]  # fmt: skip
+    if len(only) > 1:
+        parser.error(f"{' and '.join(only)}: choose one")
 
     def evaluation() -> list[str]:
         lines = bench_evaluation(tuple(p for p in args.eval_policy.split(",") if p), args.eval_batch, args.eval_rounds)

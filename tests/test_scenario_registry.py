@@ -98,3 +98,26 @@ def test_uvms_start_position_override_moves_the_start_and_nothing_else(name):
 def test_bad_start_positions_name_the_key(bad, match):
     with pytest.raises(ValueError, match=match):
         get_scenario("uvms-robust", p0=bad)
+
+
+@pytest.mark.parametrize(
+    "name, overrides",
+    [("ismail2012", {"dt": 1e-300}), ("ismail2012", {"n_substeps": 10**9}), ("uvms-sim1", {"control_dt": 1e-300}),
+     ("uvms-sim1", {"duration": 1e12})],
+)  # fmt: skip
+def test_an_episode_that_would_never_end_is_refused(name, overrides):
+    """A bound on the steps per episode (``MAX_EPISODE_STEPS``) instead of a run that spins for ever."""
+    from shoal.envs.tasks.scenarios import get_scenario
+
+    with pytest.raises(ValueError, match="steps per episode"):
+        get_scenario(name, **overrides)
+
+
+def test_uvms_env_dt_below_the_control_period_and_a_name_override_are_clear_errors():
+    from shoal.envs.physics.validation import UnknownKeywordError
+    from shoal.envs.tasks.scenarios import uvms_scenario
+
+    with pytest.raises(ValueError, match="env_dt: must be an integer multiple"):
+        uvms_scenario("uvms-sim1", env_dt=1e-300)
+    with pytest.raises(UnknownKeywordError, match="'name'"):  # not "got multiple values for argument 'name'"
+        uvms_scenario("uvms-sim1", name="x")

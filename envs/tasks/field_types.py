@@ -18,6 +18,18 @@ from typing import Any
 
 import numpy as np
 
+#: The most integration steps (multi-AUV: ``duration / dt * n_substeps``) or control periods (UVMS:
+#: ``duration / control_dt``) one episode may take: a bound against values such as ``dt=1e-300``
+#: that would make a run spin for ever (the paper scenarios take 1,200 and 120,000).
+MAX_EPISODE_STEPS = 10_000_000
+
+
+def check_episode_steps(owner: str, steps: float, what: str) -> None:
+    """``ValueError`` naming ``owner`` when ``steps`` exceeds :data:`MAX_EPISODE_STEPS`."""
+    if not steps <= MAX_EPISODE_STEPS:
+        raise ValueError(f"{owner}: {what} = {steps:.3g} steps per episode, more than {MAX_EPISODE_STEPS:,}; "
+                         "choose a longer step or a shorter duration")  # fmt: skip
+
 
 def parse_bool(value: Any, field: str) -> bool:
     """``True``/``False`` from a boolean or the strings ``1/true/yes/on`` and

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..physics.validation import reject_unknown
-from .field_types import check_field_types, parse_bool
+from .field_types import check_episode_steps, check_field_types, parse_bool
 from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .randomization import PlantRandomization
@@ -179,6 +179,7 @@ class Scenario:
             raise ValueError(f"scenario.duration: must be at least one step dt = {self.dt} s, got {self.duration}")
         if self.n_substeps < 1:
             raise ValueError(f"scenario.n_substeps: must be >= 1, got {self.n_substeps}")
+        check_episode_steps("scenario", self.duration / self.dt * self.n_substeps, "duration / dt * n_substeps")
         if not 0 <= self.model_mismatch < 1:
             raise ValueError(
                 f"scenario.model_mismatch: must be in [0, 1), got {self.model_mismatch}"

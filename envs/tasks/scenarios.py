@@ -194,7 +194,7 @@ def scenario_system(scenario: str | Scenario | UVMSScenario) -> str:
     raise ValueError(f"unknown scenario {scenario!r}; known scenarios: {list_scenarios()}")
 
 
-def get_scenario(name: str | Scenario | UVMSScenario, **overrides: Any) -> Scenario | UVMSScenario:
+def get_scenario(name: str | Scenario | UVMSScenario, /, **overrides: Any) -> Scenario | UVMSScenario:
     """A registered scenario of any system by name, with optional overrides: a multi-AUV
     :class:`Scenario` (overrides of its fields) or a :class:`~.uvms_scenarios.UVMSScenario` (the keys of
     :mod:`.uvms_registry`). A built scenario is returned as it is, or, with overrides, as a copy
@@ -239,12 +239,12 @@ def _scenario_for(system: str, name: Any, overrides: dict[str, Any]) -> Any:
     return sc
 
 
-def auv_scenario(name: str | Scenario, **overrides: Any) -> Scenario:
+def auv_scenario(name: str | Scenario, /, **overrides: Any) -> Scenario:
     """:func:`get_scenario` for the multi-AUV consumers (world, envs, rollouts)."""
     return _scenario_for("multi-auv", name, overrides)
 
 
-def uvms_scenario(name: str | UVMSScenario, **overrides: Any) -> UVMSScenario:
+def uvms_scenario(name: str | UVMSScenario, /, **overrides: Any) -> UVMSScenario:
     """:func:`get_scenario` for the vehicle-manipulator consumers (``UVMSWorld``, the UVMS envs,
     ``simulate_uvms``)."""
     return _scenario_for("uvms", name, overrides)

@@ -75,6 +75,7 @@ from numpy.typing import NDArray
 from ..physics.current import Current, SinusoidalCurrent
 from ..physics.uvms_params import UVMSParams
 from ..physics.uvms_state import make_state
+from .field_types import check_episode_steps
 from .potentials import IntersectionPotential
 from .regions import PlanarCircle, Sphere
 from .trajectories import SmoothRamp
@@ -148,9 +149,11 @@ class UVMSScenario:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0:
                 raise ValueError(f"UVMSScenario.{name}: must be positive, got {v}")
+        check_episode_steps("UVMSScenario", self.duration / self.control_dt, "duration / control_dt")
         ratio = self.env_dt / self.control_dt
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise ValueError("UVMSScenario.env_dt: must be an integer multiple of control_dt")
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(f"UVMSScenario.env_dt: must be an integer multiple (>= 1) of control_dt = "
+                             f"{self.control_dt} s, got {self.env_dt}")  # fmt: skip
         start = self.residual_start
         if isinstance(start, bool) or not isinstance(start, int | float) or not (np.isfinite(start) and start >= 0):
             raise ValueError(f"UVMSScenario.residual_start: expected a finite number >= 0 (s), got {start!r}")
