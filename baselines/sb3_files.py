@@ -15,6 +15,13 @@ What shoal writes:
   with ``torch.load(weights_only=True)`` (SB3's own loader). A pickled entry it cannot
   rebuild is an error, not an unpickle.
 
+A model and its statistics are two files, so :func:`save_model_and_stats` writes the ``.npz``
+first and then the ``.zip`` with an extra entry (:data:`PAIR_ENTRY`) that records the
+``.npz``'s SHA-256; :func:`find_normalization` refuses a pair whose record does not match (a
+crash between the two writes, or a file copied from another save), instead of evaluating or
+resuming a model with another save's statistics. Models without the entry (older saves, the
+shipped ones) are read as before.
+
 Runs written before this format hold pickled ``*vecnormalize.pkl`` files: they are read
 only under ``--trust-pickle`` (:mod:`.trust`), or converted once with::
 
@@ -28,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import io
 import json
 import pickle
 import sys
@@ -40,6 +48,7 @@ import numpy as np
 
 from shoal.envs.fileio import atomic_write
 
+from .results_io import sha256_file
 from .sb3_hyperparams import sb3_hyperparams
 from .trust import require, trusting
 
@@ -67,6 +76,41 @@ def normalization_path(model_path: str | Path) -> Path:
     model_path = Path(model_path)
     stem = model_path.stem[: -len("model")] if model_path.stem.endswith("_model") else ""
     return model_path.with_name(f"{stem}vecnormalize.npz")
+
+
+#: The entry of a model ``.zip`` that records its normalisation file (``{"file": name, "sha256": ...}``, or
+#: ``{"file": null}`` for a model saved without one).
+PAIR_ENTRY = "shoal_normalization.json"
+
+
+def save_model_and_stats(model, model_path: str | Path, vec_normalize) -> None:
+    """``model_path`` (``.zip``) and, when ``vec_normalize`` is not ``None``, its statistics
+    (:func:`normalization_path`, ``.npz``), each atomically: the ``.npz`` first, then the ``.zip`` with
+    the ``.npz``'s SHA-256 in :data:`PAIR_ENTRY` (see the module docstring)."""
+    model_path = Path(model_path)
+    norm = normalization_path(model_path)
+    save_vecnormalize(vec_normalize, norm)
+    record = {"file": norm.name, "sha256": sha256_file(norm)} if vec_normalize is not None else {"file": None}
+
+    def write(fh) -> None:
+        buf = io.BytesIO()
+        model.save(buf)
+        with zipfile.ZipFile(buf, "a") as archive:
+            archive.writestr(PAIR_ENTRY, json.dumps(record))
+        fh.write(buf.getvalue())
+
+    atomic_write(model_path, write)
+
+
+def _pair_record(model_path: Path) -> dict[str, Any] | None:
+    """The :data:`PAIR_ENTRY` of a model (``None``: no such entry, or no readable zip; the loader
+    reports the latter)."""
+    try:
+        with zipfile.ZipFile(model_path) as archive:
+            record = json.loads(archive.read(PAIR_ENTRY).decode())
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    return record if isinstance(record, dict) else None
 
 
 def save_vecnormalize(vec_normalize, path: str | Path) -> None:
@@ -138,7 +182,28 @@ def load_vecnormalize(path: str | Path, venv):
 
 def find_normalization(model_path: str | Path) -> Path | None:
     """The normalisation file of a model: the ``.npz``, else a legacy ``.pkl``, else ``None``
-    (``ValueError`` when both exist: one of them is stale)."""
+    (``ValueError`` when both exist: one of them is stale; and when the model's :data:`PAIR_ENTRY`
+    names another file than the one beside it, see the module docstring)."""
+    found = _normalization_beside(model_path)
+    record = _pair_record(Path(model_path))
+    if record is None:
+        return found
+    name = Path(model_path).name
+    if record.get("file") is None:
+        if found is not None:
+            raise ValueError(f"{found}: {name} was saved without normalisation statistics, so this file is another "
+                             "save's; remove it")  # fmt: skip
+    elif found is None or found.name != record["file"]:
+        where = Path(model_path).parent
+        raise ValueError(f"{name}: its normalisation statistics {record['file']} are missing in {where}")
+    elif sha256_file(found) != record.get("sha256"):
+        raise ValueError(f"{found} and {name} come from different saves (the SHA-256 {name} records for it does not "
+                         "match: a crash between the two writes, or a file copied from elsewhere); use another "
+                         "checkpoint of the run")  # fmt: skip
+    return found
+
+
+def _normalization_beside(model_path: str | Path) -> Path | None:
     npz = normalization_path(model_path)
     pkl = npz.with_suffix(".pkl")
     if npz.is_file() and pkl.is_file():

@@ -21,11 +21,6 @@ def atomic_write_bytes(path: Path, write) -> None:
     atomic_write(path, write)
 
 
-def save_model(model, path: Path) -> None:
-    """``model.save`` into ``path`` (a ``.zip``) atomically."""
-    atomic_write_bytes(Path(path), lambda fh: model.save(fh))
-
-
 def save_json(data: dict[str, Any], path: Path) -> None:
     text = json.dumps(data, indent=2, sort_keys=True).encode()
     atomic_write_bytes(Path(path), lambda fh: fh.write(text))

@@ -29,7 +29,10 @@ from typing import Any
 import numpy as np
 
 from shoal.baselines.metrics import mean_ci
+from shoal.baselines.results_io import sha256_file
 from shoal.envs.fileio import atomic_write
+
+from .checkpoints import config_sha256
 
 #: Entries a trainer writes into a run folder (removed by ``overwrite``).
 RUN_ENTRIES = ("config.yaml", "checkpoints", "tb", "best", "final", "best_model.zip", "best_vecnormalize.npz",
@@ -84,6 +87,26 @@ def clear_run(run_dir: Path) -> None:
             shutil.rmtree(p)
         elif p.exists() or p.is_symlink():
             p.unlink()
+
+
+def fixed_config_sha256(config: dict[str, Any]) -> str:
+    """SHA-256 of a run's config without its :data:`RESUMABLE` keys (what a resume may not change)."""
+    return config_sha256({k: v for k, v in config.items() if k not in RESUMABLE})
+
+
+def check_checkpoint(run_dir: Path, state: dict[str, Any], stored: dict[str, Any]) -> None:
+    """``ValueError`` unless ``config.yaml`` (``stored``) and ``checkpoints/last.zip`` are the ones
+    ``state.json`` recorded at the last checkpoint (an edited config, or files of another save);
+    checkpoints written before these records are taken as they are."""
+    want = state.get("config_sha256")
+    if want is not None and want != fixed_config_sha256(stored):
+        raise ValueError(f"--resume {run_dir}: config.yaml was changed after the last checkpoint (it is not the "
+                         "config state.json records); restore it, or start a new run with the new config")  # fmt: skip
+    want = state.get("model_sha256")
+    last = Path(run_dir) / "checkpoints" / "last.zip"
+    if want is not None and last.is_file() and want != sha256_file(last):
+        raise ValueError(f"--resume {run_dir}: checkpoints/last.zip is not the model state.json records (a crash "
+                         "between the two writes, or a file from elsewhere)")  # fmt: skip
 
 
 def check_resume(stored: dict[str, Any], config: dict[str, Any], steps_done: int) -> None:

@@ -24,14 +24,13 @@ from typing import Any
 
 import yaml
 
-from shoal.baselines.results_io import output_folder
+from shoal.baselines.results_io import output_folder, sha256_file
 from shoal.baselines.sb3_files import (
     algo_class,
     find_normalization,
     load_model,
     load_vecnormalize,
-    normalization_path,
-    save_vecnormalize,
+    save_model_and_stats,
 )
 from shoal.baselines.sb3_hyperparams import action_noise, sb3_hyperparams
 
@@ -66,17 +65,20 @@ def _vecnormalize_of(venv):
 
 
 def save_model_with_stats(model, model_path: Path) -> None:
-    """``model_path`` (``.zip``) and its normalisation statistics (``.npz``), atomically each."""
-    checkpoints.save_model(model, model_path)
-    save_vecnormalize(_vecnormalize_of(model.get_env()), normalization_path(model_path))
+    """``model_path`` (``.zip``) and its normalisation statistics (``.npz``), atomically each, the pair
+    recorded in the model (:func:`~shoal.baselines.sb3_files.save_model_and_stats`)."""
+    save_model_and_stats(model, model_path, _vecnormalize_of(model.get_env()))
 
 
-def save_checkpoint(model, run_dir: Path, state: dict[str, Any]) -> None:
+def save_checkpoint(model, run_dir: Path, state: dict[str, Any], config: dict[str, Any]) -> None:
     """Write ``checkpoints/last.zip``, ``vecnormalize.npz`` and ``state.json`` (the step
-    count of the model and ``state``'s best evaluation) atomically, the state last."""
+    count of the model, ``state``'s best evaluation, and the SHA-256 of ``last.zip`` and of the
+    config's fixed keys, which a resume checks) atomically, the state last."""
     ckpt = run_dir / "checkpoints"
     save_model_with_stats(model, ckpt / "last.zip")
     state["num_timesteps"] = int(model.num_timesteps)
+    state["model_sha256"] = sha256_file(ckpt / "last.zip")
+    state["config_sha256"] = run_state.fixed_config_sha256(config)
     checkpoints.save_json(state, ckpt / "state.json")
 
 
@@ -118,7 +120,7 @@ def _callbacks(config: dict[str, Any], run_dir: Path, state: dict[str, Any], max
         def _on_step(self) -> bool:
             if self.num_timesteps - self._last >= freq:
                 self._last = self.num_timesteps
-                save_checkpoint(self.model, run_dir, state)
+                save_checkpoint(self.model, run_dir, state, config)
             return max_seconds is None or time.perf_counter() - self._start < max_seconds
 
     class KeepSnapshots(BaseCallback):
@@ -219,6 +221,7 @@ def train(
         if resume:
             stored = yaml.safe_load((run_dir / "config.yaml").read_text())
             run_state.check_resume(stored, config, int(state.get("num_timesteps", 0)))
+            run_state.check_checkpoint(run_dir, state, stored)
             run_state.recover_best(run_dir, state)
         torch.set_num_threads(int(torch_threads))
         seed = int(config.get("seed", 0))
@@ -231,6 +234,9 @@ def train(
             if _vecnormalize_of(venv) is not None and norm is not None:
                 venv = load_vecnormalize(norm, venv.venv)
             model = load_model(config["algo"], last, env=venv, config=config, tensorboard_log=tb)
+            if int(model.num_timesteps) != int(state.get("num_timesteps", model.num_timesteps)):
+                raise ValueError(f"--resume {run_dir}: state.json says {state['num_timesteps']} steps, last.zip holds "
+                                 f"{model.num_timesteps}; the checkpoint is not consistent")  # fmt: skip
             noise = action_noise(config.get("hyperparams", {}), math.prod(venv.action_space.shape))
             if noise is not None:  # SB3 does not keep the noise in the model file
                 model.action_noise = noise
@@ -248,7 +254,7 @@ def train(
                 zero_init_policy_output(model)
             if overwrite:
                 run_state.clear_run(run_dir)
-            save_checkpoint(model, run_dir, state)
+            save_checkpoint(model, run_dir, state, config)
         # config.yaml last: a resumed run records its new step target once it can continue.
         checkpoints.atomic_write_bytes(
             run_dir / "config.yaml", lambda fh: fh.write(yaml.safe_dump(config, sort_keys=False).encode())
@@ -257,7 +263,7 @@ def train(
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=_callbacks(config, run_dir, state, max_seconds),
                         reset_num_timesteps=False, progress_bar=progress_bar, tb_log_name=config["algo"])  # fmt: skip
-        save_checkpoint(model, run_dir, state)
+        save_checkpoint(model, run_dir, state, config)
         if config.get("keep_checkpoints", False):
             publish_snapshot(model, run_dir)  # the final model
         save_model_with_stats(model, run_dir / "final_model.zip")

@@ -110,6 +110,67 @@ def test_resume_refuses_what_may_not_change(base_run, tmp_path, capsys, extra, m
     assert (run / "checkpoints" / "state.json").read_text() == before
 
 
+def _edit_config(run):
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    cfg["scenario"], cfg["hyperparams"]["learning_rate"] = "ismail2012-disturbed", 0.5
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+
+
+def _edit_state_steps(run):
+    state = json.loads((run / "checkpoints" / "state.json").read_text())
+    state["num_timesteps"] = 99_999_999
+    (run / "checkpoints" / "state.json").write_text(json.dumps(state))
+
+
+def _other_model_as_last(run):
+    shutil.copyfile(run / "best_model.zip", run / "checkpoints" / "last.zip")
+
+
+@pytest.mark.parametrize(
+    "tamper, message",
+    [(_edit_config, "config.yaml was changed after the last checkpoint"),
+     (_edit_state_steps, "99999999"),
+     (_other_model_as_last, "last.zip is not the model state.json records")],
+)  # fmt: skip
+def test_resume_refuses_a_run_folder_whose_files_do_not_match(base_run, tmp_path, capsys, tamper, message):
+    """An edited config.yaml, a state.json whose step count is not last.zip's, or a last.zip of another save
+    is refused before training (one line, exit 2), instead of training on what the files say."""
+    run = _copy(base_run, tmp_path)
+    tamper(run)
+    steps = json.loads((run / "checkpoints" / "state.json").read_text())["num_timesteps"]
+    assert main(["--resume", str(run), "--timesteps", str(int(steps) + 128), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_a_model_and_statistics_of_different_saves_are_refused(base_run, tmp_path, capsys):
+    """The model records the SHA-256 of its statistics file: another save's file beside it is an error, not a
+    silently mismatched pair (a crash between the two writes leaves that)."""
+    from shoal.baselines.sb3_files import PAIR_ENTRY, find_normalization
+
+    run = _copy(base_run, tmp_path)
+    assert find_normalization(run / "best_model.zip") == run / "best_vecnormalize.npz"
+    import zipfile
+
+    with zipfile.ZipFile(run / "best_model.zip") as archive:
+        record = json.loads(archive.read(PAIR_ENTRY))
+    assert record["file"] == "best_vecnormalize.npz" and len(record["sha256"]) == 64
+    with np.load(run / "best_vecnormalize.npz", allow_pickle=False) as data:  # another save's statistics
+        arrays = {k: data[k] for k in data.files}
+    arrays["obs_mean"] = arrays["obs_mean"] + 1.0
+    np.savez(run / "best_vecnormalize.npz", **arrays)
+    with pytest.raises(ValueError, match="different saves"):
+        find_normalization(run / "best_model.zip")
+    (run / "best_vecnormalize.npz").unlink()
+    with pytest.raises(ValueError, match="are missing"):
+        find_normalization(run / "best_model.zip")
+    from shoal.baselines.evaluate import main as eval_main
+
+    with pytest.raises(SystemExit) as exit_info:  # shoal-eval: a one-line error before any episode
+        eval_main(["--policy", f"sb3:{run}", "--no-plots", "--quiet", "--out", str(tmp_path / "o")])
+    assert exit_info.value.code == 2 and "are missing" in capsys.readouterr().err
+
+
 def test_resume_of_an_older_run_recovers_its_best_score(base_run, tmp_path):
     """A state.json without the best score (older shoal): the evaluation log supplies it."""
     run = _copy(base_run, tmp_path)
@@ -149,9 +210,32 @@ def test_hostile_checkpoint_pickle_is_refused_on_resume(base_run, tmp_path, caps
     (run / "checkpoints" / "vecnormalize.npz").unlink()
     (run / "checkpoints" / "vecnormalize.pkl").write_bytes(pickle.dumps(Marker()))
     steps = run_state.read_state(run)["num_timesteps"]
+    # this shoal's checkpoint records its .npz: a .pkl in its place is not its statistics
+    assert main(["--resume", str(run), "--timesteps", str(steps + 128), "--no-progress"]) == 2
+    assert "vecnormalize.npz are missing" in capsys.readouterr().err and not marker.exists()
+    # a checkpoint of an older shoal (no records in the model or the state): the .pkl needs the opt-in
+    _strip_records(run)
     assert main(["--resume", str(run), "--timesteps", str(steps + 128), "--no-progress"]) == 2
     assert "--trust-pickle" in capsys.readouterr().err
     assert not marker.exists()
+
+
+def _strip_records(run):
+    """Make ``run``'s checkpoint look like one written before the model/statistics records."""
+    import zipfile
+
+    from shoal.baselines.sb3_files import PAIR_ENTRY
+
+    last = run / "checkpoints" / "last.zip"
+    with zipfile.ZipFile(last) as src:
+        entries = {name: src.read(name) for name in src.namelist() if name != PAIR_ENTRY}
+    with zipfile.ZipFile(last, "w") as dst:
+        for name, data in entries.items():
+            dst.writestr(name, data)
+    state = json.loads((run / "checkpoints" / "state.json").read_text())
+    for key in ("model_sha256", "config_sha256"):
+        state.pop(key)
+    (run / "checkpoints" / "state.json").write_text(json.dumps(state))
 
 
 def test_second_training_process_on_one_folder_fails(tmp_path, capsys):

@@ -8,7 +8,7 @@ import yaml
 
 from shoal.baselines.metrics import episode_metrics
 from shoal.baselines.rollout import rollout
-from shoal.baselines.sb3_files import load_model, save_vecnormalize
+from shoal.baselines.sb3_files import load_model, save_model_and_stats
 from shoal.train import checkpoints
 from shoal.train.cli import main, make_vec_env, train
 from shoal.train.config import apply_overrides, load_config, validate_config
@@ -70,8 +70,7 @@ def test_zero_initialised_residual_policy_equals_controller(tmp_path):
     venv = make_vec_env(cfg, 1, seed=0)
     model = PPO("MlpPolicy", venv, **cfg["hyperparams"])
     zero_init_policy_output(model)
-    checkpoints.save_model(model, run / "final_model.zip")
-    save_vecnormalize(venv, run / "final_vecnormalize.npz")
+    save_model_and_stats(model, run / "final_model.zip", venv)
     (run / "config.yaml").write_text(yaml.safe_dump(cfg))
     kw = {"overrides": {"duration": 5.0}}
     base = rollout("ismail2012-disturbed", "adaptive", seed=3, **kw)

@@ -168,6 +168,7 @@ def test_trained_policy_errors(run, tmp_path):
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     (forced / "config.yaml").write_text(yaml.safe_dump(dict(cfg, residual=False)))
     (forced / "final_model.zip").write_bytes((run / "final_model.zip").read_bytes())
+    (forced / "final_vecnormalize.npz").write_bytes((run / "final_vecnormalize.npz").read_bytes())
     with pytest.raises(ValueError, match="residual policies only"):
         UR.resolve_policy(f"sb3:{forced}")
     with pytest.raises(ValueError, match="unknown UVMS policy"):
