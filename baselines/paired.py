@@ -41,19 +41,47 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+#: What every episode of a (multi-AUV) result set must hold for the comparison, and its type.
+EPISODE_FIELDS: dict[str, type] = {"scenario": str, "policy": str, "seed": int, "success": bool, "collision_steps": int}
+#: Keys of an episode that identify it; not metrics.
+IDENTITY = ("scenario", "policy", "episode", "seed")
+
+
 def load_episodes(folder: str | Path) -> dict[tuple[str, str, int], dict[str, Any]]:
-    """The episodes of ``folder/results.json`` keyed by (scenario, policy, seed)."""
+    """The episodes of ``folder/results.json`` keyed by (scenario, policy, seed); ``ValueError`` naming
+    the file and the episode for anything that is not a multi-AUV ``shoal-eval`` episode (a missing or
+    mistyped :data:`EPISODE_FIELDS` entry, e.g. ``"success": "false"``, a negative collision count, the
+    same episode twice)."""
     path = Path(folder) / "results.json"
     try:
         data = json.loads(path.read_text())
-        episodes = data["episodes"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    except (OSError, ValueError) as exc:
         raise ValueError(f"{path}: not a shoal-eval results file ({exc})") from None
-    return {(e["scenario"], e["policy"], int(e["seed"])): e for e in episodes}
+    episodes = data.get("episodes") if isinstance(data, dict) else None
+    if not isinstance(episodes, list):
+        raise ValueError(f"{path}: not a shoal-eval results file (no list of episodes)")
+    out: dict[tuple[str, str, int], dict[str, Any]] = {}
+    for i, e in enumerate(episodes):
+        if not isinstance(e, dict):
+            raise ValueError(f"{path}: episode {i} is not a mapping")
+        for key, kind in EPISODE_FIELDS.items():
+            v = e.get(key)
+            if not (isinstance(v, bool) if kind is bool else isinstance(v, kind) and not isinstance(v, bool)):
+                raise ValueError(f"{path}: episode {i}: {key} must be of type {kind.__name__}, got {v!r} "
+                                 "(paired compares multi-AUV result sets)")  # fmt: skip
+        if e["collision_steps"] < 0:
+            raise ValueError(f"{path}: episode {i}: collision_steps must be >= 0, got {e['collision_steps']}")
+        key3 = (e["scenario"], e["policy"], e["seed"])
+        if key3 in out:
+            raise ValueError(f"{path}: episode {key3} appears twice")
+        out[key3] = e
+    return out
 
 
 def compare(with_: dict, without: dict, metric: str = "region_error") -> list[dict[str, Any]]:
     """Per (scenario, policy) present in both sets: the paired statistics of the module docstring."""
+    if metric in IDENTITY:
+        raise ValueError(f"--metric {metric!r}: identifies an episode, it is not a metric")
     pairs = sorted({k[:2] for k in with_} & {k[:2] for k in without})
     out = []
     for scenario, policy in pairs:

@@ -93,3 +93,30 @@ def test_same_policy_on_other_seeds_is_no_pairing(tmp_path, capsys) -> None:
     with pytest.raises(SystemExit):
         paired.main([str(tmp_path / "a"), str(tmp_path / "b")])
     assert "share no episode (the same scenario, policy and seed)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "episodes, message",
+    [({"rows": []}, "no list of episodes"), ([1, 2], "no list of episodes"), ({"episodes": [3]}, "not a mapping"),
+     ({"episodes": [{"scenario": "s", "policy": "p", "seed": 1, "collision_steps": 0}]}, "success must be of type"),
+     ({"episodes": [_episode(1, 1.0) | {"success": "false"}]}, "success must be of type bool, got 'fal"),
+     ({"episodes": [_episode(1, 1.0) | {"collision_steps": None}]}, "collision_steps must be of type int"),
+     ({"episodes": [_episode(1, 1.0) | {"collision_steps": -2}]}, "collision_steps must be >= 0"),
+     ({"episodes": [_episode(1, 1.0) | {"seed": True}]}, "seed must be of type int"),
+     ({"episodes": [_episode(1, 1.0), _episode(1, 2.0)]}, "appears twice")],
+)  # fmt: skip
+def test_malformed_result_sets_are_one_line_errors(tmp_path, capsys, episodes, message) -> None:
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "results.json").write_text(json.dumps(episodes))
+    with pytest.raises(ValueError, match=message):
+        paired.load_episodes(tmp_path / "bad")
+    with pytest.raises(SystemExit) as exc:
+        paired.main([str(tmp_path / "bad"), str(tmp_path / "bad")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "Traceback" not in err
+
+
+def test_an_identity_key_is_not_a_metric() -> None:
+    sets = {("s", "p", 1): _episode(1, 1.0)}
+    with pytest.raises(ValueError, match="not a metric"):
+        paired.compare(sets, sets, "seed")
