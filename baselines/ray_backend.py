@@ -44,7 +44,14 @@ from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
 from .results import assemble_results, jsonable
-from .results_io import code_fingerprint, output_folder, previous_result_set, remove_replaced, safe_name
+from .results_io import (
+    OutputFolderError,
+    code_fingerprint,
+    output_folder,
+    previous_result_set,
+    remove_replaced,
+    safe_name,
+)
 from .systems import SYSTEMS, _policy_name, check_batch, check_grid_arguments, run_episodes, system_of
 from .trust import granted, trusting
 
@@ -254,6 +261,9 @@ def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, pr
     out_dir = None if out is None else Path(out)
     task_dir = None if out_dir is None else out_dir / "tasks"
     if task_dir is not None:
+        if task_dir.exists() and not task_dir.is_dir():
+            raise OutputFolderError(f"--out {out_dir}: {task_dir.name} is a file; the Ray backend keeps its tasks "
+                                    "in that folder")  # fmt: skip
         task_dir.mkdir(parents=True, exist_ok=True)
     sha = {_policy_name(p): system.fingerprint(p) for p in policies}
     tasks = [Task(sc, pol, e, seed + e, plots and out_dir is not None and e == 0, sha[_policy_name(pol)],

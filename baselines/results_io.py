@@ -107,7 +107,10 @@ def safe_name(name: str) -> str:
 
 
 def check_writable(out: str | os.PathLike) -> Path:
-    """Create ``out`` if needed and prove it writable; :class:`OutputFolderError` otherwise."""
+    """Create ``out`` if needed and prove it writable; :class:`OutputFolderError` otherwise (also for an
+    empty name, which would silently mean the current folder)."""
+    if not str(out).strip():
+        raise OutputFolderError("--out: an empty name; give a folder (. for the current one)")
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise OutputFolderError(f"--out {path}: is a file, not a folder")

@@ -135,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         print("configs: " + ", ".join(list_configs()))
         return 0
     out = args.resume or args.out
+    if args.out is not None and not args.out.strip():  # not silently the default folder
+        print("shoal-train: error: --out: an empty name; give a folder", file=sys.stderr)
+        return 2
     try:
         with trusting(*[k for k in TRUST_KINDS if getattr(args, f"trust_{k}")]):
             if args.sweep is not None or args.backend == "ray":

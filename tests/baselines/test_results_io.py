@@ -134,6 +134,8 @@ def test_out_that_is_a_file_fails_before_simulating(tmp_path, capsys):
     assert _exit(["--policy", "zero", "--out", str(target), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "is a file" in err and "[1/1]" not in err
+    assert _exit(["--policy", "zero", "--out", "", "--quiet"]) == 2  # not silently the current folder
+    assert "an empty name" in capsys.readouterr().err
 
 
 def test_policy_names_never_leave_out(tmp_path):

@@ -247,3 +247,12 @@ def test_task_keys_hold_the_uvms_policy_files_and_the_code(tmp_path):
     other = ray_backend.Task(sc, name, 0, 7, False, before, system="uvms")  # the policy before retraining
     ray_backend.write_task(path, other, {"seed": 7}, [])
     assert ray_backend.read_task(path, task) is None
+
+
+def test_a_tasks_file_in_out_is_a_one_line_error(tmp_path, capsys):
+    (tmp_path / "tasks").write_text("mine")
+    with pytest.raises(SystemExit) as exc:
+        main(["--backend", "ray", "--policy", "zero", "--set", "duration=1", "--no-plots", "--quiet",
+              "--out", str(tmp_path)])  # fmt: skip
+    assert exc.value.code == 2 and "tasks is a file" in capsys.readouterr().err
+    assert (tmp_path / "tasks").read_text() == "mine"

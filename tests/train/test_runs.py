@@ -299,6 +299,7 @@ def test_bad_files_and_paths_are_one_line_errors(tmp_path, capsys):
     cases["not valid YAML "] = ["--config", str(tmp_path / "tag.yaml")]
     (tmp_path / "file").write_text("x")
     cases["is a file"] = ["--out", str(tmp_path / "file")]
+    cases["an empty name"] = ["--out", " "]
     for message, argv in cases.items():
         assert main(["--no-progress", *argv]) == 2, message
         err = capsys.readouterr().err.strip()
