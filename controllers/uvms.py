@@ -162,6 +162,12 @@ class UVMSSubRegionController(Controller):
             raise ValueError(f"{o}.current: expected None or a callable current(t) -> (v_c, v_c_dot)")
         if not (np.isfinite(self.rho) and self.rho >= 0):
             raise ValueError(f"{o}.rho: must be non-negative")
+        # the robust direction ([B 56], note ii of .uvms_laws) divides by |Y^T r| + delta;
+        # Phi_hat(0) = phi0_scale * nominal
+        if not (np.isfinite(self.robust_delta) and self.robust_delta > 0):
+            raise ValueError(f"{o}.robust_delta: must be finite and > 0, got {self.robust_delta!r}")
+        if not (np.isfinite(self.phi0_scale) and self.phi0_scale >= 0):
+            raise ValueError(f"{o}.phi0_scale: must be finite and >= 0, got {self.phi0_scale!r}")
         if len(self.gains.kr) != self.params.n_dof:
             raise ValueError(f"{o}.gains.kr: expected {self.params.n_dof} entries, got {len(self.gains.kr)}")
         self._k_body = 20

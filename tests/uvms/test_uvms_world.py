@@ -125,3 +125,12 @@ def test_force_limits_clip_the_applied_force_per_env_and_the_offset_moves_the_la
     b.step(substeps=1, measurement_offset=offset)
     assert np.array_equal(a.step_start[1], b.step_start[1])  # the same true state ...
     assert a.step_start[2][0, 0] - b.step_start[2][0, 0] > 0.1  # ... and the law pushes back against the error
+
+
+@pytest.mark.parametrize("key, value", [("robust_delta", -1.0), ("robust_delta", 0.0), ("phi0_scale", -1.0),
+                                        ("phi0_scale", float("nan"))])  # fmt: skip
+def test_robust_smoothing_and_the_initial_estimates_are_validated(key, value):
+    from shoal.controllers.uvms import UVMSSubRegionController
+
+    with pytest.raises(ValueError, match=key):
+        UVMSSubRegionController.from_scenario(get_scenario("uvms-robust"), **{key: value})
