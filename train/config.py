@@ -80,7 +80,10 @@ RESERVED_HYPERPARAMS = ("device", "seed", "tensorboard_log", "verbose", "env", "
 UNIT_INTERVAL = ("gamma", "gae_lambda", "lambda_", "tau")
 #: Hyper-parameters that must be positive numbers.
 POSITIVE = ("learning_rate", "lr", "n_steps", "batch_size", "n_epochs", "buffer_size", "clip_range", "max_grad_norm",
-            "train_batch_size", "minibatch_size", "num_epochs", "policy_delay", "target_noise_clip")  # fmt: skip
+            "train_batch_size", "minibatch_size", "num_epochs", "policy_delay", "target_noise_clip", "target_kl",
+            "clip_range_vf")  # fmt: skip
+#: Hyper-parameters that must be numbers >= 0 (a negative loss weight would reverse its term).
+NON_NEGATIVE = ("ent_coef", "vf_coef")
 
 
 def config_dir() -> Path:
@@ -287,9 +290,12 @@ def _is_number(value: Any) -> bool:
 
 def check_hyperparam(key: str, value: Any, default: Any, section: str = "hyperparams") -> None:
     """Type and range of one hyper-parameter: a number where the default is one (finite;
-    in [0, 1] for :data:`UNIT_INTERVAL`, positive for :data:`POSITIVE`), a boolean where
+    in [0, 1] for :data:`UNIT_INTERVAL`, positive for :data:`POSITIVE`, >= 0 for :data:`NON_NEGATIVE`;
+    ``None`` where the default is ``None``), a boolean where
     it is a boolean, a mapping for ``*_kwargs``."""
     field = f"config.{section}.{key}"
+    if value is None and default is None:  # e.g. target_kl, clip_range_vf: off
+        return
     if key == "train_freq" and isinstance(value, list):
         if len(value) != 2 or not isinstance(value[0], int) or value[1] not in ("step", "episode"):
             raise ValueError(f"{field}: expected an integer or [integer, step|episode], got {value!r}")
@@ -303,7 +309,7 @@ def check_hyperparam(key: str, value: Any, default: Any, section: str = "hyperpa
         return
     if isinstance(default, bool) and not isinstance(value, bool):
         raise ValueError(f"{field}: expected true or false, got {value!r}")
-    numeric = _is_number(default) or key in UNIT_INTERVAL or key in POSITIVE
+    numeric = _is_number(default) or key in UNIT_INTERVAL or key in POSITIVE or key in NON_NEGATIVE
     if numeric and not (_is_number(value) or (isinstance(default, str) and isinstance(value, str))):
         raise ValueError(f"{field}: expected a number, got {value!r}")
     if _is_number(value):
@@ -313,6 +319,8 @@ def check_hyperparam(key: str, value: Any, default: Any, section: str = "hyperpa
             raise ValueError(f"{field}: must be in [0, 1], got {value!r}")
         if key in POSITIVE and value <= 0:
             raise ValueError(f"{field}: must be positive, got {value!r}")
+        if key in NON_NEGATIVE and value < 0:
+            raise ValueError(f"{field}: must be >= 0, got {value!r}")
 
 
 def check_env(config: dict[str, Any]) -> None:
