@@ -228,6 +228,25 @@ def _data_json(path: Path) -> dict[str, Any]:
     return data
 
 
+def check_model_file(path: str | Path) -> None:
+    """What :func:`load_model` would refuse, found before any episode runs: a file that is not an SB3
+    model zip, or a tensor entry (``*.pth``) that is not weights-only (a pickle): ``ValueError`` naming
+    the file. Reads the tensors with ``torch.load(weights_only=True)``, which never runs a pickle."""
+    import torch
+
+    path = Path(path)
+    _data_json(path)
+    entry = "?"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for entry in (n for n in archive.namelist() if n.endswith(".pth")):
+                torch.load(io.BytesIO(archive.read(entry)), weights_only=True, map_location="cpu")
+    except Exception as exc:  # UnpicklingError (a pickled payload), RuntimeError, zipfile errors ...
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise ValueError(f"model file {path}: {entry} is not a weights-only tensor file ({type(exc).__name__}: "
+                         f"{first[:200]})") from None  # fmt: skip
+
+
 def custom_objects(cls, data: dict[str, Any], env, config: dict[str, Any] | None, path: Path) -> dict[str, Any]:
     """Replacements for every pickled entry of SB3's ``data`` (see the module docstring)."""
     hyper = sb3_hyperparams((config or {}).get("hyperparams", {}))

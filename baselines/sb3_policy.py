@@ -21,7 +21,7 @@ import numpy as np
 
 from .env_policy import EnvBackedPolicy
 from .results_io import fingerprint
-from .sb3_files import find_normalization, load_model, load_vecnormalize
+from .sb3_files import check_model_file, find_normalization, load_model, load_vecnormalize
 from .trust import require
 
 #: Policies shipped with the package: name -> folder under ``shoal/baselines/models``.
@@ -50,6 +50,7 @@ def resolve_policy_dir(policy: str) -> Path | None:
     if model is None:
         raise ValueError(f"policy {policy!r}: no model file in {path} (looked for {list(_MODEL_FILES)})")
     read_policy_config(path, policy)
+    check_model_file(model)  # a corrupt or pickled model fails here, before any episode
     norm = find_normalization(model)
     if norm is not None and norm.suffix == ".pkl":
         require("pickle", f"policy {policy!r}: {norm} (pickled statistics of an older shoal; convert them once "

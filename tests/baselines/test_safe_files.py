@@ -188,3 +188,25 @@ def test_truncated_pickle_is_one_line_error(policy_dir, tmp_path, capsys):
 def test_unknown_trust_kind():
     with pytest.raises(ValueError, match="unknown kind"), trusting("everything"):
         pass
+
+
+def test_a_pickled_tensor_entry_is_refused_before_any_episode(policy_dir, tmp_path, capsys):
+    """A model whose ``*.pth`` entry is a pickle (not weights-only) is refused when the grid is checked:
+    no episode runs, no folder is created, and the pickle never runs."""
+    marker = tmp_path / "marker"
+    hostile = tmp_path / "hostile"
+    shutil.copytree(policy_dir, hostile)
+    model = hostile / "final_model.zip"
+    with zipfile.ZipFile(model) as src:
+        entries = {n: src.read(n) for n in src.namelist()}
+    entries["pytorch_variables.pth"] = pickle.dumps(_Marker(marker))
+    with zipfile.ZipFile(model, "w") as dst:
+        for name, data in entries.items():
+            dst.writestr(name, data)
+    with pytest.raises(ValueError, match=r"pytorch_variables\.pth is not a weights-only tensor file"):
+        sb3_files.check_model_file(model)
+    out = tmp_path / "out"
+    assert _eval_exit(["--policy", f"adaptive,sb3:{hostile}", "--set", "duration=1", "--no-plots", "--out",
+                       str(out)]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "weights-only" in err and "[1/" not in err and not out.exists() and not marker.exists()
