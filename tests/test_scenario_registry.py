@@ -121,3 +121,16 @@ def test_uvms_env_dt_below_the_control_period_and_a_name_override_are_clear_erro
         uvms_scenario("uvms-sim1", env_dt=1e-300)
     with pytest.raises(UnknownKeywordError, match="'name'"):  # not "got multiple values for argument 'name'"
         uvms_scenario("uvms-sim1", name="x")
+
+
+@pytest.mark.parametrize(
+    "overrides, field",
+    [({"potential_scale": float("nan")}, "potential_scale"), ({"potential_scale": -1.0}, "potential_scale"),
+     ({"slot_tolerance": (-1.0, 0.1, 0.1)}, "slot_tolerance"), ({"attitude_tolerance": (0.1, 0.0, 0.1)},
+     "attitude_tolerance"), ({"band_form": "nope"}, "band_form")],
+)  # fmt: skip
+def test_region_fields_are_checked_with_the_scenario_not_when_the_world_is_built(overrides, field):
+    from shoal.envs.tasks.scenarios import auv_scenario
+
+    with pytest.raises(ValueError, match=f"scenario.{field}"):
+        auv_scenario("ismail2012", **overrides)

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..physics.validation import reject_unknown
+from .bands import band_form
 from .field_types import check_episode_steps, check_field_types, parse_bool
 from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
@@ -194,6 +195,12 @@ class Scenario:
             raise ValueError(f"scenario.max_thrust: must be positive and finite, got {self.max_thrust}")
         if self.sensor_noise < 0 or self.initial_position_noise < 0:
             raise ValueError("scenario: sensor_noise and initial_position_noise must be >= 0")
+        band_form("scenario", "band_form", self.band_form)  # checked here, not first when the world is built
+        for name in ("slot_tolerance", "attitude_tolerance"):
+            if len(getattr(self, name)) != 3 or not all(math.isfinite(h) and h > 0 for h in getattr(self, name)):
+                raise ValueError(f"scenario.{name}: expected three positive half-widths, got {getattr(self, name)}")
+        if self.potential_scale is not None and not self.potential_scale > 0:  # also NaN
+            raise ValueError(f"scenario.potential_scale: must be > 0 (or null), got {self.potential_scale}")
         g = self.resolved_gains()
         for key in ("k_out", "k_in", "k_d", "k_att", "alpha"):
             if not (math.isfinite(g[key]) and g[key] > 0):
