@@ -104,16 +104,21 @@ def test_equals_sync_vector_env_of_single_envs(case, mode):
     assert_same(venv.reset(seed=[3, None, 5][:n]), sync.reset(seed=[3, None, 5][:n]), "reseed")
 
 
+def _limited_pair(env_id, cls, steps, kwargs):
+    """The batched VectorEnv and SyncVectorEnv of ``gym.make`` with ``max_episode_steps=steps``, reset alike."""
+    limited = cls(2, max_episode_steps=steps, **kwargs)
+    sync = SyncVectorEnv([lambda: gym.make(env_id, max_episode_steps=steps, **kwargs) for _ in range(2)])
+    assert_same(limited.reset(seed=1), sync.reset(seed=1))
+    return limited, sync, np.zeros(limited.action_space.shape, np.float32)
+
+
 @pytest.mark.parametrize(
     "env_id, cls, kwargs",
     [("shoal/UVMSSubRegionResidual-v0", UVMSVectorEnv, {"duration": 0.3}),
      ("shoal/UnionBoundary-v0", UnionBoundaryVectorEnv, {"duration": 1.0})],
 )  # fmt: skip
 def test_max_episode_steps_is_what_gym_makes_time_limit_does(env_id, cls, kwargs):
-    limited = cls(2, max_episode_steps=4, **kwargs)
-    sync = SyncVectorEnv([lambda: gym.make(env_id, max_episode_steps=4, **kwargs) for _ in range(2)])
-    assert_same(limited.reset(seed=1), sync.reset(seed=1))
-    zero = np.zeros(limited.action_space.shape, np.float32)
+    limited, sync, zero = _limited_pair(env_id, cls, 4, kwargs)
     truncs = []
     for k in range(10):
         out = limited.step(zero)
@@ -129,10 +134,7 @@ def test_max_episode_steps_is_what_gym_makes_time_limit_does(env_id, cls, kwargs
 )  # fmt: skip
 def test_a_termination_on_the_last_allowed_step_is_also_a_truncation(env_id, cls, kwargs):
     """``TimeLimit`` sets ``truncated`` whenever the step count reaches the limit, terminated or not."""
-    limited = cls(2, max_episode_steps=1, **kwargs)
-    sync = SyncVectorEnv([lambda: gym.make(env_id, max_episode_steps=1, **kwargs) for _ in range(2)])
-    assert_same(limited.reset(seed=1), sync.reset(seed=1))
-    zero = np.zeros(limited.action_space.shape, np.float32)
+    limited, sync, zero = _limited_pair(env_id, cls, 1, kwargs)
     out = limited.step(zero)
     assert out[2].all() and out[3].all()
     assert_same(out, sync.step(zero))
