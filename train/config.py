@@ -109,6 +109,9 @@ MAX_BASE_DEPTH = 8
 def _config_path(path_or_name: str | Path) -> Path:
     path = Path(path_or_name)
     if not path.exists():
+        if str(path_or_name) not in list_configs():  # a shipped name is a bare name, not a path into the package
+            raise ValueError(f"config {str(path_or_name)!r} not found (neither a file nor a shipped name); shipped "
+                             f"configs: {list_configs()}")  # fmt: skip
         candidate = config_dir() / f"{path_or_name}.yaml"
         if not candidate.exists():
             raise ValueError(f"config {str(path_or_name)!r} not found; shipped configs: {list_configs()}")

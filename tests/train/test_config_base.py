@@ -70,3 +70,13 @@ def test_a_chain_longer_than_the_limit_is_refused(tmp_path):
     read_config_file(tmp_path / f"c{MAX_BASE_DEPTH - 1}.yaml")  # MAX_BASE_DEPTH files: allowed
     with pytest.raises(ValueError, match=f"more than {MAX_BASE_DEPTH} configs"):
         read_config_file(tmp_path / f"c{MAX_BASE_DEPTH}.yaml")
+
+
+def test_a_shipped_name_is_a_bare_name_not_a_path_into_the_package(tmp_path):
+    """``--config ../configs/ppo_uvms`` is neither a file here nor a shipped name: refused, not looked up
+    inside the package's config folder."""
+    from shoal.train.config import load_config
+
+    with pytest.raises(ValueError, match="neither a file nor a shipped name"):
+        load_config("../configs/ppo_uvms")
+    assert load_config("ppo_uvms")["env"] == "uvms"
