@@ -283,7 +283,8 @@ def lhs(
 ) -> Array:
     """Batch-last :func:`lhs_cf`: vectors ``(..., 6)``, ``k (..., 3)``; returns ``(..., 6)``.
 
-    ``nu_h, v_h, a_h`` default to ``nu, v, a`` (no current).
+    ``nu_h, v_h, a_h`` default to ``nu, v, a`` (no current), each on its own: with a current give
+    ``a_h`` too (``-[v_c_dot_b; 0]``, or zeros for a steady one), or ``M_A a`` is what it adds.
     """
     shape = np.broadcast_shapes(*(np.shape(x)[:-1] for x in (k, nu, v)))
     kf = _flat_first(np.broadcast_to(k, (*shape, 3)), 3, "k")
@@ -292,11 +293,7 @@ def lhs(
     af = None if a is None else _flat_first(np.broadcast_to(a, (*shape, 6)), 6, "a")
     nuhf = nuf if nu_h is None else _flat_first(np.broadcast_to(nu_h, (*shape, 6)), 6, "nu_h")
     vhf = vf if v_h is None else _flat_first(np.broadcast_to(v_h, (*shape, 6)), 6, "v_h")
-    ahf = (
-        af
-        if (a_h is None and nu_h is None)
-        else (None if a_h is None else _flat_first(np.broadcast_to(a_h, (*shape, 6)), 6, "a_h"))
-    )
+    ahf = af if a_h is None else _flat_first(np.broadcast_to(a_h, (*shape, 6)), 6, "a_h")
     out = lhs_cf(terms, kf, nuf, vf, af, nuhf, vhf, ahf)
     return out.T.reshape(*shape, 6)
 

@@ -53,8 +53,22 @@ def acceleration(
     t: float = 0.0,
 ) -> Array:
     """Body acceleration ``nu_dot (..., 6)`` of the plant for packed states ``x (..., 13)``
-    (a new array that the caller owns)."""
-    return np.ascontiguousarray(state_derivative(params, x, tau, current, t)[..., VELOCITY])
+    (a new array that the caller owns). Unchecked: the internal callers (the safety filter) pass
+    the world's own states, which may hold a diverged environment."""
+    return np.ascontiguousarray(_derivative(params, x, tau, current, t)[..., VELOCITY])
+
+
+def _checked(x: Array, tau: Array, dt: float | None = None) -> tuple[Array, Array]:
+    """The public entry points' checks: packed states ``(..., 13)`` and forces of real, finite
+    numbers (``ValueError`` naming what is wrong, before any work), and a finite ``dt``."""
+    x = real_array(x, "x")
+    if x.ndim == 0 or x.shape[-1] != 13:
+        raise ValueError(f"x: expected packed states of shape (..., 13), got shape {x.shape}")
+    if not np.isfinite(x).all():
+        raise ValueError("x: contains non-finite values")
+    if dt is not None and not (isinstance(dt, int | float | np.floating | np.integer) and math.isfinite(dt)):
+        raise ValueError(f"dt: must be a finite number (s), got {dt!r}")
+    return x, check_force(tau, x.shape[:-1])
 
 
 def state_derivative(
@@ -64,10 +78,16 @@ def state_derivative(
     current: CurrentFn | None = None,
     t: float = 0.0,
 ) -> Array:
-    """``x_dot (..., 13)`` for packed states ``x (..., 13)`` and forces ``tau (..., 6)``.
+    """``x_dot (..., 13)`` for packed states ``x (..., 13)`` and forces ``tau (..., 6)`` (real and
+    finite, checked: ``ValueError``).
 
     The result is a new array that the caller owns: the kernel computes into this
     thread's workspace, and the next call would overwrite a view of it."""
+    x, tau = _checked(x, tau)
+    return _derivative(params, x, tau, current, t)
+
+
+def _derivative(params: VehicleParams, x: Array, tau: Array, current: CurrentFn | None, t: float) -> Array:
     shape = x.shape[:-1]
     xf = np.ascontiguousarray(x.reshape(-1, 13).T)
     tf = np.broadcast_to(tau, (*shape, 6)).reshape(-1, 6).T
@@ -90,7 +110,9 @@ def rk4_step(
     t: float = 0.0,
 ) -> Array:
     """One classical RK4 step of ``dt`` seconds on packed states ``x (..., 13)``, quaternion
-    renormalised; ``tau (..., 6)`` held over the step."""
+    renormalised; ``tau (..., 6)`` held over the step (states, forces and ``dt`` real and finite,
+    checked: ``ValueError``)."""
+    x, tau = _checked(x, tau, dt)
     shape = x.shape[:-1]
     xf = np.ascontiguousarray(x.reshape(-1, 13).T)
     tf = np.ascontiguousarray(np.broadcast_to(tau, (*shape, 6)).reshape(-1, 6).T)

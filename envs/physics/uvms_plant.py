@@ -25,6 +25,7 @@ from .uvms_dynamics import (
 )
 from .uvms_params import UVMSParams
 from .uvms_state import UVMSState, state_size
+from .validation import real_array
 
 Array = NDArray[np.float64]
 
@@ -54,18 +55,29 @@ def rk4_step(
 
     ``current`` is ``None`` or a callable ``current(t) -> (v_c, v_c_dot)`` (e.g.
     :class:`~shoal.envs.physics.current.SinusoidalCurrent`), sampled at the RK4 stage times
-    ``t, t + dt/2, t + dt`` (``t`` a float or one time per environment).
+    ``t, t + dt/2, t + dt`` (``t`` a float or one time per environment, shape ``state.shape[:-1]``).
+    The order is ``t`` then ``current`` (the multi-AUV ``rk4_step`` has them the other way round):
+    a current given as ``t`` is an error, not ignored.
     """
     xs, batch = flat_states(params, state)
     taus = flat_vectors(tau, batch, params.n_dof, "tau")
     dt = float(dt)
     if not np.isfinite(dt):
         raise ValueError(f"dt: must be finite, got {dt}")
+    if callable(t):
+        raise TypeError("t: got a callable; the current goes in current= (the UVMS order: params, state, tau, "
+                        "dt, t, current)")
+    t = real_array(t, "t")
+    if not np.isfinite(t).all():
+        raise ValueError(f"t: must be finite, got {t}")
+    if current is not None and not callable(current):
+        raise TypeError(f"current: expected None or a callable current(t) -> (v_c, v_c_dot), got {current!r}")
+    if t.ndim:  # one time per environment: against the xyz axis of what the current returns
+        t = t.reshape(*t.shape, 1)
     flat = xs.shape[0]
     vcs = np.zeros((flat, 3, 3))  # (environment, stage, xyz)
     vcds = np.zeros((flat, 3, 3))
     if current is not None:
-        t = np.asarray(t, dtype=float)
         for i, tt in enumerate((t, t + 0.5 * dt, t + dt)):
             vcs[:, i], vcds[:, i], _ = flat_current(current(tt), batch)
     out = np.empty_like(xs)

@@ -67,6 +67,10 @@ def test_regressor_times_theta_equals_model(name):
     k = gravity_direction_body(state.quaternion)
     model = lhs(p.terms, k, state.velocity, v, a)
     reference = explicit_lhs(p, state, v, a)
+    # the hydrodynamic arguments default each on its own (giving nu_h alone kept M_A a out before)
+    nu, scale = state.velocity, np.max(np.abs(reference))
+    for given in ({"nu_h": nu}, {"v_h": v}, {"a_h": a}, {"nu_h": nu, "v_h": v}):
+        np.testing.assert_allclose(lhs(p.terms, k, nu, v, a, **given), model, rtol=0, atol=1e-13 * scale)
     scale = np.max(np.abs(reference))
     np.testing.assert_allclose(model, reference, atol=1e-10 * scale)
     y = regressor(state, v, a, "full")

@@ -50,3 +50,32 @@ def test_sign_checks_and_arrays():
 def test_every_layer_uses_the_shared_messages(build, message):
     with pytest.raises(ValueError, match=message):
         build()
+
+
+def _packed_state(n: int = 2) -> np.ndarray:
+    x = np.zeros((n, 13))
+    x[:, 3] = 1.0  # unit quaternion
+    return x
+
+
+@pytest.mark.parametrize(
+    "x, tau, dt, message",
+    [(np.full((2, 13), np.nan), np.zeros(6), 0.01, "x: contains non-finite"),
+     (_packed_state(), np.array([np.nan] * 6), 0.01, "tau: contains non-finite"),
+     (_packed_state(), np.ones(6) * (1 + 1j), 0.01, "tau: expected real numbers"),
+     (_packed_state().tolist(), np.zeros(6), float("nan"), "dt: must be a finite number"),
+     (np.zeros((2, 12)), np.zeros(6), 0.01, "x: expected packed states"),
+     (_packed_state(), np.zeros(5), 0.01, "tau: expected shape")],
+)  # fmt: skip
+def test_the_public_integrator_and_derivative_check_their_input(x, tau, dt, message):
+    """``rk4_step`` and ``state_derivative`` (for callers with an integrator of their own) raise before any
+    work, naming the argument, instead of returning NaN or dropping an imaginary part."""
+    from shoal.envs.physics import rk4_step, state_derivative
+
+    with pytest.raises(ValueError, match=message):
+        rk4_step(odin(), x, tau, dt)
+    if not message.startswith("dt"):
+        with pytest.raises(ValueError, match=message):
+            state_derivative(odin(), x, tau)
+    ok = rk4_step(odin(), _packed_state().tolist(), np.zeros(6), 0.01)  # lists are arrays
+    assert ok.shape == (2, 13) and np.isfinite(ok).all()

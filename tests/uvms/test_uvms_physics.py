@@ -271,6 +271,25 @@ def test_batched_and_single_agree(params):
     np.testing.assert_allclose(U.lhs(params, x2)[1], U.lhs(params, x), atol=1e-12)
 
 
+def test_rk4_step_takes_one_time_per_environment_and_refuses_a_current_given_as_t(params):
+    from shoal.envs.physics.current import ConstantCurrent, SinusoidalCurrent
+
+    rng = np.random.default_rng(13)
+    x = random_states(params, rng, 3)
+    tau = rng.normal(size=(3, params.n_dof))
+    t, current = np.array([0.0, 1.0, 2.5]), SinusoidalCurrent()
+    batched = U.rk4_step(params, x, tau, 0.001, t, current)
+    single = np.stack([U.rk4_step(params, x[i], tau[i], 0.001, t[i], current) for i in range(3)])
+    np.testing.assert_array_equal(batched, single)
+    assert not np.array_equal(batched, U.rk4_step(params, x, tau, 0.001, 0.0, current))  # t is used
+    with pytest.raises(TypeError, match="current="):  # the multi-AUV order: silently no current before
+        U.rk4_step(params, x, tau, 0.001, ConstantCurrent((0.1, 0.0, 0.0)))
+    with pytest.raises(ValueError, match="t: must be finite"):
+        U.rk4_step(params, x, tau, 0.001, np.nan, current)
+    with pytest.raises(TypeError, match="current"):
+        U.rk4_step(params, x, tau, 0.001, 0.0, (0.1, 0.0, 0.0))
+
+
 def test_blockdiag_regressor_is_the_two_blocks_of_the_model_regressor(params):
     """One-call ``blockdiag(Y_v, Y_m)`` == the blocks of the full and the "vehicle still" regressors."""
     rng = np.random.default_rng(11)
