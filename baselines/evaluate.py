@@ -28,14 +28,13 @@ simulated. Files in ``out`` (each written atomically):
   :func:`~.results_io.safe_name`, so nothing lands outside ``out``).
 
 ``out`` is checked (a writable folder) and locked before the first episode
-(:func:`~.results_io.output_folder`: a second process on it fails); a folder that already
-holds a result set is refused unless ``overwrite`` (:func:`~.results_io.previous_result_set`),
-and then the files of the old set that the new one does not replace are removed after it is
-published. The figures are drawn into a hidden staging folder, and the three result files and
-the figures are published as one set (:func:`~.results_io.publish`, ``results.json`` last with
-the SHA-256 of the others under ``sha256``): an interrupted run leaves ``out`` as it was. If
-writing fails, the computed episodes are saved to a fallback file under the system's temporary
-folder and the
+(:func:`~.results_io.output_folder`: a second process on it fails); a folder that already holds
+a result set is refused unless ``overwrite`` (:func:`~.results_io.check_result_set_absent`), and
+then the figures of the old set that the new one lacks are removed after it is published. The
+figures are drawn into a hidden staging folder, and the three result files and the figures are
+published as one set (:func:`~.results_io.publish`, ``results.json`` last with the SHA-256 of
+the others under ``sha256``): an interrupted run leaves ``out`` as it was. If writing fails, the
+computed episodes are saved to a fallback file under the system's temporary folder and the
 :class:`ResultsNotWritten` error names it (its ``results`` attribute holds them too).
 (:func:`~.results_io.verify_result_set` checks that the files of a folder belong together.)
 Trained policies whose files would be unpickled need the opt-ins of :mod:`.trust`
@@ -68,9 +67,8 @@ from .results import (  # noqa: F401 - re-exported: the results document callers
 from .results_io import (
     FolderLocked,
     ResultsNotWritten,
+    check_result_set_absent,
     output_folder,
-    previous_result_set,
-    remove_replaced,
 )
 from .rollout import POLICIES, rollout  # noqa: F401 - rollout re-exported (the AUV episode is in .systems)
 from .systems import (  # noqa: F401 - re-exported: the grid pieces callers know from here
@@ -123,16 +121,14 @@ def run(
     check_batch(batch)
     system_of(scenario).resolve(scenario, policy, overrides)  # every name and value checked before the folder
     with contextlib.ExitStack() as stack:
-        figures = previous = None
+        figures = None
         if out is not None:
             stack.enter_context(output_folder(out, "shoal-eval"))
-            previous = previous_result_set(out, overwrite)
-            figures = Path(tempfile.mkdtemp(prefix=".publish-", dir=out))  # published with the set, else removed
-            stack.callback(shutil.rmtree, figures, True)
-        results = _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch, figures)
-        if previous:
-            remove_replaced(previous, results["files"])
-        return results
+            check_result_set_absent(out, overwrite)
+            if plots:
+                figures = Path(tempfile.mkdtemp(prefix=".publish-", dir=out))  # published with the set, else removed
+                stack.callback(shutil.rmtree, figures, True)
+        return _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch, figures)
 
 
 def _run_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, batch=1,

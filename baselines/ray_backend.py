@@ -44,14 +44,7 @@ from shoal.envs.fileio import atomic_write_text
 from shoal.envs.tasks.scenarios import Scenario
 
 from .results import assemble_results, jsonable
-from .results_io import (
-    OutputFolderError,
-    code_fingerprint,
-    output_folder,
-    previous_result_set,
-    remove_replaced,
-    safe_name,
-)
+from .results_io import OutputFolderError, check_result_set_absent, code_fingerprint, output_folder, safe_name
 from .systems import SYSTEMS, _policy_name, check_batch, check_grid_arguments, run_episodes, system_of
 from .trust import granted, trusting
 
@@ -243,15 +236,11 @@ def run_grid(
     check_batch(batch)
     system_of(scenario).resolve(scenario, policy, overrides)  # every name and value checked before the folder
     with contextlib.ExitStack() as stack:
-        previous = None
         if out is not None:
             stack.enter_context(output_folder(out, "shoal-eval --backend ray"))
-            previous = previous_result_set(out, overwrite)
-        results, stats = _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address,
-                                          num_cpus, task_cpus, batch)  # fmt: skip
-        if previous:
-            remove_replaced(previous, results["files"])
-        return results, stats
+            check_result_set_absent(out, overwrite)
+        return _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus,
+                                task_cpus, batch)  # fmt: skip
 
 
 def _run_grid_locked(scenario, policy, episodes, seed, overrides, out, plots, progress, address, num_cpus, task_cpus,

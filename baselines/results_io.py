@@ -63,28 +63,19 @@ class ResultSetExists(OutputFolderError):
 
 #: The files of a result set besides its figures (``results.json`` is the manifest).
 RESULT_FILES = ("results.json", "results.csv", "episodes.csv")
+#: The names of a result set's figures (``<scenario>__<policy>__<kind>.png``).
+FIGURES = "?*__?*__?*.png"
 
 
-def previous_result_set(out_dir: str | os.PathLike, overwrite: bool) -> list[Path]:
-    """The files of a result set already in ``out_dir`` (:data:`RESULT_FILES` and the figures,
-    ``<scenario>__<policy>__<kind>.png``); :class:`ResultSetExists` if there are any and not
-    ``overwrite``. Called holding the folder's lock, before any episode runs."""
+def check_result_set_absent(out_dir: str | os.PathLike, overwrite: bool) -> None:
+    """:class:`ResultSetExists` if ``out_dir`` holds a result set (:data:`RESULT_FILES` or :data:`FIGURES`)
+    and not ``overwrite``. Called holding the folder's lock, before any episode runs."""
     out = Path(out_dir)
-    found = [out / n for n in RESULT_FILES if (out / n).exists()] + sorted(out.glob("?*__?*__?*.png"))
+    found = [out / n for n in RESULT_FILES if (out / n).exists()] + sorted(out.glob(FIGURES))
     if found and not overwrite:
         shown = ", ".join(p.name for p in found[:3]) + (", ..." if len(found) > 3 else "")
         raise ResultSetExists(f"--out {out} already holds a result set ({shown}); pass --overwrite to replace it, "
                               "or choose another --out")  # fmt: skip
-    return found
-
-
-def remove_replaced(previous: Iterable[Path], published: Iterable[str | os.PathLike]) -> None:
-    """After an ``overwrite``: remove the files of the previous set that the new one did not replace
-    (figures of pairs it does not have), so the folder holds one set."""
-    keep = {Path(p).resolve() for p in published}
-    for p in previous:
-        if p.resolve() not in keep and (p.is_file() or p.is_symlink()):
-            p.unlink()
 
 
 class ResultsNotWritten(OSError):
@@ -215,27 +206,33 @@ def publish(
             os.replace(stage / name, out / name)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    return [out / n for n in files]
+    return [out / n for n in files] + [out / f.name for f in figures]
 
 
 def publish_result_set(out_dir: Path, results: dict[str, Any], csvs: dict[str, str],
                        to_json: Callable[[dict[str, Any]], str], figures: Iterable[Path] = ()) -> None:  # fmt: skip
     """Publish ``csvs`` (name -> text), the ``figures`` (files, copied under their names) and
     ``results.json`` (``to_json(results)``, with the SHA-256 of every CSV and figure stored as
-    ``results["sha256"]``) as one set; on an ``OSError`` save the results to a fallback file and
-    raise :class:`ResultsNotWritten` naming it."""
+    ``results["sha256"]``) as one set, then remove the figures of an older set that it lacks (the
+    folder was checked by :func:`check_result_set_absent`, so there are some only under ``overwrite``);
+    on an ``OSError`` save the results to a fallback file and raise :class:`ResultsNotWritten` naming it."""
     figures = [Path(f) for f in figures]
     results["sha256"] = {n: hashlib.sha256(t.encode()).hexdigest() for n, t in csvs.items()}
     results["sha256"].update({f.name: sha256_file(f) for f in figures})
     text = to_json(results)
     try:
-        publish(out_dir, {**csvs, "results.json": text}, manifest="results.json", figures=figures)
+        published = publish(out_dir, {**csvs, "results.json": text}, manifest="results.json", figures=figures)
     except OSError as exc:
         saved = _save_fallback(text)
         where = f"saved to {saved}" if saved else "kept only in the returned results (the fallback write failed too)"
         raise ResultsNotWritten(f"could not write the results into {out_dir} ({exc.strerror or exc}); the previous "
                                 f"results there are unchanged; the {len(results['episodes'])} computed episodes were "
                                 f"{where}", results, saved) from exc  # fmt: skip
+    # one set in the folder: the figures of an older set (one replaced with overwrite) that this one lacks go
+    names = {p.name for p in published}
+    for old in Path(out_dir).glob(FIGURES):
+        if old.name not in names:
+            old.unlink()
 
 
 def _save_fallback(text: str) -> Path | None:
