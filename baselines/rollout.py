@@ -164,7 +164,7 @@ def rollouts(
     :class:`MultiAUVWorld` batch is the single world of that seed, and the controllers and
     the safety filter act row by row; tested): running ``B`` episodes together only
     shares the per-step overhead of numpy. A batch in which an episode diverges (its
-    state becomes non-finite, which ends that episode early) is run again one episode at
+    state or its policy's force becomes non-finite, which ends that episode early) is run again one episode at
     a time, so its records are those of the single-episode loop as well.
 
     A policy object is reset for the whole batch (``reset((B, N), ...)``) and, if it has
@@ -209,6 +209,18 @@ def _batch(scenario: Scenario, policy: Any, seeds: list[int | None], record: boo
         t = float(world.time[0])
         ref = world.reference()
         ev = world.evaluate_task()
+        measured = world.measure()
+        tau = np.asarray(ctrl(measured, ref, world.time), dtype=float)
+        if not np.all(np.isfinite(tau)):  # the law overflowed (e.g. a gain of 1e300): the episode diverged
+            if n > 1:
+                raise _Diverged
+            if not series["t"]:
+                raise ValueError(
+                    f"policy {name!r} gave a non-finite force at the start of scenario {scenario.name!r} "
+                    f"(seed {seeds[0]}): check the scenario's gains, noise and limits"
+                )
+            diverged = True
+            break
         series["t"].append(t)
         series["union"].append(ev.union)
         series["potential"].append(ev.potential)
@@ -220,8 +232,6 @@ def _batch(scenario: Scenario, policy: Any, seeds: list[int | None], record: boo
         geometry = world.obstacle_geometry()
         if geometry is not None:
             series["obstacle_distance"].append(np.min(geometry.distance.reshape(n, -1), axis=1))
-        measured = world.measure()
-        tau = np.asarray(ctrl(measured, ref, world.time), dtype=float)
         if _has_lyapunov(ctrl):
             d = ctrl.diagnostics
             v = lyapunov_value(

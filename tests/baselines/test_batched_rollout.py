@@ -85,6 +85,50 @@ def test_a_diverging_episode_in_a_batch_gives_the_single_episode_records() -> No
         assert_same_record(rec, single)
 
 
+class Overflow(ZeroController):
+    """A law whose force overflows to inf at step ``at`` in the environments whose vehicle 0
+    starts north of 1.35 m (a gain of 1e300 does this at the first step)."""
+
+    name = "overflow"
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def reset(self, batch_shape, rng=None, nominal=None) -> None:
+        super().reset(batch_shape, rng, nominal)
+        self.north0, self.calls = None, 0
+
+    def compute(self, state, reference, t):
+        if self.north0 is None:
+            self.north0 = state.position[:, 0, 0].copy()
+        tau = np.zeros((*state.batch_shape, 6))
+        if self.calls == self.at:
+            tau[self.north0 > 1.35] = np.inf
+        self.calls += 1
+        return tau
+
+
+def test_a_policy_force_that_overflows_ends_its_episode_as_diverged() -> None:
+    ov = {"duration": 1.0, "initial_position_noise": 0.1}
+    seeds = list(range(20, 26))
+    singles = [rollout("ismail2012", Overflow(at=7), s, overrides=ov) for s in seeds]
+    assert {r["diverged"] for r in singles} == {True, False}
+    for rec in singles:  # recorded up to the step before the non-finite force, which is not applied
+        assert rec["n_steps"] == (7 if rec["diverged"] else 20)
+        assert np.all(np.isfinite(rec["tau"])) and np.all(np.isfinite(rec["position"]))
+    for rec, single in zip(rollouts("ismail2012", Overflow(at=7), seeds, overrides=ov), singles, strict=True):
+        assert_same_record(rec, single)
+
+
+def test_a_policy_force_that_is_non_finite_at_the_start_is_a_clear_error() -> None:
+    msg = "policy 'overflow' gave a non-finite force at the start of scenario 'ismail2012'"
+    with pytest.raises(ValueError, match=msg):
+        rollouts("ismail2012", Overflow(at=0), [20, 21, 22], overrides={"duration": 1.0, "initial_position_noise": 0.1})
+    with np.errstate(all="ignore"), pytest.raises(ValueError, match="non-finite force at the start"):
+        rollout("ismail2012", "adaptive", 0, overrides={"duration": 1.0, "k_out": 1e300})  # the law overflows
+
+
 def test_evaluation_is_the_same_for_any_batch(tmp_path) -> None:
     kw = dict(scenario="ismail2012-obstacles-disturbed", policy=["adaptive", "pd"], episodes=5, seed=3,
               overrides={"duration": 1.5, "safety_filter": "cbf"}, plots=False, progress=False)  # fmt: skip
