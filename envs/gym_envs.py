@@ -138,6 +138,8 @@ class _CoreGymEnv(RenderingMixin, gym.Env):
         a = real_array(action, "action")
         if a.shape != (n * 6,):
             raise ValueError(f"action: expected shape {(n * 6,)}, got {a.shape}")
+        if not np.isfinite(a).all():  # named by flat index: the single vehicle of RegionTracking is no auv_i
+            raise ValueError(f"action: non-finite values at indices {np.flatnonzero(~np.isfinite(a)).tolist()}")
         out = self.core.step(a.reshape(1, n, 6))
         self._render_step()
         obs, term, trunc = out.obs[0].reshape(-1), bool(out.terminated[0]), bool(out.truncated[0])

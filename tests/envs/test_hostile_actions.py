@@ -71,6 +71,17 @@ def test_gym_rejects_non_real_actions_before_any_work(env_id):
     twin.close()
 
 
+@pytest.mark.parametrize("env_id", ["shoal/UnionBoundary-v0", "shoal/RegionTracking-v0"])
+def test_gym_non_finite_action_is_named_by_its_flat_index(env_id):
+    env = gym.make(env_id, duration=1.0).unwrapped
+    env.reset(seed=0)
+    act = np.zeros(env.action_space.shape, dtype=np.float32)
+    act[[1, 4]] = [np.nan, -np.inf]
+    with pytest.raises(ValueError, match=r"^action: non-finite values at indices \[1, 4\]$"):
+        env.step(act)
+    env.close()
+
+
 @pytest.mark.parametrize("env_id", ALL_IDS)
 def test_gym_reset_options(env_id):
     env = gym.make(env_id, **SHORT[env_id]).unwrapped
