@@ -129,7 +129,7 @@ def test_gym_bad_inputs():
     with pytest.raises(RuntimeError):
         env.step(np.zeros(6))
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="auv_0"):
+    with pytest.raises(ValueError, match=r"non-finite values at indices \[0\]"):
         env.step(np.array([np.nan, 0, 0, 0, 0, 0]))
     with pytest.raises(ValueError):
         env.step(np.zeros(7))
