@@ -148,6 +148,8 @@ class ComputedTorqueController(_SlotController):
         if not (np.isfinite(alpha) and alpha > 0):
             raise ValueError(f"ComputedTorqueController.alpha: must be positive, got {alpha}")
         self.alpha = float(alpha)
+        if isinstance(max_reference_speed, bool) or not max_reference_speed > 0:  # also NaN; inf: no bound
+            raise ValueError(f"ComputedTorqueController.max_reference_speed: must be > 0, got {max_reference_speed!r}")
         self.max_reference_speed = float(max_reference_speed)
 
     def compute(self, state: VehicleState, reference: PoseReference, t: float) -> Array:

@@ -63,8 +63,17 @@ from numpy.typing import NDArray
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.kernel_arrays import kernel_array
 from shoal.envs.physics.uvms_state import UVMSState
+from shoal.envs.physics.validation import real_array
 from shoal.envs.tasks.potentials import IntersectionPotential
-from shoal.envs.tasks.uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
+from shoal.envs.tasks.uvms_task import (
+    PAPER_GAINS_ROBUST,
+    PAPER_GAINS_SIM,
+    UVMS_LAWS,
+    UVMS_REGRESSORS,
+    SubTask,
+    UVMSGains,
+    UVMSReference,
+)
 
 from .base import Controller
 from .uvms_kernels import LawSpec
@@ -82,10 +91,6 @@ __all__ = [
     "UVMSReference",
     "UVMSSubRegionController",
 ]
-
-_LAWS = ("adaptive", "robust")
-_REGRESSORS = ("blockdiag", "coupled")
-
 
 @dataclass
 class UVMSSubRegionController(Controller):
@@ -146,10 +151,10 @@ class UVMSSubRegionController(Controller):
         for name in ("vehicle_region", "ee_region"):
             if not isinstance(getattr(self, name), IntersectionPotential):
                 raise ValueError(f"{o}.{name}: expected an IntersectionPotential")
-        if self.law not in _LAWS:
-            raise ValueError(f"{o}.law: expected one of {_LAWS}, got {self.law!r}")
-        if self.regressor not in _REGRESSORS:
-            raise ValueError(f"{o}.regressor: expected one of {_REGRESSORS}, got {self.regressor!r}")
+        if self.law not in UVMS_LAWS:
+            raise ValueError(f"{o}.law: expected one of {UVMS_LAWS}, got {self.law!r}")
+        if self.regressor not in UVMS_REGRESSORS:
+            raise ValueError(f"{o}.regressor: expected one of {UVMS_REGRESSORS}, got {self.regressor!r}")
         if self.robust_block not in ("vehicle", "all"):
             raise ValueError(f"{o}.robust_block: expected 'vehicle' or 'all', got {self.robust_block!r}")
         if self.robust_sign not in (-1.0, 1.0, -1, 1):
@@ -170,6 +175,12 @@ class UVMSSubRegionController(Controller):
             raise ValueError(f"{o}.phi0_scale: must be finite and >= 0, got {self.phi0_scale!r}")
         if len(self.gains.kr) != self.params.n_dof:
             raise ValueError(f"{o}.gains.kr: expected {self.params.n_dof} entries, got {len(self.gains.kr)}")
+        if self.tau_max is not None:  # a bound per axis, or one for all (N, N m; inf: none on that axis)
+            t = real_array(self.tau_max, f"{o}.tau_max")
+            if t.ndim > 1 or t.size not in (1, self.params.n_dof):
+                raise ValueError(f"{o}.tau_max: expected one bound or {self.params.n_dof}, got shape {t.shape}")
+            if not np.all(t > 0):  # also NaN
+                raise ValueError(f"{o}.tau_max: every bound must be > 0 (inf: none), got {self.tau_max!r}")
         self._k_body = 20
         self._n_theta = U.theta_size(self.params, "paper")
         self._kp = np.asarray(self.gains.kp)

@@ -52,10 +52,12 @@ def _label(owner: str, name: str) -> str:
 def real_number(owner: str, name: str, value: Any) -> float:
     """``value`` as a finite float; ``ValueError`` naming ``owner.name`` otherwise
     (``owner=""``: the name alone)."""
-    if isinstance(value, bool | np.bool_):
+    if isinstance(value, bool | np.bool_ | str | bytes):  # float("1") would parse a string
         raise ValueError(f"{_label(owner, name)}: must be a real number, got {value!r}")
     try:
         v = float(value)
+    except OverflowError:  # an int beyond the float range, e.g. 10**400
+        raise ValueError(f"{_label(owner, name)}: must be finite, got an integer of {len(str(value))} digits") from None
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{_label(owner, name)}: must be a real number, got {value!r}") from exc
     if not math.isfinite(v):
@@ -97,16 +99,29 @@ def non_negative_numbers(owner: str, values: Mapping[str, Any]) -> dict[str, flo
     return {name: non_negative_number(owner, name, v) for name, v in values.items()}
 
 
+def _kind(value: Any) -> str:
+    """numpy's dtype kind of ``value`` as it is (``"O"`` when numpy cannot make one array of it)."""
+    try:
+        return np.asarray(value).dtype.kind
+    except (TypeError, ValueError):
+        return "O"
+
+
 def finite_array(
     owner: str, name: str, value: Any, shape: tuple[int | None, ...], readonly: bool = False
 ) -> NDArray[np.float64]:
     """``value`` as a new finite float array of ``shape`` (``None``: any size >= 1 on that
     axis), read-only if asked; ``ValueError`` naming ``owner.name`` otherwise."""
     label = _label(owner, name)
-    if np.iscomplexobj(value):
+    kind = _kind(value)
+    if kind == "c":
         raise ValueError(f"{label}: expected real numbers, got complex numbers: {value!r}")
+    if isinstance(value, str | bytes) or kind in "USb":  # float("1") and True would pass
+        raise ValueError(f"{label}: must be a numeric array, got {value!r}")
     try:
         a = np.array(value, dtype=float)
+    except OverflowError:
+        raise ValueError(f"{label}: contains non-finite values (an integer beyond the float range)") from None
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{label}: must be a numeric array, got {value!r}") from exc
     fits = a.ndim == len(shape) and all(

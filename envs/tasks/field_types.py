@@ -61,7 +61,7 @@ def _conforms(value: Any, hint: Any, finite: bool) -> bool:
         return isinstance(value, int | np.integer) and not isinstance(value, bool)
     if hint is float:
         ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool | np.bool_)
-        return ok and (not finite or math.isfinite(value))
+        return ok and (not finite or _finite(value))
     if hint is str:
         return isinstance(value, str)
     if origin is tuple:
@@ -75,16 +75,39 @@ def _conforms(value: Any, hint: Any, finite: bool) -> bool:
     return True
 
 
-def check_field_types(scenario: Any, infinite_ok: tuple[str, ...] = ()) -> None:
-    """``ValueError`` naming the first field of a scenario dataclass whose value does not
-    have the field's type (``duration=true``, ``k_v=NaN``, ``sensor_noise=inf``,
+def _finite(value: Any) -> bool:
+    """``math.isfinite`` that calls an int beyond the float range (``10**400``) not finite."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def tuple_lists(spec: Any) -> None:
+    """Replace the list and array values of a frozen dataclass's fields by tuples, nested
+    (``ObstacleSpec("sphere", 1.0, [0, 0, 5])``), so :func:`check_field_types` sees vectors."""
+    for f in fields(spec):
+        value = getattr(spec, f.name)
+        if isinstance(value, list | np.ndarray):
+            object.__setattr__(spec, f.name, _as_tuple(value))
+
+
+def _as_tuple(value: Any) -> Any:
+    if isinstance(value, list | tuple | np.ndarray):
+        return tuple(_as_tuple(v) for v in value)
+    return value
+
+
+def check_field_types(scenario: Any, infinite_ok: tuple[str, ...] = (), owner: str = "scenario") -> None:
+    """``ValueError`` naming the first field (as ``owner.field``) of a scenario dataclass whose
+    value does not have the field's type (``duration=true``, ``k_v=NaN``, ``sensor_noise=inf``,
     ``initial_position_noise=NaN``): numbers must be real and finite (``inf`` only for
     the fields named in ``infinite_ok``), booleans booleans, vectors of the right length."""
     hints = _type_hints(type(scenario))
     for f in fields(scenario):
         value = getattr(scenario, f.name)
         if not _conforms(value, hints[f.name], finite=f.name not in infinite_ok):
-            raise ValueError(f"scenario.{f.name}: expected {_describe(hints[f.name])}"
+            raise ValueError(f"{owner}.{f.name}: expected {_describe(hints[f.name])}"
                              f"{'' if f.name in infinite_ok else ' (finite)'}, got {value!r}")  # fmt: skip
 
 

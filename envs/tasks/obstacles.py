@@ -18,12 +18,13 @@ radius ``r`` collides with an obstacle when that surface distance is below ``r``
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .field_types import check_field_types, tuple_lists
 
 Array = NDArray[np.float64]
 
@@ -45,12 +46,10 @@ class ObstacleSpec:
     def __post_init__(self) -> None:
         if self.shape not in OBSTACLE_SHAPES:
             raise ValueError(f"obstacle.shape: expected one of {OBSTACLE_SHAPES}, got {self.shape!r}")
-        if not (isinstance(self.radius, int | float) and math.isfinite(self.radius) and self.radius > 0):
+        tuple_lists(self)
+        check_field_types(self, owner="obstacle")  # finite real numbers (not booleans or strings), three per vector
+        if not self.radius > 0:
             raise ValueError(f"obstacle.radius: must be positive and finite, got {self.radius}")
-        for name in ("center", "velocity"):
-            v = getattr(self, name)
-            if len(v) != 3 or not all(math.isfinite(float(x)) for x in v):
-                raise ValueError(f"obstacle.{name}: expected three finite numbers, got {v}")
         if self.shape == "cylinder" and self.velocity[2] != 0:
             raise ValueError("obstacle.velocity: a vertical cylinder moves horizontally (velocity[2] must be 0)")
 

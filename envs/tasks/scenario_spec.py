@@ -17,7 +17,7 @@ import numpy as np
 
 from ..physics.validation import reject_unknown
 from .bands import band_form
-from .field_types import check_episode_steps, check_field_types, parse_bool
+from .field_types import check_episode_steps, check_field_types, parse_bool, tuple_lists
 from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .randomization import PlantRandomization
@@ -63,14 +63,27 @@ class BoundarySpec:
     thickness: float
     center: Vec3 = (0.0, 0.0, 0.0)
 
+    def __post_init__(self) -> None:
+        """Checked when the scenario is built (types, the size's length for the shape, and the
+        shell's own checks: positive size, ``0 <= thickness < 2 min(size)``), not first by
+        :meth:`Scenario.build_task`."""
+        if self.shape not in _SIZE_LENGTHS:
+            raise ValueError(f"boundary.shape: expected one of {tuple(_SIZE_LENGTHS)}, got {self.shape!r}")
+        tuple_lists(self)
+        check_field_types(self, owner="boundary")
+        if len(self.size) != _SIZE_LENGTHS[self.shape]:
+            what = "a sphere takes one radius" if self.shape == "sphere" else "an ellipsoid takes three semi-axes"
+            raise ValueError(f"boundary.size: {what} (m), got {self.size!r}")
+        self.build(1.0, 1.0)
+
     def build(self, k_out: float, k_in: float) -> Boundary:
         if self.shape == "sphere":
             return Boundary.sphere_shell(self.size[0], self.thickness, k_out, k_in)
-        if self.shape == "ellipsoid":
-            return Boundary.ellipsoid_shell(tuple(self.size), self.thickness, k_out, k_in)
-        raise ValueError(
-            f"BoundarySpec.shape: expected 'sphere' or 'ellipsoid', got {self.shape!r}"
-        )
+        return Boundary.ellipsoid_shell(tuple(self.size), self.thickness, k_out, k_in)
+
+
+#: Numbers in ``BoundarySpec.size`` per shape.
+_SIZE_LENGTHS = {"sphere": 1, "ellipsoid": 3}
 
 
 CURRENTS = ("none", "constant", "sinusoid", "gauss-markov", "sinusoid+gauss-markov")
@@ -164,6 +177,8 @@ class Scenario:
             raise ValueError(f"scenario {self.name!r}: initial_positions is empty")
         if len(self.slots) != n:
             raise ValueError(f"scenario {self.name!r}: {len(self.slots)} slots for {n} vehicles")
+        if len(set(self.slots)) != n:  # MATH.md section 3: each vehicle has a slot of its own
+            raise ValueError(f"scenario.slots: two vehicles share a slot, got {self.slots}")
         if self.initial_euler is not None and len(self.initial_euler) != n:
             raise ValueError(f"scenario {self.name!r}: initial_euler needs one entry per vehicle")
         if not self.boundaries:
@@ -287,7 +302,7 @@ def _spec(cls: type, key: str, k: int, value: Any) -> Any:
         raise ValueError(f"scenario.{key}[{k}]: expected a mapping of {cls.__name__} fields, got {value!r}")
     try:
         return cls(**_tupled(value))
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise ValueError(f"scenario.{key}[{k}]: {exc}") from None
 
 

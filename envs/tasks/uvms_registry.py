@@ -101,6 +101,11 @@ def _parse_value(key: str, value: Any) -> Any:
         return value
     if key in _BOOL_KEYS:
         return parse_bool(value, f"--set {key}")
+    if isinstance(value, str):  # a --set value: a JSON number
+        try:
+            value = json.loads(value)
+        except json.JSONDecodeError:
+            raise ValueError(f"--set {key}: cannot parse {value!r} (a number)") from None
     return real_number("", f"--set {key}", value)
 
 

@@ -75,12 +75,21 @@ from numpy.typing import NDArray
 from ..physics.current import Current, SinusoidalCurrent
 from ..physics.uvms_params import UVMSParams
 from ..physics.uvms_state import make_state
+from ..physics.validation import finite_array
 from .field_types import check_episode_steps
 from .potentials import IntersectionPotential
 from .regions import PlanarCircle, Sphere
 from .trajectories import SmoothRamp
 from .uvms_randomization import EpisodeCurrent, UVMSDisturbance
-from .uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
+from .uvms_task import (
+    PAPER_GAINS_ROBUST,
+    PAPER_GAINS_SIM,
+    UVMS_LAWS,
+    UVMS_REGRESSORS,
+    SubTask,
+    UVMSGains,
+    UVMSReference,
+)
 
 Array = NDArray[np.float64]
 
@@ -159,6 +168,25 @@ class UVMSScenario:
             raise ValueError(f"UVMSScenario.residual_start: expected a finite number >= 0 (s), got {start!r}")
         if self.integrator not in PLANT_INTEGRATORS:
             raise ValueError(f"UVMSScenario.integrator: expected one of {PLANT_INTEGRATORS}, got {self.integrator!r}")
+        self._check_model_and_start()
+
+    def _check_model_and_start(self) -> None:
+        """The plant, the law's names and the initial and desired poses (``ValueError`` naming the field)."""
+        if not isinstance(self.params, UVMSParams):
+            raise ValueError(f"UVMSScenario.params: expected UVMSParams, got {type(self.params).__name__}")
+        if self.law not in UVMS_LAWS:
+            raise ValueError(f"UVMSScenario.law: expected one of {UVMS_LAWS}, got {self.law!r}")
+        if self.regressor not in UVMS_REGRESSORS:
+            raise ValueError(f"UVMSScenario.regressor: expected one of {UVMS_REGRESSORS}, got {self.regressor!r}")
+        object.__setattr__(self, "p0", tuple(finite_array("UVMSScenario", "p0", self.p0, (3,)).tolist()))
+        n = self.params.n_links
+        object.__setattr__(self, "q0", tuple(finite_array("UVMSScenario", "q0", self.q0, (n,)).tolist()))
+        for name in ("attitude0", "attitude_d"):  # unit quaternions, scalar first
+            quat = finite_array("UVMSScenario", name, getattr(self, name), (4,))
+            if abs(float(np.linalg.norm(quat)) - 1.0) > 1e-6:
+                raise ValueError(f"UVMSScenario.{name}: expected a unit quaternion (w, x, y, z), "
+                                 f"got {getattr(self, name)!r} of norm {np.linalg.norm(quat):.6g}")  # fmt: skip
+            object.__setattr__(self, name, tuple(quat.tolist()))
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as JSON-ready data (the ``scenario_configs`` of ``results.json``)."""

@@ -93,6 +93,11 @@ class UVMSGains:
         object.__setattr__(self, "gamma_inv", _vec(o, "gamma_inv", self.gamma_inv))
 
 
+#: The UVMS laws: ``"adaptive"`` [B 30]-[B 31] and ``"robust"`` [B 49]-[B 56]; and their regressors:
+#: the paper's block-diagonal one [B 89] and the exact coupled one.
+UVMS_LAWS = ("adaptive", "robust")
+UVMS_REGRESSORS = ("blockdiag", "coupled")
+
 #: Gains of simulations 1 and 2 [B section 7].
 PAPER_GAINS_SIM = UVMSGains()
 #: Gains of the robust simulation [B section 7].

@@ -21,7 +21,9 @@ def test_real_number_rejects_non_numbers(bad):
 
 
 def test_sign_checks_and_arrays():
-    assert positive_number("O", "f", "2.5") == 2.5 and non_negative_number("O", "f", 0) == 0.0
+    assert positive_number("O", "f", 2.5) == 2.5 and non_negative_number("O", "f", 0) == 0.0
+    with pytest.raises(ValueError, match=r"O\.f: must be a real number, got '2\.5'"):  # not parsed: float("2.5")
+        positive_number("O", "f", "2.5")
     with pytest.raises(ValueError, match=r"O\.f: must be finite and > 0, got 0"):
         positive_number("O", "f", 0)
     with pytest.raises(ValueError, match=r"O\.f: must be finite and >= 0, got -1"):
