@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from shoal.envs.physics.dynamics import regressor, theta_size
 from shoal.envs.physics.params import VehicleParams
 from shoal.envs.physics.state import VehicleState
+from shoal.envs.physics.validation import finite_array, positive_number
 from shoal.envs.tasks.scenarios import GAIN_PROFILES
 from shoal.envs.tasks.task import PoseReference, UnionBoundaryTask
 
@@ -76,10 +77,12 @@ class AdaptiveBoundaryController(Controller):
         theta0: ArrayLike | None = None,
     ) -> None:
         super().__init__()
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"AdaptiveBoundaryController.dt: must be positive, got {dt}")
-        if not (np.isfinite(alpha) and alpha > 0):
-            raise ValueError(f"AdaptiveBoundaryController.alpha: must be positive, got {alpha}")
+        o = "AdaptiveBoundaryController"
+        if not isinstance(nominal, VehicleParams):
+            raise ValueError(f"{o}.nominal: expected VehicleParams, got {type(nominal).__name__}")
+        if not isinstance(task, UnionBoundaryTask):
+            raise ValueError(f"{o}.task: expected a UnionBoundaryTask (Scenario.build_task()), got {task!r}")
+        dt, alpha = positive_number(o, "dt", dt), positive_number(o, "alpha", alpha)
         k_v = np.asarray(k_v, dtype=float)
         if k_v.shape != (6,) or np.any(k_v <= 0) or not np.all(np.isfinite(k_v)):
             raise ValueError(f"AdaptiveBoundaryController.k_v: six positive gains, got {k_v}")
@@ -97,12 +100,8 @@ class AdaptiveBoundaryController(Controller):
         if structure is None:
             structure = "paper" if nominal.is_paper_structure else "full"
         self.structure = structure
-        theta0 = nominal.theta(structure) if theta0 is None else np.asarray(theta0, dtype=float)
-        if theta0.shape != (theta_size(structure),):
-            raise ValueError(
-                f"AdaptiveBoundaryController.theta0: expected shape ({theta_size(structure)},), "
-                f"got {theta0.shape}"
-            )
+        k = theta_size(structure)
+        theta0 = nominal.theta(structure) if theta0 is None else finite_array(o, "theta0", theta0, (k,))
         self.theta0 = theta0
         self.theta_hat: Array | None = None
 

@@ -47,7 +47,12 @@ class Controller(ABC):
         ``nominal`` optionally gives one nominal :class:`VehicleParams` per environment
         (the first batch axis), e.g. a model drawn with mismatch for each episode.
         """
-        self._batch_shape = tuple(batch_shape)
+        if not isinstance(batch_shape, tuple | list) or not all(
+            isinstance(n, int | np.integer) and not isinstance(n, bool) and n >= 1 for n in batch_shape
+        ):
+            raise TypeError(f"{type(self).__name__}.reset: batch_shape must be a tuple of positive ints "
+                            f"such as (B, N), got {batch_shape!r}")  # fmt: skip
+        self._batch_shape = tuple(int(n) for n in batch_shape)
         self.diagnostics = {}
 
     def __call__(self, state: VehicleState, reference: PoseReference, t: float) -> Array:
@@ -60,6 +65,11 @@ class Controller(ABC):
             )
         if not np.all(np.isfinite(state.data)):
             raise ValueError(f"{type(self).__name__}: state contains non-finite values")
+        for name, value in zip(getattr(reference, "_fields", ()), reference, strict=False):
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{type(self).__name__}: reference {name} contains non-finite values")
+        if not np.all(np.isfinite(t)):
+            raise ValueError(f"{type(self).__name__}: t contains non-finite values")
         return self.compute(state, reference, t)
 
     @abstractmethod

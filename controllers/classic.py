@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from shoal.envs.physics.dynamics import regressor
 from shoal.envs.physics.params import VehicleParams
 from shoal.envs.physics.state import VehicleState
+from shoal.envs.physics.validation import finite_array
 from shoal.envs.tasks.potentials import wrap_angle
 from shoal.envs.tasks.task import PoseReference
 
@@ -45,10 +46,10 @@ class _SlotController(Controller):
 
     def __init__(self, nominal: VehicleParams, slots: ArrayLike, structure: str | None) -> None:
         super().__init__()
+        if not isinstance(nominal, VehicleParams):
+            raise ValueError(f"{type(self).__name__}.nominal: expected VehicleParams, got {type(nominal).__name__}")
         self.nominal = nominal
-        self.slots = np.asarray(slots, dtype=float)
-        if self.slots.ndim != 2 or self.slots.shape[1] != 3:
-            raise ValueError(f"slots: expected shape (N, 3), got {self.slots.shape}")
+        self.slots = finite_array(type(self).__name__, "slots", slots, (None, 3))
         self.structure = structure or ("paper" if nominal.is_paper_structure else "full")
         self.theta: Array | None = None
 

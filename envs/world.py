@@ -177,9 +177,15 @@ class MultiAUVWorld:
     # ------------------------------------------------------------------ episodes
     def reset(self, seeds: list[int | None] | None = None) -> None:
         """Reset every environment; ``seeds[b]`` seeds environment ``b``'s generator."""
+        if seeds is not None and not isinstance(seeds, list | tuple | np.ndarray):
+            raise TypeError(f"reset: seeds must be a list of {self.n_envs} seeds (int >= 0 or None) or None, "
+                            f"got {seeds!r}")  # fmt: skip
         seeds = [None] * self.n_envs if seeds is None else list(seeds)
         if len(seeds) != self.n_envs:
             raise ValueError(f"reset: {len(seeds)} seeds for {self.n_envs} environments")
+        for seed in seeds:
+            if seed is not None:
+                integer_at_least("reset", "seed", seed, 0)
         self.reset_envs(list(range(self.n_envs)), seeds, _all=True)
 
     def reset_envs(

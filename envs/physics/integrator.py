@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from .params import VehicleParams
 from .rotations import gravity_direction_body
 from .state import QUATERNION, VELOCITY, VehicleState
-from .validation import real_array
+from .validation import integer_at_least, real_array
 
 Array = NDArray[np.float64]
 CurrentFn = Callable[[float], tuple[Array, Array]]
@@ -66,7 +66,10 @@ def _checked(x: Array, tau: Array, dt: float | None = None) -> tuple[Array, Arra
         raise ValueError(f"x: expected packed states of shape (..., 13), got shape {x.shape}")
     if not np.isfinite(x).all():
         raise ValueError("x: contains non-finite values")
-    if dt is not None and not (isinstance(dt, int | float | np.floating | np.integer) and math.isfinite(dt)):
+    if np.any(np.sum(x[..., QUATERNION] ** 2, axis=-1) < 1e-12):  # any other norm is normalised
+        raise ValueError("x: a quaternion (entries 3:7) of zero norm is no attitude")
+    numeric = isinstance(dt, int | float | np.floating | np.integer) and not isinstance(dt, bool | np.bool_)
+    if dt is not None and not (numeric and math.isfinite(dt)):
         raise ValueError(f"dt: must be a finite number (s), got {dt!r}")
     return x, check_force(tau, x.shape[:-1])
 
@@ -202,11 +205,11 @@ def step(
         t: time at the start of the step (s), passed to ``current``.
         n_substeps: physics substeps per control period.
     """
-    if not (math.isfinite(dt) and dt > 0):
+    _, tau = _checked(state.data, tau, dt)  # the checks of rk4_step, state included
+    if not dt > 0:
         raise ValueError(f"dt: must be positive and finite, got {dt}")
-    if n_substeps < 1:
-        raise ValueError(f"n_substeps: must be >= 1, got {n_substeps}")
-    return advance(params, state, check_force(tau, state.batch_shape), dt, current, t, n_substeps)
+    n_substeps = integer_at_least("", "n_substeps", n_substeps, 1)
+    return advance(params, state, tau, dt, current, t, n_substeps)
 
 
 def advance(

@@ -40,6 +40,7 @@ from . import uvms_batch_kernels as K
 from .kernel_arrays import kernel_array
 from .uvms_params import UVMSParams, _body_theta_full, state_size, theta_from_params
 from .uvms_state import STATE_LAYOUT, UVMSState
+from .validation import real_array
 
 Array = NDArray[np.float64]
 
@@ -304,13 +305,28 @@ def coriolis_matrix(params: UVMSParams, state: Array) -> Array:
     return np.stack(cols, axis=-1)
 
 
+def check_inputs(params: UVMSParams, state: ArrayLike, tau: ArrayLike) -> None:
+    """The public entry points' checks (before the shapes, which ``flat_states`` checks): real, finite
+    states and forces, and a quaternion of non-zero norm (any other norm is normalised)."""
+    x, f = real_array(state, "state"), real_array(tau, "tau")
+    if not np.isfinite(x).all():
+        raise ValueError("state: contains non-finite values")
+    if not np.isfinite(f).all():
+        raise ValueError("tau: contains non-finite values")
+    fits = x.ndim >= 1 and x.shape[-1] == state_size(params.n_links)  # else flat_states names the shape
+    if fits and np.any(np.sum(UVMSState.of(params, x).quaternion ** 2, axis=-1) < 1e-12):
+        raise ValueError("state: a quaternion of zero norm is no attitude")
+
+
 def forward_dynamics(
     params: UVMSParams,
     state: Array,
     tau: ArrayLike,
     current: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Array:
-    """``zeta_dot = M(q)^-1 (tau - lhs(zeta, a=0))`` ``(..., 6 + n)`` (Cholesky solve in the kernel)."""
+    """``zeta_dot = M(q)^-1 (tau - lhs(zeta, a=0))`` ``(..., 6 + n)`` (Cholesky solve in the kernel; inputs
+    checked as :func:`check_inputs` says)."""
+    check_inputs(params, state, tau)
     deriv, batch = state_rates(params, state, tau, current)
     return UVMSState(deriv, params.n_links).zeta.reshape(*batch, params.n_dof)
 

@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import uvms_batch_kernels as K
 from .uvms_dynamics import (
     body_mass,
+    check_inputs,
     flat_current,
     flat_states,
     flat_vectors,
@@ -25,7 +26,7 @@ from .uvms_dynamics import (
 )
 from .uvms_params import UVMSParams
 from .uvms_state import UVMSState, state_size
-from .validation import real_array
+from .validation import real_array, real_number
 
 Array = NDArray[np.float64]
 
@@ -38,7 +39,9 @@ def state_derivative(
     tau: ArrayLike,
     current: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> Array:
-    """``d state/dt``: ``[R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]``."""
+    """``d state/dt``: ``[R(e) v, 1/2 E(e) omega, nu_dot, q_dot, q_ddot]`` (state and force real and
+    finite, the quaternion of non-zero norm; ``ValueError`` otherwise)."""
+    check_inputs(params, state, tau)
     out, batch = state_rates(params, state, tau, current)
     return out.reshape(*batch, state_size(params.n_links))
 
@@ -59,11 +62,10 @@ def rk4_step(
     The order is ``t`` then ``current`` (the multi-AUV ``rk4_step`` has them the other way round):
     a current given as ``t`` is an error, not ignored.
     """
+    check_inputs(params, state, tau)
     xs, batch = flat_states(params, state)
     taus = flat_vectors(tau, batch, params.n_dof, "tau")
-    dt = float(dt)
-    if not np.isfinite(dt):
-        raise ValueError(f"dt: must be finite, got {dt}")
+    dt = real_number("", "dt", dt)
     if callable(t):
         raise TypeError("t: got a callable; the current goes in current= (the UVMS order: params, state, tau, "
                         "dt, t, current)")

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shoal.controllers import AdaptiveBoundaryController, lyapunov_value, make_controller
+from shoal.controllers import AdaptiveBoundaryController, PDController, lyapunov_value, make_controller
 from shoal.envs.physics import VehicleState, get_vehicle
 from shoal.envs.physics.dynamics import PAPER_THETA_NAMES, regressor
 from shoal.envs.tasks.scenarios import get_scenario
@@ -143,6 +143,37 @@ def test_controller_rejects_bad_input():
     bad = VehicleState(np.full((1, 4, 13), np.nan))
     with pytest.raises(ValueError, match="non-finite"):
         ctrl(bad, MultiAUVWorld(sc).reference(), 0.0)
+
+
+def test_every_controller_refuses_a_non_finite_reference_and_set_up():
+    sc = get_scenario("ismail2012")
+    world = MultiAUVWorld(sc)
+    with pytest.raises(TypeError, match=r"reset: seeds must be a list of 1 seeds"):
+        world.reset(0)
+    with pytest.raises(ValueError, match=r"reset\.seed: expected an integer >= 0, got -1"):
+        world.reset([-1])
+    world.reset([0])
+    ref = world.reference()
+    for name in ("adaptive", "pd", "oracle"):
+        ctrl = make_controller(name, sc, world.plant)
+        ctrl.reset(world.batch_shape)
+        with pytest.raises(ValueError, match="reference position contains non-finite values"):
+            ctrl(world.measure(), ref._replace(position=np.full(3, np.nan)), world.time)
+        with pytest.raises(ValueError, match="t contains non-finite values"):
+            ctrl(world.measure(), ref, np.array([np.nan]))
+    odin = get_vehicle("odin")
+    with pytest.raises(ValueError, match=r"AdaptiveBoundaryController\.theta0: contains non-finite"):
+        AdaptiveBoundaryController.from_scenario(sc, odin, theta0=np.full(20, np.nan))
+    with pytest.raises(ValueError, match=r"AdaptiveBoundaryController\.nominal: expected VehicleParams"):
+        AdaptiveBoundaryController(None, sc.build_task(), dt=0.05)
+    with pytest.raises(ValueError, match=r"AdaptiveBoundaryController\.task: expected a UnionBoundaryTask"):
+        AdaptiveBoundaryController(odin, "ismail2012", dt=0.05)
+    with pytest.raises(ValueError, match=r"AdaptiveBoundaryController\.dt: must be a real number"):
+        AdaptiveBoundaryController(odin, sc.build_task(), dt="0.05")
+    with pytest.raises(ValueError, match=r"PDController\.slots: contains non-finite"):
+        PDController(odin, [[np.nan] * 3] * 4)
+    with pytest.raises(TypeError, match=r"PDController\.reset: batch_shape must be a tuple of positive ints"):
+        PDController(odin, sc.slots).reset(5)
 
 
 @pytest.mark.slow

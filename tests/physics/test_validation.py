@@ -67,7 +67,9 @@ def _packed_state(n: int = 2) -> np.ndarray:
      (_packed_state(), np.ones(6) * (1 + 1j), 0.01, "tau: expected real numbers"),
      (_packed_state().tolist(), np.zeros(6), float("nan"), "dt: must be a finite number"),
      (np.zeros((2, 12)), np.zeros(6), 0.01, "x: expected packed states"),
-     (_packed_state(), np.zeros(5), 0.01, "tau: expected shape")],
+     (_packed_state(), np.zeros(5), 0.01, "tau: expected shape"),
+     (np.zeros((2, 13)), np.zeros(6), 0.01, "x: a quaternion .* of zero norm"),
+     (_packed_state(), np.zeros(6), True, "dt: must be a finite number")],
 )  # fmt: skip
 def test_the_public_integrator_and_derivative_check_their_input(x, tau, dt, message):
     """``rk4_step`` and ``state_derivative`` (for callers with an integrator of their own) raise before any
@@ -81,3 +83,40 @@ def test_the_public_integrator_and_derivative_check_their_input(x, tau, dt, mess
             state_derivative(odin(), x, tau)
     ok = rk4_step(odin(), _packed_state().tolist(), np.zeros(6), 0.01)  # lists are arrays
     assert ok.shape == (2, 13) and np.isfinite(ok).all()
+
+
+@pytest.mark.parametrize(
+    "state, tau, dt, n_substeps, message",
+    [(np.full(13, np.nan), np.zeros(6), 0.05, 1, "x: contains non-finite"),
+     (np.zeros(13), np.zeros(6), 0.05, 1, "x: a quaternion .* of zero norm"),
+     (None, np.zeros(6), "0.1", 1, "dt: must be a finite number"),
+     (None, np.zeros(6), -0.1, 1, "dt: must be positive"),
+     (None, np.zeros(6), 0.05, 1.5, "n_substeps: expected an integer >= 1, got 1.5"),
+     (None, np.zeros(6), 0.05, 0, "n_substeps: expected an integer >= 1, got 0")],
+)  # fmt: skip
+def test_step_checks_its_input_as_rk4_step_does(state, tau, dt, n_substeps, message):
+    from shoal.envs.physics import VehicleState, step
+
+    x = _packed_state()[0] if state is None else state
+    with pytest.raises(ValueError, match=message):
+        step(odin(), VehicleState(x), tau, dt, n_substeps=n_substeps)
+
+
+def test_the_public_uvms_dynamics_check_their_input():
+    from shoal.envs.physics import uvms as U
+
+    p = U.UVMSParams()
+    x = U.make_state([2.2, 0.0, -1.6], [1.14, -1.8, 0.17])
+    zero_q = x.copy()
+    zero_q[3:7] = 0.0
+    cases = [(np.full_like(x, np.nan), np.zeros(9), "state: contains non-finite"),
+             (x, np.full(9, np.nan), "tau: contains non-finite"),
+             (zero_q, np.zeros(9), "state: a quaternion of zero norm"),
+             (x, np.ones(9) * 1j, "tau: expected real numbers")]  # fmt: skip
+    for state, tau, message in cases:
+        for call, extra in ((U.rk4_step, (1e-3,)), (U.state_derivative, ()), (U.forward_dynamics, ())):
+            with pytest.raises(ValueError, match=message):
+                call(p, state, tau, *extra)
+    with pytest.raises(ValueError, match="dt: must be a real number"):
+        U.rk4_step(p, x, np.zeros(9), True)
+    assert np.isfinite(U.rk4_step(p, x, np.zeros(9), 1e-3)).all()
