@@ -9,15 +9,16 @@ the multi-AUV and the UVMS system apply to ``reset(options=...)`` and to actions
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from .physics.validation import integer_at_least, real_array
+from .physics.validation import integer_at_least, real_array, reject_unknown
 
-__all__ = ["CORE_KWARGS", "check_reset_options", "real_array", "split_kwargs", "vec_env_indices", "vec_env_seed",
-           "world_seed"]  # fmt: skip
+__all__ = ["CORE_KWARGS", "check_keywords", "check_reset_options", "real_array", "split_kwargs", "vec_env_indices",
+           "vec_env_seed", "world_seed"]  # fmt: skip
 
 #: Keyword arguments of the core (and of every front end) that are not scenario fields.
 CORE_KWARGS = (
@@ -54,6 +55,13 @@ def world_seed(seed: int | None, np_random: np.random.Generator, started: bool) 
     if not started:
         return int(np_random.integers(0, 2**31 - 1))
     return None
+
+
+def check_keywords(owner: str, options: Mapping[str, Any], cls: type, skip: int = 1) -> None:
+    """:class:`~shoal.envs.physics.validation.UnknownKeywordError` (a ``TypeError`` and a ``ValueError``)
+    naming ``owner`` for an option that ``cls`` does not take (its ``__init__`` parameters after the first
+    ``skip``, ``self`` included), before ``cls`` would raise Python's bare ``TypeError``."""
+    reject_unknown(owner, options, list(inspect.signature(cls.__init__).parameters)[skip:])
 
 
 def check_reset_options(options: Any, owner: str) -> None:

@@ -21,6 +21,7 @@ duration=10.0)``.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from .tasks.scenarios import get_scenario
@@ -69,8 +70,14 @@ def make_vector_env(env_id: str, num_envs: int = 1, **kwargs: Any) -> Any:
         steps = spec.max_episode_steps
     elif not isinstance(steps, bool) and steps == -1:
         steps = None
-    merged = {**spec.kwargs, **kwargs, "max_episode_steps": steps}
-    return vector_class(num_envs, **merged)
+    env = vector_class(num_envs, **{**spec.kwargs, **kwargs, "max_episode_steps": steps})
+    # the spec gym.make_vec records for its SyncVectorEnv (which this env equals): the id's, with the
+    # keyword arguments applied, the limit applied, num_envs and the vectorization mode
+    env.spec = dataclasses.replace(spec, kwargs={**spec.kwargs, **kwargs, "vectorization_mode": "sync"},
+                                   max_episode_steps=steps)  # fmt: skip
+    if num_envs != 1:
+        env.spec.kwargs["num_envs"] = num_envs
+    return env
 
 
 def register_envs() -> list[str]:

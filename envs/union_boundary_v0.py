@@ -12,8 +12,9 @@ every observation field and reward term)::
     while env.agents:
         obs, rew, term, trunc, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
 
-``raw_env`` is the :class:`UnionBoundaryEnv` ``ParallelEnv`` class; ``env(**kw)`` its AEC
-form (``parallel_to_aec``, which adds PettingZoo's order-enforcing wrapper). Keyword
+``raw_env(**kw)`` is its AEC form without wrappers (an ``AECEnv``, as PettingZoo's own envs have it);
+``env(**kw)`` the AEC form through ``parallel_to_aec``, which adds PettingZoo's order-enforcing
+wrapper. Keyword
 arguments that are not the env's own are scenario overrides (``duration=10.0``,
 ``model_mismatch=0.3``, ...), validated by
 :func:`~shoal.envs.tasks.scenarios.get_scenario` (unknown names raise ``ValueError``).
@@ -35,8 +36,8 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
-from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec, parallel_to_aec_wrapper
 
 from .frontend import check_reset_options, real_array
 from .infos import check_info_level, numeric_infos
@@ -220,7 +221,10 @@ class UnionBoundaryEnv(RenderingMixin, ParallelEnv):
         return self.core.state(0)
 
 
-raw_env = UnionBoundaryEnv
+def raw_env(**kwargs: Any) -> AECEnv:
+    """The AEC env without wrappers, as in PettingZoo's own envs (whose ``raw_env`` is an ``AECEnv``,
+    and ``env()`` that env wrapped): the parallel env through ``parallel_to_aec_wrapper``."""
+    return parallel_to_aec_wrapper(UnionBoundaryEnv(**kwargs))
 
 
 def parallel_env(**kwargs: Any) -> UnionBoundaryEnv:

@@ -82,6 +82,7 @@ from .physics.uvms_state import UVMSState
 from .physics.validation import integer_at_least, non_negative_number, positive_number, real_array, real_number
 from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import UVMSScenario, episode_scenario
+from .uvms_infos import REWARD_TERMS, UVMS_NUMERIC_KEYS
 from .uvms_obs_features import ObservationMemory
 from .uvms_world import UVMSWorld
 
@@ -89,9 +90,7 @@ Array = NDArray[np.float64]
 
 __all__ = ["REWARD_TERMS", "UVMSCore"]
 
-#: Names of ``info["reward_terms"]``, in the order they are added up.
 OWNER = "UVMSSubRegionEnv"  #: how errors name the options (the env's; the core takes them for it)
-REWARD_TERMS = ("region", "inside", "margin", "effort", "attitude", "termination")
 
 
 def _obs_bounds(n: int, memory: ObservationMemory) -> tuple[Array, Array]:
@@ -327,19 +326,10 @@ class UVMSCore:
             "tau": self.world.last_tau,
         }
 
-    def info(self, res: dict[str, Any], b: int) -> dict[str, Any]:
-        """The Gymnasium ``info`` of environment ``b`` from :meth:`step`'s results."""
-        return {
-            "t": float(self.world.t[b]),
-            "reward_terms": {k: float(v[b]) for k, v in res["reward_terms"].items()},
-            "P_v": float(res["P_v"][b]),
-            "P_m": float(res["P_m"][b]),
-            "vehicle_distance": float(res["vehicle_distance"][b]),
-            "diverged": bool(res["diverged"][b]),
-            "clipped_actions": int(res["clipped_actions"][b]),
-            "clipped_observations": int(res["clipped_observations"][b]),
-            "tau": res["tau"][b].copy(),
-        }
+    @property
+    def info_keys(self) -> tuple[str, ...]:
+        """The keys of a ``"numeric"`` info (:mod:`.uvms_infos`)."""
+        return UVMS_NUMERIC_KEYS
 
     # ------------------------------------------------------------------ observation
     def _errors(self, state: Array, ref: Any = None) -> tuple[dict[str, Array], Any]:
@@ -397,3 +387,4 @@ class UVMSCore:
         np.minimum(obs32, self.obs_high, out=obs32)
         np.maximum(obs32, self.obs_low, out=obs32)
         return obs32, outside.sum(axis=-1)
+

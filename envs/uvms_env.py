@@ -20,8 +20,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .frontend import check_reset_options, real_array
+from .frontend import check_keywords, check_reset_options, real_array
+from .infos import check_info_level
 from .uvms_core import UVMSCore
+from .uvms_infos import uvms_reset_info, uvms_step_info
 from .uvms_rendering import UVMSRenderer
 
 __all__ = ["UVMSSubRegionEnv"]
@@ -36,8 +38,9 @@ class UVMSSubRegionEnv(gym.Env):
     ``margin_weight``, ``max_vehicle_distance``,
     ``termination_penalty``, ``init_noise``, ``offset_integral_time``, ``disturbance_observer_time``,
     ``scenario_options``,
-    ``controller_overrides``) plus
-    ``render_mode`` (``None`` or ``"rgb_array"``).
+    ``controller_overrides``; another is an ``UnknownKeywordError``) plus
+    ``render_mode`` (``None`` or ``"rgb_array"``) and ``info_level`` (``"full"`` or ``"numeric"``,
+    :mod:`.uvms_infos`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 - gymnasium convention
@@ -47,10 +50,13 @@ class UVMSSubRegionEnv(gym.Env):
         scenario: str = "uvms-sim1",
         action_mode: str = "residual",
         render_mode: str | None = None,
+        info_level: str = "full",
         **kwargs: Any,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.info_level = check_info_level(info_level)
+        check_keywords("UVMSSubRegionEnv()", kwargs, UVMSCore, skip=4)
         self.core = UVMSCore(scenario, 1, action_mode, **kwargs)
         self.scenario = self.core.scenario
         self.params = self.core.params
@@ -79,7 +85,7 @@ class UVMSSubRegionEnv(gym.Env):
         obs, clipped = self.core.reset_all([self.np_random])
         if self._renderer is not None:
             self._renderer.reset()
-        return obs[0], {"t": 0.0, "clipped_observations": int(clipped[0])}
+        return obs[0], uvms_reset_info(int(clipped[0]), self.info_level)
 
     def step(self, action):
         a = real_array(action, "action")
@@ -88,7 +94,7 @@ class UVMSSubRegionEnv(gym.Env):
         res = self.core.step(a[None])
         if self._renderer is not None:
             self._renderer.record()
-        info = self.core.info(res, 0)
+        info = uvms_step_info(self.core, res, 0, self.info_level)
         return res["obs"][0], float(res["reward"][0]), bool(res["terminated"][0]), bool(res["truncated"][0]), info
 
     def render(self):

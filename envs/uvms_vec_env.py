@@ -4,7 +4,9 @@
 :class:`~shoal.envs.uvms_core.UVMSCore` (one :class:`~shoal.envs.uvms_world.UVMSWorld` of
 ``B`` environments, the controller batched over them): slot ``b`` is environment ``b``, with
 the observation and action spaces of :class:`~shoal.envs.uvms_env.UVMSSubRegionEnv`.
-``kwargs`` are that env's (``action_mode``, ``duration``, ``init_noise``, ...).
+``kwargs`` are that env's (``action_mode``, ``duration``, ``init_noise``, ...; an unknown one is an
+``UnknownKeywordError``); ``info_level`` is ``"full"``, ``"numeric"`` or ``"minimal"`` (:mod:`.uvms_infos`;
+with ``"minimal"`` only the autoreset keys).
 
 An environment whose episode ends is reset automatically (its own clock restarts at
 ``t = 0``, its controller estimates return to the nominal ones; the others are untouched):
@@ -28,9 +30,11 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from .frontend import vec_env_indices, vec_env_seed
+from .frontend import check_keywords, vec_env_indices, vec_env_seed
+from .infos import check_info_level
 from .physics.validation import integer_at_least
 from .uvms_core import UVMSCore
+from .uvms_infos import uvms_step_info
 from .uvms_rendering import UVMSRenderer
 
 __all__ = ["UVMSVecEnv"]
@@ -40,10 +44,17 @@ class UVMSVecEnv(VecEnv):
     """``B`` UVMS environments in one batched world (see the module docstring)."""
 
     def __init__(
-        self, n_envs: int = 1, scenario: str = "uvms-sim1", render_mode: str | None = None, **kwargs: Any
+        self,
+        n_envs: int = 1,
+        scenario: str = "uvms-sim1",
+        render_mode: str | None = None,
+        info_level: str = "full",
+        **kwargs: Any,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.info_level = check_info_level(info_level, ("full", "numeric", "minimal"))
+        check_keywords("UVMSVecEnv()", kwargs, UVMSCore, skip=3)
         kwargs.setdefault("action_mode", "residual")
         self.core = UVMSCore(scenario, integer_at_least("", "n_envs", n_envs, 1), **kwargs)
         self.render_mode = render_mode
@@ -85,7 +96,7 @@ class UVMSVecEnv(VecEnv):
             self._renderer.record()
         obs = res["obs"]
         done = res["terminated"] | res["truncated"]
-        infos = [self.core.info(res, b) for b in range(self.num_envs)]
+        infos = [uvms_step_info(self.core, res, b, self.info_level) for b in range(self.num_envs)]
         if np.any(done):
             for b in np.flatnonzero(done):
                 infos[b]["terminal_observation"] = obs[b].copy()

@@ -23,8 +23,10 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 
+from .frontend import check_keywords
 from .infos import check_info_level
 from .uvms_core import UVMSCore
+from .uvms_infos import uvms_reset_info, uvms_step_info
 from .uvms_rendering import UVMSRenderer
 from .vector_base import BatchedVectorEnv, check_vector_arguments
 
@@ -40,8 +42,9 @@ class UVMSVectorEnv(BatchedVectorEnv):
         action_mode: ``"residual"`` (on the analytic law) or ``"force"``.
         render_mode: ``None`` or ``"rgb_array"`` (:meth:`render` gives one frame per environment).
         max_episode_steps: truncate after this many steps (``None``: the scenario's ``duration`` only).
-        info_level: ``"full"`` (the single env's infos) or ``"minimal"`` (none but the autoreset keys;
-            faster for a large ``B``).
+        info_level: ``"full"`` (the single env's infos), ``"numeric"`` (float32 scalars, the same keys
+            at reset and every step) or ``"minimal"`` (none but the autoreset keys; faster for a large ``B``):
+            :mod:`.uvms_infos`.
         autoreset_mode: an ``AutoresetMode`` or its value (``"NextStep"``, ``"SameStep"``, ``"Disabled"``).
         **kwargs: the other :class:`~shoal.envs.uvms_env.UVMSSubRegionEnv` options.
     """
@@ -60,7 +63,8 @@ class UVMSVectorEnv(BatchedVectorEnv):
         **kwargs: Any,
     ) -> None:
         num_envs = check_vector_arguments(num_envs, render_mode)
-        self.info_level = check_info_level(info_level, ("full", "minimal"))
+        self.info_level = check_info_level(info_level, ("full", "numeric", "minimal"))
+        check_keywords("UVMSVectorEnv()", kwargs, UVMSCore, skip=4)
         self.core = UVMSCore(scenario, num_envs, action_mode, **kwargs)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.core.scenario.env_dt)}
         obs_space = spaces.Box(self.core.obs_low, self.core.obs_high, dtype=np.float32)
@@ -77,11 +81,11 @@ class UVMSVectorEnv(BatchedVectorEnv):
         obs, clipped = self.core.reset_all(rngs) if mask.all() else self.core.reset_some(mask, rngs)
         if self.info_level == "minimal":
             return obs, {}
-        return obs, {int(b): {"t": 0.0, "clipped_observations": int(clipped[b])} for b in ids}
+        return obs, {int(b): uvms_reset_info(int(clipped[b]), self.info_level) for b in ids}
 
     def _step_rows(self, actions: np.ndarray):
         res = self.core.step(actions)
-        info_of = None if self.info_level == "minimal" else lambda b: self.core.info(res, b)
+        info_of = None if self.info_level == "minimal" else lambda b: uvms_step_info(self.core, res, b, self.info_level)
         return res["obs"], res["reward"], res["terminated"], res["truncated"], info_of
 
     def _episode_steps(self) -> np.ndarray:

@@ -11,8 +11,11 @@ from shoal.controllers import AdaptiveBoundaryController, make_controller
 from shoal.envs import union_boundary_v0
 from shoal.envs.physics import get_vehicle
 from shoal.envs.physics.validation import UnknownKeywordError
-from shoal.envs.registration import ENV_IDS, UVMS_ENV_IDS
+from shoal.envs.registration import ENV_IDS, UVMS_ENV_IDS, make_vector_env
 from shoal.envs.tasks.scenarios import Scenario, get_scenario
+from shoal.envs.uvms_env import UVMSSubRegionEnv
+from shoal.envs.uvms_vec_env import UVMSVecEnv
+from shoal.envs.uvms_vector_env import UVMSVectorEnv
 from shoal.envs.vec_env import UnionBoundaryVecEnv
 
 PHRASE = "unexpected keyword argument 'frameskip'"
@@ -31,8 +34,13 @@ def test_unknown_keyword_error_is_both_type_and_value_error():
         lambda: union_boundary_v0.parallel_env(frameskip=4),
         lambda: union_boundary_v0.env(frameskip=4),
         lambda: UnionBoundaryVecEnv(n_envs=2, frameskip=4),
+        lambda: UVMSSubRegionEnv(frameskip=4),
+        lambda: UVMSVecEnv(1, frameskip=4),
+        lambda: UVMSVectorEnv(1, frameskip=4),
+        lambda: make_vector_env("shoal/UVMSSubRegion-v0", 1, frameskip=4),
     ],
-    ids=["get_scenario", "with_overrides", "from_dict", "parallel_env", "aec_env", "vec_env"],
+    ids=["get_scenario", "with_overrides", "from_dict", "parallel_env", "aec_env", "vec_env", "uvms_env",
+         "uvms_vec_env", "uvms_vector_env", "make_vector_env"],
 )
 def test_scenario_and_env_keywords(call):
     with pytest.raises(TypeError, match=PHRASE) as exc:

@@ -230,6 +230,8 @@ def test_make_vector_env_is_make_vec_sync_of_every_id(env_id):
     sync = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync", **kwargs)
     assert venv.single_observation_space == sync.single_observation_space
     assert venv.single_action_space == sync.single_action_space
+    assert venv.spec == sync.spec and venv.spec.max_episode_steps == gym.spec(env_id).max_episode_steps
+    assert type(gym.make_vec(venv.spec.id, **venv.spec.kwargs)) is gym.vector.SyncVectorEnv  # the spec remakes it
     assert_same(venv.reset(seed=4), sync.reset(seed=4))
     rng = np.random.default_rng(1)
     for k in range(13):  # through an episode end and the restart

@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from pettingzoo import AECEnv
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
@@ -59,7 +60,9 @@ def test_metadata_and_spaces():
     assert env.metadata["name"] == "union_boundary_v0"
     assert env.metadata["is_parallelizable"] is True
     assert set(env.metadata["render_modes"]) == {"human", "rgb_array"}
-    assert union_boundary_v0.raw_env is union_boundary_v0.UnionBoundaryEnv
+    raw = union_boundary_v0.raw_env(duration=1.0)  # an AECEnv without wrappers, as PettingZoo's own raw_env
+    assert isinstance(raw, AECEnv) and isinstance(raw.unwrapped, union_boundary_v0.UnionBoundaryEnv)
+    api_test(raw, num_cycles=5)
     assert env.possible_agents == ["auv_0", "auv_1", "auv_2", "auv_3"]
     space = env.observation_space("auv_0")
     assert space is env.observation_space("auv_0")

@@ -1,8 +1,8 @@
 """TorchRL runs the shoal envs (optional dependency, installed by the ``dev`` extra).
 
 Registry-driven: every registered Gymnasium id through TorchRL's ``GymWrapper`` with
-``check_env_specs`` (the union-boundary ids with ``info_level="numeric"`` and TorchRL's
-info reader, so the infos are part of the specs) and through TorchRL's own
+``check_env_specs`` (with ``info_level="numeric"`` and TorchRL's info reader, so the infos
+are part of the specs; the UVMS ids take it too since session 21) and through TorchRL's own
 ``GymEnv(env_id)`` (which probes ``gym.make`` with unknown keywords such as ``frameskip``
 and needs them to raise ``TypeError``), and the PettingZoo env through
 ``PettingZooWrapper`` with ``check_env_specs``.
@@ -40,24 +40,20 @@ def test_numeric_infos_have_the_same_keys_at_reset_and_step() -> None:
 
 @pytest.mark.parametrize("env_id", shoal.envs.register_envs())
 def test_torchrl_gym_wrapper_on_every_id(env_id: str) -> None:
-    if env_id in ENV_IDS:
-        base = gym.make(env_id, info_level="numeric", max_episode_steps=10, **SHORT)
-        keys = base.unwrapped.core.info_keys
-        env = GymWrapper(base)
-        env.set_info_dict_reader(default_info_dict_reader(list(keys)))
-    else:
-        env = GymWrapper(gym.make(env_id, max_episode_steps=10))
+    base = gym.make(env_id, info_level="numeric", max_episode_steps=10, **SHORT)
+    keys = base.unwrapped.core.info_keys
+    env = GymWrapper(base)
+    env.set_info_dict_reader(default_info_dict_reader(list(keys)))
     check_env_specs(env, seed=0)
     rollout = env.rollout(12, break_when_any_done=False)
     assert rollout["next", "reward"].shape[0] == 12
-    if env_id in ENV_IDS:
-        assert ("next", "union_potential") in rollout.keys(include_nested=True)
+    key = "union_potential" if env_id in ENV_IDS else "P_v"
+    assert ("next", key) in rollout.keys(include_nested=True)
 
 
 @pytest.mark.parametrize("env_id", shoal.envs.register_envs())
 def test_torchrl_gym_env_by_id(env_id: str) -> None:
-    kwargs = {"info_level": "numeric", **SHORT} if env_id in ENV_IDS else {}
-    env = GymEnv(env_id, **kwargs)
+    env = GymEnv(env_id, info_level="numeric", **SHORT)
     check_env_specs(env, seed=0)
     rollout = env.rollout(6, break_when_any_done=False)
     assert rollout["next", "reward"].shape[0] == 6
