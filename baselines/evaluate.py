@@ -184,13 +184,15 @@ def _parse_sets(items: Sequence[str]) -> dict[str, str]:
 def main(argv: Sequence[str] | None = None) -> int:
     """``shoal-eval``: evaluate policies on scenarios and print a table."""
     parser = argparse.ArgumentParser(
-        prog="shoal-eval", description="Evaluate controllers on the shoal multi-AUV scenarios."
+        prog="shoal-eval", description="Evaluate controllers on the shoal scenarios (multi-AUV and UVMS; --list "
+        "shows them and their policies)."
     )
     parser.add_argument("--scenario", action="append", help="scenario name(s); repeatable or comma-separated "
                         "(default ismail2012)")  # fmt: skip
-    parser.add_argument("--policy", action="append", help=f"policy name(s) out of {list(POLICIES)}, "
-                        "residual-ppo, sb3:RUN_DIR or rllib:CHECKPOINT; repeatable or comma-separated "
-                        "(default adaptive)")  # fmt: skip
+    parser.add_argument("--policy", action="append", help=f"policy name(s) out of {list(POLICIES)}, the shipped "
+                        "residual-ppo and residual-ppo-cbf, sb3:RUN_DIR or rllib:CHECKPOINT, or for the uvms-* "
+                        "scenarios the uvms-* policies of --list; repeatable or comma-separated "
+                        "(default adaptive, uvms-adaptive for uvms-*)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=1, help="episodes per pair (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     parser.add_argument("--out", default="results/", help="output folder (default results/)")

@@ -216,7 +216,11 @@ def auv_listing() -> list[str]:
     lines.append("  pd: PD toward the slot with nominal restoring-force compensation")
     lines.append("  oracle: computed-torque slot tracking with the plant's true parameters")
     lines.append("  zero: no force")
-    lines.append("  residual-ppo, sb3:RUN_DIR: trained SB3 policies (train extra)")
+    lines.append("  residual-ppo: shipped residual PPO on the adaptive law, trained on ismail2012-disturbed "
+                 "(train extra)")  # fmt: skip
+    lines.append("  residual-ppo-cbf: shipped residual PPO trained with the CBF safety filter in the loop; "
+                 "evaluate it with --set safety_filter=cbf (train extra)")  # fmt: skip
+    lines.append("  sb3:RUN_DIR: a shoal-train run folder (train extra)")
     lines.append("  rllib:CHECKPOINT: an RLlib shoal-train run folder or checkpoint (ray extra)")
     return lines
 

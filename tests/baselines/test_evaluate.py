@@ -13,6 +13,7 @@ from shoal.baselines.evaluate import SCHEMA_VERSION, main, run
 from shoal.baselines.metrics import METRICS, episode_metrics
 from shoal.baselines.results_io import LOCK_FILE
 from shoal.baselines.rollout import POLICIES, rollout
+from shoal.baselines.sb3_policy import SHIPPED
 from shoal.envs.tasks.scenarios import get_scenario, list_scenarios
 
 SHORT = {"duration": 5.0}
@@ -84,6 +85,8 @@ def test_cli_list(capsys):
     text = capsys.readouterr().out
     for name in [*list_scenarios(), *POLICIES]:
         assert name in text
+    for name in SHIPPED:  # every shipped trained policy, each on a line of its own
+        assert f"  {name}: " in text
 
 
 def test_validation_before_simulation(monkeypatch, tmp_path):
