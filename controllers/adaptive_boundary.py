@@ -126,6 +126,10 @@ class AdaptiveBoundaryController(Controller):
         nominal: list[VehicleParams] | None = None,
     ) -> None:
         super().reset(batch_shape, rng, nominal)
+        n = self.task.n_vehicles
+        if n and (not batch_shape or batch_shape[-1] != n):
+            raise ValueError(f"AdaptiveBoundaryController.reset: batch_shape {tuple(batch_shape)} must end in the "
+                             f"{n} vehicles of the task's slots")  # fmt: skip
         shape = (*batch_shape, self.theta0.size)
         if nominal is None:
             self.theta_hat = np.broadcast_to(self.theta0, shape).copy()

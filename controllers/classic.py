@@ -55,6 +55,9 @@ class _SlotController(Controller):
 
     def reset(self, batch_shape, rng=None, nominal=None) -> None:
         super().reset(batch_shape, rng, nominal)
+        if not batch_shape or batch_shape[-1] != len(self.slots):
+            raise ValueError(f"{type(self).__name__}.reset: batch_shape {tuple(batch_shape)} must end in the "
+                             f"{len(self.slots)} vehicles of its slots")  # fmt: skip
         k = self.nominal.theta(self.structure).size
         shape = (*batch_shape, k)
         if nominal is None:

@@ -42,4 +42,7 @@ def make_controller(
         factory = CONTROLLERS[name]
     except KeyError:
         raise ValueError(f"unknown controller {name!r}; known: {sorted(CONTROLLERS)}") from None
+    if not isinstance(scenario, Scenario):  # a UVMSScenario has its own law
+        raise ValueError(f"make_controller: expected a multi-AUV Scenario, got {type(scenario).__name__}; the UVMS "
+                         "law is UVMSSubRegionController.from_scenario(scenario)")  # fmt: skip
     return factory(scenario, nominal or get_vehicle(scenario.vehicle))

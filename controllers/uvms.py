@@ -63,7 +63,7 @@ from numpy.typing import NDArray
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.kernel_arrays import kernel_array
 from shoal.envs.physics.uvms_state import UVMSState
-from shoal.envs.physics.validation import real_array
+from shoal.envs.physics.validation import real_array, real_number
 from shoal.envs.tasks.potentials import IntersectionPotential
 from shoal.envs.tasks.uvms_task import (
     PAPER_GAINS_ROBUST,
@@ -159,6 +159,8 @@ class UVMSSubRegionController(Controller):
             raise ValueError(f"{o}.robust_block: expected 'vehicle' or 'all', got {self.robust_block!r}")
         if self.robust_sign not in (-1.0, 1.0, -1, 1):
             raise ValueError(f"{o}.robust_sign: expected -1 or +1, got {self.robust_sign!r}")
+        for name in ("sigma_r", "rho", "robust_delta", "phi0_scale"):  # real numbers, not strings or booleans
+            real_number(o, name, getattr(self, name))
         if not (np.isfinite(self.sigma_r) and self.sigma_r > 0):
             raise ValueError(f"{o}.sigma_r: must be positive")
         if isinstance(self.phi_lower, str) and self.phi_lower != "nominal":

@@ -28,6 +28,8 @@ Array = NDArray[np.float64]
 def skew(a: ArrayLike) -> Array:
     """Skew-symmetric matrix ``S(a)`` with ``S(a) b = a x b``; ``(..., 3) -> (..., 3, 3)``."""
     a = np.asarray(a, dtype=float)
+    if a.ndim == 0 or a.shape[-1] != 3:
+        raise ValueError(f"skew: expected vectors of shape (..., 3), got shape {a.shape}")
     out = np.zeros((*a.shape[:-1], 3, 3))
     out[..., 0, 1] = -a[..., 2]
     out[..., 0, 2] = a[..., 1]
@@ -124,6 +126,8 @@ def _last_to_first(a: ArrayLike) -> Array:
 def quat_to_rot(e: ArrayLike) -> Array:
     """Rotation matrix body -> inertial from a unit quaternion (scalar first); ``(...,4) -> (...,3,3)``."""
     e = np.asarray(e, dtype=float)
+    if e.ndim == 0 or e.shape[-1] != 4:
+        raise ValueError(f"quat_to_rot: expected quaternions of shape (..., 4), got shape {e.shape}")
     r = rot_cf(e.T)  # component-first with the batch axes reversed: (3, 3, *reversed batch)
     return r.transpose((*range(r.ndim - 1, 1, -1), 0, 1))
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from .bands import band_form, band_terms
 from .hinges import PotentialTriple, _band_hinge, _region, squared_hinge
-from .region_base import Region, _array, _as_tuple, _positive, check_offset
+from .region_base import Region, _array, _as_tuple, _positive, _real, check_offset
 from .round_regions import Ellipsoid, Sphere
 
 # --------------------------------------------------------------------------- boundary
@@ -124,11 +124,8 @@ class Boundary:
 
 
 def _thickness(owner: str, thickness: Any, limit: float) -> float:
-    try:
-        t = float(thickness)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{owner}.thickness must be a real number; got {thickness!r}") from exc
-    if not (np.isfinite(t) and 0.0 <= t < limit):
+    t = _real(owner, "thickness", thickness)  # not a bool (True was a shell 1 m thick) or a string
+    if not 0.0 <= t < limit:
         raise ValueError(f"{owner}.thickness must be in [0, {limit:g}); got {thickness!r}")
     return t
 

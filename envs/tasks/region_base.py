@@ -42,10 +42,10 @@ def _as_tuple(a: np.ndarray) -> Any:
 
 
 def _axes_pair(owner: str, name: str, x: Any) -> tuple[int, int]:
-    try:
-        i, j = (int(v) for v in x)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{owner}.{name} must be two axis indices; got {x!r}") from exc
+    ints = isinstance(x, tuple | list) and all(isinstance(v, int | np.integer) and not isinstance(v, bool) for v in x)
+    if not ints or len(x) != 2:  # 2.1 was truncated to 2, "02" read as (0, 2)
+        raise ValueError(f"{owner}.{name} must be two integer axis indices; got {x!r}")
+    i, j = int(x[0]), int(x[1])
     if i == j or not {i, j} <= {0, 1, 2}:
         raise ValueError(f"{owner}.{name} must be two distinct axes in {{0, 1, 2}}; got {x!r}")
     return (i, j)

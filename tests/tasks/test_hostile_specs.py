@@ -131,3 +131,38 @@ def test_the_uvms_law_takes_one_bound_or_one_per_axis() -> None:
 def test_computed_torque_refuses_a_bad_reference_speed_bound(speed) -> None:
     with pytest.raises(ValueError, match=r"ComputedTorqueController\.max_reference_speed: must be > 0"):
         ComputedTorqueController(odin(), get_scenario("ismail2012").slots, max_reference_speed=speed)
+
+
+def test_regions_take_numbers_and_integer_axes_only() -> None:
+    from shoal.envs.physics.rotations import quat_to_rot, skew
+    from shoal.envs.tasks.potentials import Boundary
+    from shoal.envs.tasks.regions import Ellipsoid, PlanarCircle, Sphere
+
+    cases = [
+        (lambda: Sphere("1"), r"Sphere\.radius: must be a real number"),
+        (lambda: Ellipsoid((True, 1, 1)), r"Ellipsoid\.semi_axes: must be a numeric array"),
+        (lambda: PlanarCircle(1.0, (0.9, 2.1)), "two integer axis indices"),  # was truncated to (0, 2)
+        (lambda: PlanarCircle(1.0, "02"), "two integer axis indices"),
+        (lambda: PlanarCircle(1.0, (True, 2)), "two integer axis indices"),
+        (lambda: Boundary.sphere_shell(1.0, True, 1.0, 1.0), r"thickness: must be a real number"),  # was 1 m
+        (lambda: skew([1.0, 2.0, 3.0, 4.0]), r"skew: expected vectors of shape \(\.\.\., 3\)"),
+        (lambda: quat_to_rot(np.zeros(3)), r"quat_to_rot: expected quaternions of shape \(\.\.\., 4\)"),
+    ]
+    for build, message in cases:
+        with pytest.raises(ValueError, match=message):
+            build()
+    assert PlanarCircle(1.0, [np.int64(0), 1]).plane_axes == (0, 1)
+
+
+def test_controllers_name_what_does_not_fit() -> None:
+    from shoal.controllers import AdaptiveBoundaryController, PDController, make_controller
+
+    sc = get_scenario("ismail2012")
+    with pytest.raises(ValueError, match=r"PDController\.reset: batch_shape \(1, 4\) must end in the 3 vehicles"):
+        PDController(odin(), sc.slots[:3]).reset((1, 4))
+    with pytest.raises(ValueError, match=r"batch_shape \(1, 1\) must end in the 4 vehicles of the task's slots"):
+        AdaptiveBoundaryController.from_scenario(sc, odin()).reset((1, 1))
+    with pytest.raises(ValueError, match="make_controller: expected a multi-AUV Scenario, got UVMSScenario"):
+        make_controller("adaptive", get_scenario("uvms-sim1"))
+    with pytest.raises(ValueError, match=r"UVMSSubRegionController\.sigma_r: must be a real number"):
+        UVMSSubRegionController.from_scenario(get_scenario("uvms-sim1"), sigma_r="1")
