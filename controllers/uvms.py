@@ -263,14 +263,22 @@ class UVMSSubRegionController(Controller):
 
     def __call__(self, state: Any, reference: UVMSReference, t: Any) -> Array:
         """``tau (..., 6 + n)`` for a :class:`UVMSState` (or its array) measured at time ``t`` (s): a
-        float, or one time per environment ``(B,)`` for a batch whose episodes started at different times."""
+        float, or one time per environment ``(B,)`` for a batch whose episodes started at different times.
+        Where the law is not defined (a singular arm: non-finite output) a ``ValueError``, the estimates kept."""
         if self._batch_shape is None:
             raise RuntimeError(f"{type(self).__name__}: call reset(batch_shape) first")
         t = np.asarray(t, dtype=float)
         if t.ndim and t.shape != self._batch_shape[:1]:
             raise ValueError(f"t: expected a float or shape {self._batch_shape[:1]}, got {t.shape}")
         view = state if isinstance(state, UVMSState) else UVMSState.of(self.params, state)
-        return super().__call__(view, reference, t)
+        saved = self.get_state()
+        tau = super().__call__(view, reference, t)
+        if not np.all(np.isfinite(tau)):  # the state and reference were finite (checked)
+            self.set_state(saved)  # the estimates stay those before the call, not NaN
+            raise ValueError(f"{type(self).__name__}: the law is not defined at this state (non-finite force): [B 12] "
+                             f"needs the arm Jacobian of full row rank, and q = {np.asarray(view.q).tolist()} may be a "
+                             "singular arm configuration (e.g. a straight arm)")  # fmt: skip
+        return tau
 
     @property
     def phi_size(self) -> int:

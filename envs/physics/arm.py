@@ -155,7 +155,11 @@ def pseudo_inverse(jac: ArrayLike) -> Array:
     """Right pseudo-inverse ``J^+ = J^T (J J^T)^-1`` [B 12] ``(..., n, m)`` (full row rank needed)."""
     jac = np.asarray(jac, dtype=float)
     jt = np.swapaxes(jac, -1, -2)
-    return jt @ np.linalg.inv(jac @ jt)
+    try:
+        return jt @ np.linalg.inv(jac @ jt)
+    except np.linalg.LinAlgError:  # a singular arm, e.g. a straight one
+        raise ValueError("pseudo_inverse: J J^T is singular; [B 12] needs J of full row rank (a singular arm "
+                         "configuration, e.g. a straight arm)") from None
 
 
 def null_space_projector(jac: ArrayLike) -> Array:

@@ -38,6 +38,7 @@ class Boundary:
     def __post_init__(self) -> None:
         _region("Boundary", "outer", self.outer)
         _region("Boundary", "inner", self.inner)
+        _check_nested(self.outer, self.inner)
         object.__setattr__(self, "k_out", _positive("Boundary", "k_out", self.k_out))
         object.__setattr__(self, "k_in", _positive("Boundary", "k_in", self.k_in))
 
@@ -121,6 +122,20 @@ class Boundary:
         """Boolean ``(...)``: inside the outer region and outside the inner one."""
         f_out = self.outer.components(d)[0]
         return np.all(f_out <= 0.0, axis=-1) & (self.inner.value(d) >= 0.0)
+
+
+def _check_nested(outer: Region, inner: Region) -> None:
+    """An inner sphere or ellipsoid must not stick out of the outer one of the same kind (co-centred; equal
+    is a shell of zero thickness, the surface), or the shell is empty and ``P`` never reaches 0; other pairs
+    are the caller's."""
+    if isinstance(outer, Sphere) and isinstance(inner, Sphere) and not inner.radius <= outer.radius:
+        raise ValueError(f"Boundary: the inner sphere (radius {inner.radius}) must not be larger than the outer "
+                         f"({outer.radius}); the shell between them is empty")  # fmt: skip
+    if isinstance(outer, Ellipsoid) and isinstance(inner, Ellipsoid) and not all(
+        a <= b for a, b in zip(inner.semi_axes, outer.semi_axes, strict=True)
+    ):
+        raise ValueError(f"Boundary: the inner ellipsoid {inner.semi_axes} must lie inside the outer "
+                         f"{outer.semi_axes}; the shell between them is empty")  # fmt: skip
 
 
 def _thickness(owner: str, thickness: Any, limit: float) -> float:

@@ -86,7 +86,11 @@ class Box(Region):
 
 def _unit(owner: str, name: str, x: Any) -> np.ndarray:
     n = _array(owner, name, x, (3,))
-    norm = float(np.linalg.norm(n))
+    with np.errstate(over="ignore"):
+        norm = float(np.linalg.norm(n))
+    if not np.isfinite(norm):  # (1e308, 1e308, 0): the norm overflows, and n / inf would be 0
+        n = n / np.max(np.abs(n))
+        norm = float(np.linalg.norm(n))
     if norm < 1e-12:
         raise ValueError(f"{owner}.{name} must be a non-zero vector; got {x!r}")
     return n / norm
@@ -148,6 +152,8 @@ class Slab(Region):
         hi = _real("Slab", "upper", self.upper)
         if not hi > lo:
             raise ValueError(f"Slab.upper must be > Slab.lower; got lower={lo}, upper={hi}")
+        if not np.isfinite(hi - lo):  # the half-width would be inf and every value NaN
+            raise ValueError(f"Slab: upper - lower overflows; got lower={lo}, upper={hi}")
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
         object.__setattr__(self, "normalized", _flag("Slab", "normalized", self.normalized))

@@ -120,3 +120,19 @@ def test_the_public_uvms_dynamics_check_their_input():
     with pytest.raises(ValueError, match="dt: must be a real number"):
         U.rk4_step(p, x, np.zeros(9), True)
     assert np.isfinite(U.rk4_step(p, x, np.zeros(9), 1e-3)).all()
+
+
+def test_a_straight_arm_is_a_clear_error_not_nan():
+    """[B 12] needs the arm Jacobian of full row rank; at q = 0 (straight) it is not."""
+    from shoal.controllers import UVMSSubRegionController
+    from shoal.envs.physics import uvms as U
+    from shoal.envs.tasks.scenarios import get_scenario
+
+    sc = get_scenario("uvms-sim1")
+    with pytest.raises(ValueError, match=r"pseudo_inverse: J J\^T is singular; \[B 12\] needs J of full row rank"):
+        U.pseudo_inverse(U.arm_jacobian(sc.params, [0.0, 0.0, 0.0]))
+    ctrl = UVMSSubRegionController.from_scenario(sc)
+    ctrl.reset(())
+    with pytest.raises(ValueError, match=r"the law is not defined at this state .* q = \[0\.0, 0\.0, 0\.0\]"):
+        ctrl(U.make_state([2.2, 0.0, -1.6], [0.0, 0.0, 0.0]), sc.reference(0.0), 0.0)
+    assert np.isfinite(ctrl(sc.initial_state(), sc.reference(0.0), 0.0)).all()

@@ -166,3 +166,17 @@ def test_controllers_name_what_does_not_fit() -> None:
         make_controller("adaptive", get_scenario("uvms-sim1"))
     with pytest.raises(ValueError, match=r"UVMSSubRegionController\.sigma_r: must be a real number"):
         UVMSSubRegionController.from_scenario(get_scenario("uvms-sim1"), sigma_r="1")
+
+
+def test_regions_whose_derived_values_would_overflow_or_be_empty() -> None:
+    from shoal.envs.tasks.potentials import Boundary
+    from shoal.envs.tasks.regions import Ellipsoid, HalfSpace, Slab, Sphere
+
+    assert HalfSpace((1e308, 1e308, 0.0)).normal == pytest.approx((2**-0.5, 2**-0.5, 0.0))  # was (0, 0, 0)
+    with pytest.raises(ValueError, match="Slab: upper - lower overflows"):
+        Slab((0, 0, 1), -1e308, 1e308)  # every value was NaN
+    with pytest.raises(ValueError, match=r"the inner sphere .* must not be larger than the outer"):
+        Boundary(Sphere(1.0), Sphere(1.5), 1.0, 1.0)  # an empty shell: P_T never reaches 0
+    with pytest.raises(ValueError, match=r"the inner ellipsoid .* must lie inside the outer"):
+        Boundary(Ellipsoid((1.0, 1.0, 2.0)), Ellipsoid((0.5, 1.2, 1.0)), 1.0, 1.0)
+    assert Boundary.sphere_shell(1.0, 0.0, 1.0, 1.0).inner.radius == 1.0  # zero thickness: the surface itself
