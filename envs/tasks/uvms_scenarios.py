@@ -76,20 +76,13 @@ from ..physics.current import Current, SinusoidalCurrent
 from ..physics.uvms_params import UVMSParams
 from ..physics.uvms_state import make_state
 from ..physics.validation import finite_array
+from . import uvms_task
 from .field_types import check_episode_steps
 from .potentials import IntersectionPotential
 from .regions import PlanarCircle, Sphere
 from .trajectories import SmoothRamp
 from .uvms_randomization import EpisodeCurrent, UVMSDisturbance
-from .uvms_task import (
-    PAPER_GAINS_ROBUST,
-    PAPER_GAINS_SIM,
-    UVMS_LAWS,
-    UVMS_REGRESSORS,
-    SubTask,
-    UVMSGains,
-    UVMSReference,
-)
+from .uvms_task import PAPER_GAINS_ROBUST, PAPER_GAINS_SIM, SubTask, UVMSGains, UVMSReference
 
 Array = NDArray[np.float64]
 
@@ -174,10 +167,12 @@ class UVMSScenario:
         """The plant, the law's names and the initial and desired poses (``ValueError`` naming the field)."""
         if not isinstance(self.params, UVMSParams):
             raise ValueError(f"UVMSScenario.params: expected UVMSParams, got {type(self.params).__name__}")
-        if self.law not in UVMS_LAWS:
-            raise ValueError(f"UVMSScenario.law: expected one of {UVMS_LAWS}, got {self.law!r}")
-        if self.regressor not in UVMS_REGRESSORS:
-            raise ValueError(f"UVMSScenario.regressor: expected one of {UVMS_REGRESSORS}, got {self.regressor!r}")
+        if self.law not in uvms_task.UVMS_LAWS:
+            raise ValueError(f"UVMSScenario.law: expected one of {uvms_task.UVMS_LAWS}, got {self.law!r}")
+        if self.regressor not in uvms_task.UVMS_REGRESSORS:
+            raise ValueError(
+                f"UVMSScenario.regressor: expected one of {uvms_task.UVMS_REGRESSORS}, got {self.regressor!r}"
+            )
         object.__setattr__(self, "p0", tuple(finite_array("UVMSScenario", "p0", self.p0, (3,)).tolist()))
         n = self.params.n_links
         object.__setattr__(self, "q0", tuple(finite_array("UVMSScenario", "q0", self.q0, (n,)).tolist()))
