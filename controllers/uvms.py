@@ -54,7 +54,7 @@ The adaptive-robust law [B 49]-[B 56] as printed, and how it behaves: :mod:`.uvm
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -63,7 +63,7 @@ from numpy.typing import NDArray
 from shoal.envs.physics import uvms as U
 from shoal.envs.physics.kernel_arrays import kernel_array
 from shoal.envs.physics.uvms_state import UVMSState
-from shoal.envs.physics.validation import real_array, real_number
+from shoal.envs.physics.validation import finite_array, holds_bool, real_array, real_number, reject_unknown
 from shoal.envs.tasks.potentials import IntersectionPotential
 from shoal.envs.tasks.uvms_task import (
     PAPER_GAINS_ROBUST,
@@ -151,20 +151,29 @@ class UVMSSubRegionController(Controller):
         for name in ("vehicle_region", "ee_region"):
             if not isinstance(getattr(self, name), IntersectionPotential):
                 raise ValueError(f"{o}.{name}: expected an IntersectionPotential")
+        for name, kind in (("gains", UVMSGains), ("subtask", SubTask)):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{o}.{name}: expected a {kind.__name__}, got {getattr(self, name)!r}")
         if self.law not in UVMS_LAWS:
             raise ValueError(f"{o}.law: expected one of {UVMS_LAWS}, got {self.law!r}")
         if self.regressor not in UVMS_REGRESSORS:
             raise ValueError(f"{o}.regressor: expected one of {UVMS_REGRESSORS}, got {self.regressor!r}")
         if self.robust_block not in ("vehicle", "all"):
             raise ValueError(f"{o}.robust_block: expected 'vehicle' or 'all', got {self.robust_block!r}")
-        if self.robust_sign not in (-1.0, 1.0, -1, 1):
+        if isinstance(self.robust_sign, bool | np.bool_) or self.robust_sign not in (-1.0, 1.0, -1, 1):
             raise ValueError(f"{o}.robust_sign: expected -1 or +1, got {self.robust_sign!r}")
         for name in ("sigma_r", "rho", "robust_delta", "phi0_scale"):  # real numbers, not strings or booleans
             real_number(o, name, getattr(self, name))
         if not (np.isfinite(self.sigma_r) and self.sigma_r > 0):
             raise ValueError(f"{o}.sigma_r: must be positive")
-        if isinstance(self.phi_lower, str) and self.phi_lower != "nominal":
-            raise ValueError(f"{o}.phi_lower: expected a number, a vector or 'nominal', got {self.phi_lower!r}")
+        if isinstance(self.phi_lower, str):
+            if self.phi_lower != "nominal":
+                raise ValueError(f"{o}.phi_lower: expected a number, a vector or 'nominal', got {self.phi_lower!r}")
+        else:  # finite, one value or one per robust parameter (NaN diverged the first step)
+            lower = finite_array(o, "phi_lower", self.phi_lower, (None,) if np.ndim(self.phi_lower) else ())
+            size = 20 if self.robust_block == "vehicle" else U.theta_size(self.params, "paper")
+            if lower.ndim and lower.size != size:
+                raise ValueError(f"{o}.phi_lower: expected one number or {size}, got {lower.size}")
         if self.current is not None and not callable(self.current):
             raise ValueError(f"{o}.current: expected None or a callable current(t) -> (v_c, v_c_dot)")
         if not (np.isfinite(self.rho) and self.rho >= 0):
@@ -179,6 +188,8 @@ class UVMSSubRegionController(Controller):
             raise ValueError(f"{o}.gains.kr: expected {self.params.n_dof} entries, got {len(self.gains.kr)}")
         if self.tau_max is not None:  # a bound per axis, or one for all (N, N m; inf: none on that axis)
             t = real_array(self.tau_max, f"{o}.tau_max")
+            if np.asarray(self.tau_max).dtype.kind == "b" or holds_bool(self.tau_max):
+                raise ValueError(f"{o}.tau_max: expected numbers (N, N m), got {self.tau_max!r}")
             if t.ndim > 1 or t.size not in (1, self.params.n_dof):
                 raise ValueError(f"{o}.tau_max: expected one bound or {self.params.n_dof}, got shape {t.shape}")
             if not np.all(t > 0):  # also NaN
@@ -209,6 +220,7 @@ class UVMSSubRegionController(Controller):
             **overrides,
             **scenario.controller_overrides,
         }
+        reject_unknown(f"{cls.__name__}.from_scenario()", kwargs, [f.name for f in fields(cls)])
         if isinstance(kwargs.get("current"), str):
             if kwargs["current"] != "measured":
                 raise ValueError(f"{cls.__name__}.current: expected None, a callable or 'measured'")

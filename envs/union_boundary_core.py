@@ -28,8 +28,8 @@ the observation and the reward (``P_T`` is then taken as ``1e12``).
 
 from __future__ import annotations
 
-import math
 import numbers
+import sys
 from typing import Any
 
 import numpy as np
@@ -105,7 +105,7 @@ class UnionBoundaryCore:
             raise UnknownKeywordError(f"{exc}; env options: {sorted(CORE_KWARGS)}") from None
         self.rewards = RewardTerms(reward, team_reward, gamma, p0, on_boundary_bonus, effort_weight, collision_penalty)
         real = isinstance(residual_scale, numbers.Real) and not isinstance(residual_scale, bool)
-        if not (real and math.isfinite(residual_scale) and residual_scale >= 0):
+        if not (real and 0 <= residual_scale <= sys.float_info.max):  # also NaN, inf and 10**400
             raise ValueError(f"residual_scale: must be finite and >= 0, got {residual_scale!r}")
         self.episode_end = EpisodeEnd(max_offset, terminate_on_collision)
         self.residual = parse_bool(residual, "residual")
@@ -124,9 +124,11 @@ class UnionBoundaryCore:
         self.slots = np.asarray(self.scenario.slots, dtype=float)
         self.controller = None
         self._uses_nominal = residual_controller != "oracle"
-        if self.residual:
-            from shoal.controllers import make_controller
+        from shoal.controllers.registry import CONTROLLERS, make_controller
 
+        if residual_controller not in CONTROLLERS:  # checked with residual off too, not first when it is turned on
+            raise ValueError(f"residual_controller: unknown {residual_controller!r}; known: {sorted(CONTROLLERS)}")
+        if self.residual:
             self.controller = make_controller(residual_controller, self.scenario, self.world.plant)
 
         layout = ObservationLayout(

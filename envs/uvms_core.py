@@ -79,7 +79,15 @@ from shoal.controllers.uvms import UVMSSubRegionController
 from .physics import arm
 from .physics.rotations import quat_to_rot
 from .physics.uvms_state import UVMSState
-from .physics.validation import integer_at_least, non_negative_number, positive_number, real_array, real_number
+from .physics.validation import (
+    finite_array,
+    integer_at_least,
+    non_negative_number,
+    positive_number,
+    real_array,
+    real_number,
+)
+from .tasks.field_types import check_whole_steps
 from .tasks.scenarios import uvms_scenario
 from .tasks.uvms_scenarios import UVMSScenario, episode_scenario
 from .uvms_infos import REWARD_TERMS, UVMS_NUMERIC_KEYS
@@ -153,16 +161,14 @@ class UVMSCore:
         self.duration = real_number(OWNER, "duration", self.scenario.duration if duration is None else duration)
         if self.duration < self.scenario.env_dt:
             raise ValueError(f"UVMSSubRegionEnv.duration: must be at least env_dt, got {duration!r}")
-        self.residual_scale = np.asarray(
-            residual_scale if residual_scale is not None else [20.0] * 3 + [5.0] * 3 + [2.0] * n, dtype=float
-        )
-        self.force_scale = np.asarray(
-            force_scale if force_scale is not None else [200.0] * 3 + [50.0] * 3 + [20.0] * n, dtype=float
-        )
-        for name in ("residual_scale", "force_scale"):
-            v = getattr(self, name)
-            if v.shape != (nd,) or not np.all(np.isfinite(v)) or np.any(v < 0):
-                raise ValueError(f"UVMSSubRegionEnv.{name}: expected {nd} finite non-negative entries")
+        check_whole_steps(OWNER, self.duration, self.scenario.env_dt, "env_dt")
+        defaults = {"residual_scale": [20.0] * 3 + [5.0] * 3 + [2.0] * n,
+                    "force_scale": [200.0] * 3 + [50.0] * 3 + [20.0] * n}  # fmt: skip
+        for name, value in (("residual_scale", residual_scale), ("force_scale", force_scale)):
+            v = finite_array(OWNER, name, defaults[name] if value is None else value, (nd,))  # numbers, not strings
+            if np.any(v < 0):
+                raise ValueError(f"{OWNER}.{name}: expected {nd} finite non-negative entries, got {v.tolist()}")
+            setattr(self, name, v)
         for name, value in (("reward_scale", reward_scale), ("action_cost", action_cost),
                             ("attitude_weight", attitude_weight), ("outside_weight", outside_weight),
                             ("inside_bonus", inside_bonus), ("vehicle_margin", vehicle_margin),
@@ -177,6 +183,8 @@ class UVMSCore:
         self.disturbance = self.scenario.disturbance
         self.scenario = episode_scenario(self.scenario, self.n_envs, self.duration)
         controller = "scenario" if action_mode == "residual" else None
+        if controller_overrides is not None and not isinstance(controller_overrides, dict):
+            raise TypeError(f"{OWNER}.controller_overrides: expected a dict, got {controller_overrides!r}")
         overrides = dict(controller_overrides or {})
         if controller is None and overrides:
             raise ValueError("UVMSSubRegionEnv.controller_overrides: only with action_mode='residual'")

@@ -99,10 +99,10 @@ def non_negative_numbers(owner: str, values: Mapping[str, Any]) -> dict[str, flo
     return {name: non_negative_number(owner, name, v) for name, v in values.items()}
 
 
-def _holds_bool(value: Any) -> bool:
+def holds_bool(value: Any) -> bool:
     """Whether a (nested) list or tuple holds a boolean, which numpy would turn into 0 or 1 beside numbers."""
     if isinstance(value, list | tuple):
-        return any(isinstance(v, bool | np.bool_) or _holds_bool(v) for v in value)
+        return any(isinstance(v, bool | np.bool_) or holds_bool(v) for v in value)
     return False
 
 
@@ -123,7 +123,7 @@ def finite_array(
     kind = _kind(value)
     if kind == "c":
         raise ValueError(f"{label}: expected real numbers, got complex numbers: {value!r}")
-    if isinstance(value, str | bytes) or kind in "USb" or _holds_bool(value):  # float("1") and True would pass
+    if isinstance(value, str | bytes) or kind in "USb" or holds_bool(value):  # float("1") and True would pass
         raise ValueError(f"{label}: must be a numeric array, got {value!r}")
     try:
         a = np.array(value, dtype=float)

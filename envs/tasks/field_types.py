@@ -31,6 +31,15 @@ def check_episode_steps(owner: str, steps: float, what: str) -> None:
                          "choose a longer step or a shorter duration")  # fmt: skip
 
 
+def check_whole_steps(owner: str, duration: float, step: float, step_name: str) -> None:
+    """``ValueError`` naming ``owner.duration`` unless it is a whole number of steps ``step`` (s): an
+    episode of 0.07 s at 0.05 s steps would silently last 0.05 s (relative tolerance 1e-9)."""
+    ratio = duration / step
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise ValueError(f"{owner}.duration: must be a whole number of steps {step_name} = {step:g} s, "
+                         f"got {duration:g} s ({ratio:.6g} steps)")  # fmt: skip
+
+
 def parse_bool(value: Any, field: str) -> bool:
     """``True``/``False`` from a boolean or the strings ``1/true/yes/on`` and
     ``0/false/no/off`` (any case); ``ValueError`` naming ``field`` otherwise. The one

@@ -28,15 +28,22 @@ controller or filter can undo; the nominal starts must meet the clearance themse
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
 
+from .field_types import MAX_EPISODE_STEPS
 from .obstacles import ObstacleSpec, check_obstacles
 
 SAFETY_FILTERS = ("none", "cbf")
 CBF_SOLVERS = ("projection", "qp")
 SLOT_ASSIGNMENTS = ("fixed", "optimal")
+
+
+def _real(v: Any) -> bool:
+    """A real number, numpy's included (``np.float32(2.0)``), but not a boolean."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
 
 
 def check_safety_fields(scenario: Any) -> None:
@@ -52,17 +59,24 @@ def check_safety_fields(scenario: Any) -> None:
             raise ValueError(f"scenario.{name}: unknown {getattr(scenario, name)!r}; known: {allowed}")
     for name, positive in (("safety_margin", False), ("cbf_k1", True), ("cbf_k2", True), ("link_latency", False)):
         v = getattr(scenario, name)
-        if not (isinstance(v, int | float) and math.isfinite(v) and (v > 0 if positive else v >= 0)):
+        if not (_real(v) and math.isfinite(v) and (v > 0 if positive else v >= 0)):
             raise ValueError(f"scenario.{name}: must be finite and {'> 0' if positive else '>= 0'}, got {v}")
     c = scenario.start_clearance
-    if c is not None and not (isinstance(c, int | float) and math.isfinite(c) and c >= 0):
+    if c is not None and not (_real(c) and math.isfinite(c) and c >= 0):
         raise ValueError(f"scenario.start_clearance: must be None or finite and >= 0, got {c}")
     for name in ("link_rate", "link_range", "link_accel_bound"):
         v = getattr(scenario, name)
-        if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+        if v is not None and not (_real(v) and math.isfinite(v) and v > 0):
             raise ValueError(f"scenario.{name}: must be None or positive and finite, got {v}")
-    if not (isinstance(scenario.link_drop, int | float) and 0 <= scenario.link_drop < 1):
+    if not (_real(scenario.link_drop) and 0 <= scenario.link_drop < 1):
         raise ValueError(f"scenario.link_drop: must be in [0, 1), got {scenario.link_drop}")
+    # a latency or a link period of more steps than an episode may take overflowed the links' step counters
+    if scenario.link_latency / scenario.dt > MAX_EPISODE_STEPS:
+        raise ValueError(f"scenario.link_latency: {scenario.link_latency:g} s is more than {MAX_EPISODE_STEPS:,} "
+                         f"steps of dt = {scenario.dt:g} s")  # fmt: skip
+    if scenario.link_rate is not None and not 1.0 / (scenario.link_rate * scenario.dt) <= MAX_EPISODE_STEPS:
+        raise ValueError(f"scenario.link_rate: {scenario.link_rate:g} Hz is one message in more than "
+                         f"{MAX_EPISODE_STEPS:,} steps of dt = {scenario.dt:g} s")  # fmt: skip
     for k, ob in enumerate(scenario.obstacles):
         if not isinstance(ob, ObstacleSpec):
             raise ValueError(f"scenario.obstacles[{k}]: expected an ObstacleSpec, got {type(ob).__name__}")

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..physics.validation import reject_unknown
 from .bands import band_form
-from .field_types import check_episode_steps, check_field_types, parse_bool, tuple_lists
+from .field_types import check_episode_steps, check_field_types, check_whole_steps, parse_bool, tuple_lists
 from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .randomization import PlantRandomization
@@ -193,6 +193,7 @@ class Scenario:
                 raise ValueError(f"scenario.{name}: must be positive and finite, got {v}")
         if self.duration < self.dt:
             raise ValueError(f"scenario.duration: must be at least one step dt = {self.dt} s, got {self.duration}")
+        check_whole_steps("scenario", self.duration, self.dt, "dt")
         if self.n_substeps < 1:
             raise ValueError(f"scenario.n_substeps: must be >= 1, got {self.n_substeps}")
         check_episode_steps("scenario", self.duration / self.dt * self.n_substeps, "duration / dt * n_substeps")
@@ -309,7 +310,7 @@ def _spec(cls: type, key: str, k: int, value: Any) -> Any:
 def _tupled(v: Any) -> Any:
     if isinstance(v, dict):
         return {k: _tupled(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
+    if isinstance(v, list | tuple | np.ndarray):  # an array as a list: k_v=np.array([...])
         return tuple(_tupled(x) for x in v)
     return v
 

@@ -69,7 +69,7 @@ from ..physics.rotations import quat_multiply, quat_normalize
 from ..physics.uvms_params import UVMSParams
 from ..physics.uvms_state import UVMSState, field_columns, state_size
 from ..physics.validation import reject_unknown
-from .field_types import check_field_types
+from .field_types import check_field_types, tuple_lists
 
 Array = NDArray[np.float64]
 
@@ -142,12 +142,8 @@ class UVMSDisturbance:
     law_noise_fields: tuple[str, ...] = tuple(SENSOR_STD)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "current_speed", tuple(self.current_speed))
-        object.__setattr__(self, "gauss_markov_sigma", tuple(self.gauss_markov_sigma))
-        object.__setattr__(self, "thruster_limit", tuple(self.thruster_limit))
-        if isinstance(self.law_noise_fields, list | tuple):
-            object.__setattr__(self, "law_noise_fields", tuple(self.law_noise_fields))
-        check_field_types(self)
+        tuple_lists(self)  # lists and arrays as tuples; a scalar where a vector goes is named below
+        check_field_types(self, owner="UVMSDisturbance")
         o = "UVMSDisturbance"
         lo, hi = self.current_speed
         if not 0 <= lo <= hi:

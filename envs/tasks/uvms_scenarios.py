@@ -77,7 +77,7 @@ from ..physics.uvms_params import UVMSParams
 from ..physics.uvms_state import make_state
 from ..physics.validation import finite_array
 from . import uvms_task
-from .field_types import check_episode_steps
+from .field_types import check_episode_steps, check_whole_steps
 from .potentials import IntersectionPotential
 from .regions import PlanarCircle, Sphere
 from .trajectories import SmoothRamp
@@ -156,6 +156,7 @@ class UVMSScenario:
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(f"UVMSScenario.env_dt: must be an integer multiple (>= 1) of control_dt = "
                              f"{self.control_dt} s, got {self.env_dt}")  # fmt: skip
+        check_whole_steps("UVMSScenario", self.duration, self.env_dt, "env_dt")
         start = self.residual_start
         if isinstance(start, bool) or not isinstance(start, int | float) or not (np.isfinite(start) and start >= 0):
             raise ValueError(f"UVMSScenario.residual_start: expected a finite number >= 0 (s), got {start!r}")
