@@ -166,14 +166,8 @@ class UVMSSubRegionController(Controller):
             real_number(o, name, getattr(self, name))
         if not (np.isfinite(self.sigma_r) and self.sigma_r > 0):
             raise ValueError(f"{o}.sigma_r: must be positive")
-        if isinstance(self.phi_lower, str):
-            if self.phi_lower != "nominal":
-                raise ValueError(f"{o}.phi_lower: expected a number, a vector or 'nominal', got {self.phi_lower!r}")
-        else:  # finite, one value or one per robust parameter (NaN diverged the first step)
-            lower = finite_array(o, "phi_lower", self.phi_lower, (None,) if np.ndim(self.phi_lower) else ())
-            size = 20 if self.robust_block == "vehicle" else U.theta_size(self.params, "paper")
-            if lower.ndim and lower.size != size:
-                raise ValueError(f"{o}.phi_lower: expected one number or {size}, got {lower.size}")
+        if isinstance(self.phi_lower, str) and self.phi_lower != "nominal":
+            raise ValueError(f"{o}.phi_lower: expected a number, a vector or 'nominal', got {self.phi_lower!r}")
         if self.current is not None and not callable(self.current):
             raise ValueError(f"{o}.current: expected None or a callable current(t) -> (v_c, v_c_dot)")
         if not (np.isfinite(self.rho) and self.rho >= 0):
@@ -196,6 +190,11 @@ class UVMSSubRegionController(Controller):
                 raise ValueError(f"{o}.tau_max: every bound must be > 0 (inf: none), got {self.tau_max!r}")
         self._k_body = 20
         self._n_theta = U.theta_size(self.params, "paper")
+        if not isinstance(self.phi_lower, str):  # finite, one value or one per robust parameter (NaN diverged)
+            lower = finite_array(o, "phi_lower", self.phi_lower, (None,) if np.ndim(self.phi_lower) else ())
+            size = self._k_body if self.robust_block == "vehicle" else self._n_theta
+            if lower.ndim and lower.size != size:
+                raise ValueError(f"{o}.phi_lower: expected one number or {size}, got {lower.size}")
         self._kp = np.asarray(self.gains.kp)
         self._kr = np.asarray(self.gains.kr)
         self._gamma = np.asarray(self.gains.gamma_inv)
