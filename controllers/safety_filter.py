@@ -47,9 +47,12 @@ The filter solves, per vehicle, with ``u = tau / tau_max`` (per axis)::
 
 Solvers: ``"projection"`` (default) is Hildreth's dual coordinate ascent (a projection
 scheme that converges to the QP's exact solution), vectorised over the vehicles whose
-nominal force violates a row (the others pass unchanged, so the filter costs nothing
-where nothing is at risk); ``"qp"`` hands the same QPs to ProxQP (``proxsuite``) one by
-one. Both give the same solution to the solver tolerance (tested).
+nominal force violates a row, or whose force as the thrusters deliver it (clipped) does when
+the scenario saturates (the others pass unchanged, so the filter costs nothing where nothing
+is at risk); a problem whose KKT conditions do not hold after :data:`MAX_SWEEPS` sweeps is solved
+exactly by :func:`least_distance` (non-negative least squares), which also tells an infeasible QP
+from a slow one. ``"qp"`` hands the same QPs to ProxQP (``proxsuite``) one by one. Both give the
+same solution to the solver tolerance (tested).
 
 Links (``age``): a neighbour known from a packet of age ``a`` is dead-reckoned,
 ``p_j = p_j(t - a) + pdot_j(t - a) a``. With neighbour accelerations bounded by
@@ -95,8 +98,12 @@ Array = NDArray[np.float64]
 SOLVERS = ("projection", "qp")
 #: Constraint slack (N-normalised units) below which a row counts as satisfied.
 TOLERANCE = 1e-9
-#: Largest number of Hildreth sweeps.
+#: Largest number of Hildreth sweeps. Each problem stops as soon as its KKT conditions hold (most within a
+#: few sweeps); one that does not (rows nearly opposed: a vehicle squeezed between a neighbour and an obstacle,
+#: where dual coordinate ascent can need 1e5 sweeps) is solved exactly by :func:`least_distance` instead.
 MAX_SWEEPS = 60
+#: Iteration cap of ProxQP (``cbf_solver="qp"``): an infeasible QP ran to ProxQP's own limit, about 70 s.
+PROXQP_MAX_ITER = 2000
 _INACTIVE = -1e30
 
 
@@ -275,6 +282,9 @@ class CBFSafetyFilter:
         tau = np.asarray(tau, dtype=float)
         rows = self.constraints(state, neighbours, obstacles)
         violated = (np.einsum("bnmj,bnj->bnm", rows.g, tau) < rows.c - TOLERANCE).any(axis=-1)
+        if self.thruster_limits:  # the plant delivers the clipped force: a row it breaks is at risk too
+            delivered, _ = self.plant.thrusters.realise(tau, "clip")
+            violated |= (np.einsum("bnmj,bnj->bnm", rows.g, delivered) < rows.c - TOLERANCE).any(axis=-1)
         out = tau.copy()
         infeasible = np.zeros(violated.shape, dtype=bool)
         if violated.any():
@@ -310,9 +320,9 @@ def hildreth(u_nom: Array, g: Array, c: Array, max_sweeps: int = MAX_SWEEPS) -> 
     """``argmin |u - u_nom|^2 s.t. g u >= c`` for ``K`` problems at once by Hildreth's
     dual coordinate ascent (exact at convergence): ``u_nom (K, d)``, ``g (K, m, d)``,
     ``c (K, m)``. A problem stops when the KKT conditions hold within :data:`TOLERANCE`
-    (every row satisfied, complementary slackness), or after ``max_sweeps``. Returns ``u``
-    and whether it satisfies every row (the safety-relevant part: a feasible iterate
-    that is not yet optimal is accepted, one that violates a row counts as infeasible).
+    (every row satisfied, complementary slackness), or after ``max_sweeps``; a problem that
+    has not converged by then is solved exactly by :func:`least_distance`. Returns ``u``
+    and whether it satisfies every row (``False``: the rows are infeasible).
     Each problem stops on its own, so its result does not depend on the other problems
     of the batch (an environment of a batch equals a single one). Compiled
     (:func:`.safety_kernels.hildreth_batch`): the sweeps of a vehicle whose barrier is active ran
@@ -320,8 +330,34 @@ def hildreth(u_nom: Array, g: Array, c: Array, max_sweeps: int = MAX_SWEEPS) -> 
     u_nom, g, c = kernel_array(u_nom), kernel_array(g), kernel_array(c)
     u = np.empty_like(u_nom)
     ok = np.empty(u_nom.shape[0], dtype=bool)
-    hildreth_batch(u_nom, g, c, int(max_sweeps), TOLERANCE, u, ok)
+    converged = np.empty(u_nom.shape[0], dtype=bool)
+    hildreth_batch(u_nom, g, c, int(max_sweeps), TOLERANCE, u, ok, converged)
+    for k in np.flatnonzero(~converged):  # rare: solved exactly (a feasible QP reported infeasible before)
+        u[k], ok[k] = least_distance(u_nom[k], g[k], c[k])
     return u, ok
+
+
+def least_distance(u_nom: Array, g: Array, c: Array) -> tuple[Array, bool]:
+    """``argmin |u - u_nom|^2 s.t. g u >= c`` (``g (m, d)``) exactly, as a least-distance programme solved by
+    non-negative least squares (Lawson & Hanson 1974, ch. 23; ``scipy.optimize.nnls``): with ``x = u - u_nom``,
+    ``h = c - g u_nom``, ``E = [g^T; h^T]`` and ``z = argmin_{z >= 0} |E z - e_{d+1}|``, the residual ``r`` is
+    zero exactly when the rows are infeasible, and otherwise ``x = -r_{1:d} / r_{d+1}``. Returns ``u`` and whether
+    it satisfies every row within :data:`TOLERANCE` (infeasible: ``u_nom`` and ``False``)."""
+    from scipy.optimize import nnls
+
+    rows = c > _INACTIVE / 10  # the padding rows of unknown neighbours, 0 >= -1e30
+    gg, h = g[rows], c[rows] - g[rows] @ u_nom
+    if not rows.any():
+        return u_nom.copy(), True
+    e = np.vstack([gg.T, h[None]])
+    target = np.zeros(e.shape[0])
+    target[-1] = 1.0
+    z, _ = nnls(e, target, maxiter=50 * e.shape[1])
+    r = e @ z - target
+    if not abs(r[-1]) > 1e-12:
+        return u_nom.copy(), False
+    u = u_nom - r[:-1] / r[-1]
+    return u, bool(np.all(g @ u - c >= -TOLERANCE))
 
 
 def proxqp_solve(u_nom: Array, g: Array, c: Array) -> tuple[Array, NDArray[np.bool_]]:
@@ -341,7 +377,8 @@ def proxqp_solve(u_nom: Array, g: Array, c: Array) -> tuple[Array, NDArray[np.bo
     h = np.eye(d)
     upper = np.full(m, 1e20)
     for i in range(k):
-        res = proxqp.dense.solve(h, -u_nom[i], None, None, g[i], c[i], upper, eps_abs=1e-12, eps_rel=0.0)
+        res = proxqp.dense.solve(h, -u_nom[i], None, None, g[i], c[i], upper, eps_abs=1e-12, eps_rel=0.0,
+                                 max_iter=PROXQP_MAX_ITER)  # fmt: skip
         u[i] = res.x
         ok[i] = bool((g[i] @ res.x - c[i] >= -1e-6).all()) and np.isfinite(res.x).all()
     return u, ok

@@ -36,9 +36,10 @@ def _row_dot(g, k, r, u):
 
 
 @njit(**_JIT)
-def hildreth_batch(u_nom, g, c, max_sweeps, tol, u_out, ok_out):
+def hildreth_batch(u_nom, g, c, max_sweeps, tol, u_out, ok_out, converged_out):
     """``u_out[k] = argmin |u - u_nom[k]|^2 s.t. g[k] u >= c[k]`` for every problem ``k`` (``u_nom (K, d)``,
-    ``g (K, m, d)``, ``c (K, m)``); ``ok_out[k]``: ``u_out[k]`` satisfies every row within ``tol``."""
+    ``g (K, m, d)``, ``c (K, m)``); ``ok_out[k]``: ``u_out[k]`` satisfies every row within ``tol``;
+    ``converged_out[k]``: the KKT conditions held within ``tol`` before ``max_sweeps``."""
     n_prob, m, d = g.shape
     lam = np.empty(m)
     norm2 = np.empty(m)
@@ -53,6 +54,7 @@ def hildreth_batch(u_nom, g, c, max_sweeps, tol, u_out, ok_out):
             for j in range(1, d):
                 s = s + g[k, r, j] * g[k, r, j]
             norm2[r] = s if (s >= 1e-12 or s != s) else 1e-12  # np.maximum(s, 1e-12)
+        converged = False
         for _ in range(max_sweeps):
             for r in range(m):
                 step = (c[k, r] - _row_dot(g, k, r, u)) / norm2[r]
@@ -71,6 +73,7 @@ def hildreth_batch(u_nom, g, c, max_sweeps, tol, u_out, ok_out):
                 if comp > worst or comp != comp:
                     worst = comp
             if feasible and worst <= tol:
+                converged = True
                 break
         ok = True
         for r in range(m):
@@ -79,3 +82,4 @@ def hildreth_batch(u_nom, g, c, max_sweeps, tol, u_out, ok_out):
         for j in range(d):
             u_out[k, j] = u[j]
         ok_out[k] = ok
+        converged_out[k] = converged

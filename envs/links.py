@@ -1,10 +1,12 @@
 """Acoustic links between the vehicles of a team (pure numpy, seeded per episode).
 
 Every vehicle broadcasts its state (position and NED velocity; its navigation solution,
-taken as exact) every ``1 / link_rate`` seconds (``link_rate = None``: every control
-step). Each packet from ``j`` to ``i`` is lost with probability ``link_drop``, or when
-the two are farther apart than ``link_range`` (m) when it is sent, and arrives
-``link_latency`` seconds after it was sent (rounded up to control steps). A receiver
+taken as exact) every ``1 / link_rate`` seconds, rounded to a whole number of control steps
+(``max(1, round(1 / (link_rate dt)))``: 3 Hz at ``dt = 0.05`` s is every 7 steps, 0.35 s;
+``link_rate = None``: every control step). Each packet from ``j`` to ``i`` is lost with
+probability ``link_drop``, or when the two are farther apart than ``link_range`` (m) when it
+is sent, and arrives ``link_latency`` seconds after it was sent (rounded up to control
+steps). A receiver
 keeps the newest packet it received from each sender: :meth:`AcousticLinks.estimate`
 gives that value, its age (``t - send time``) and whether anything arrived at all. At a
 reset every vehicle knows the others' initial states (the mission plan), age 0.

@@ -197,3 +197,73 @@ def test_safety_config_validates() -> None:
 if __name__ == "__main__":
     ROLLOUTS_BEFORE.parent.mkdir(exist_ok=True)
     np.savez_compressed(ROLLOUTS_BEFORE, **rollouts_without_the_new_fields())
+
+
+def _crowded_batch(saturation: bool, seed: int, b: int = 100):
+    """Three vehicles near a moving sphere and a moving vertical cylinder, random attitudes, velocities
+    and nominal forces: the hard cases an outside re-derivation of the filter found (rows nearly opposed,
+    nominal forces beyond the thrusters)."""
+    rng = np.random.default_rng(seed)
+    specs = (ObstacleSpec("sphere", 0.3, (0.0, 0.0, 0.0), (0.1, -0.05, 0.02)),
+             ObstacleSpec("cylinder", 0.2, (1.0, 0.5, 3.0), (0.0, 0.1, 0.0)))  # fmt: skip
+    sc = get_scenario("ismail2012-obstacles-disturbed", safety_filter="cbf", saturation=saturation)
+    world = MultiAUVWorld(sc)
+    t = rng.uniform(0, 2, b)
+    pos = rng.normal(size=(b, 3, 3)) * 0.6 + np.array([0.5, 0.3, 0.0])
+    euler = np.stack([rng.normal(size=(b, 3)) * 0.1, rng.normal(size=(b, 3)) * 0.1, rng.uniform(-3, 3, (b, 3))], -1)
+    velocity = rng.normal(size=(b, 3, 6)) * 0.3
+    state = VehicleState.from_fields(pos, euler=euler, velocity=velocity)
+    tau = rng.normal(size=(b, 3, 6)) * np.array([20, 20, 20, 3, 3, 3])
+    return world, state, tau, NeighbourEstimate.exact(state), Obstacles(specs).geometry(pos, t)
+
+
+def _lp_feasible(filt: CBFSafetyFilter, g: np.ndarray, c: np.ndarray) -> bool:
+    """Whether ``g u >= c`` (barrier rows in u) and the thruster rows have a solution: max s, g u - c >= s."""
+    from scipy.optimize import linprog
+
+    active = c > -1e29  # inactive rows (unknown neighbours) are 0 >= -1e30
+    g, c = g[active], c[active]
+    rows = np.concatenate([g, filt._thr_g]) if filt.thruster_limits else g
+    rhs = np.concatenate([c, filt._thr_c]) if filt.thruster_limits else c
+    a_ub = np.hstack([-rows, np.ones((len(rows), 1))])  # s - g u <= -c
+    res = linprog(np.r_[np.zeros(6), -1.0], A_ub=a_ub, b_ub=-rhs, bounds=[(None, None)] * 6 + [(None, 1.0)])
+    return res.status == 0 and -res.fun > 1e-9
+
+
+@pytest.mark.parametrize(("saturation", "seed"), [(True, 0), (True, 1), (False, 2), (False, 4)])
+def test_the_delivered_force_keeps_every_row_whenever_the_qp_is_feasible(saturation: bool, seed: int) -> None:
+    """The module docstring's guarantee, on the force the thrusters deliver (clipped under saturation):
+    every vehicle not reported infeasible keeps every barrier row, and one reported infeasible really is
+    (an LP finds no force inside the rows and the thruster limits). With 60 Hildreth sweeps feasible QPs
+    were reported infeasible (and their rows broken), and a safe nominal force beyond the thrusters was
+    passed through although the clipped one broke a row."""
+    world, state, tau, neighbours, geometry = _crowded_batch(saturation, seed)
+    filt = world.safety
+    out = filt.filter(tau, state, neighbours, geometry)
+    rows = filt.constraints(state, neighbours, geometry)
+    delivered = filt.plant.thrusters.realise(out.tau, "clip")[0] if saturation else out.tau
+    slack = np.einsum("bnmj,bnj->bnm", rows.g, delivered) - rows.c
+    kept = ~out.infeasible
+    assert out.active.sum() > 50 and (slack[kept] >= -1e-7).all()
+    for b, i in zip(*np.nonzero(out.infeasible), strict=True):
+        assert not _lp_feasible(filt, rows.g[b, i] * filt.tau_max, rows.c[b, i]), (b, i)
+
+
+def test_least_distance_is_the_qp_solution_and_detects_infeasibility() -> None:
+    """The exact fallback for QPs that Hildreth's sweeps do not settle: the same solution as ProxQP on
+    random feasible problems, and ``False`` on an infeasible one (two opposed rows that cannot both hold)."""
+    from shoal.controllers.safety_filter import least_distance
+
+    rng = np.random.default_rng(5)
+    k, m, d = 30, 8, 6
+    g = rng.standard_normal((k, m, d))
+    c = np.einsum("kmd,kd->km", g, rng.standard_normal((k, d))) - rng.uniform(0, 0.5, (k, m))
+    u_nom = rng.standard_normal((k, d)) * 2
+    ref, ok_ref = proxqp_solve(u_nom, g, c)
+    for i in range(k):
+        u, ok = least_distance(u_nom[i], g[i], c[i])
+        assert ok and ok_ref[i]
+        np.testing.assert_allclose(u, ref[i], atol=1e-6)
+    row = rng.standard_normal(d)
+    u, ok = least_distance(u_nom[0], np.stack([row, -row]), np.array([1.0, 1.0]))  # row.u >= 1 and <= -1
+    assert not ok and np.array_equal(u, u_nom[0])
