@@ -3,6 +3,8 @@
 The reference below is that loop (``shoal.controllers.safety_filter.hildreth`` before it was compiled),
 kept here only to check the kernel against it: on random problems (feasible, infeasible, degenerate
 rows, every sweep budget) and on the problems a filtered ``ismail2012-disturbed`` rollout poses.
+:func:`sweeps` runs the kernel alone; ``hildreth`` solves the problems it leaves unconverged exactly
+(``least_distance``, tested in ``test_safety_filter.py``), and is the kernel wherever it converged.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import pytest
 from shoal.baselines.rollout import rollout
 from shoal.controllers import safety_filter
 from shoal.controllers.safety_filter import MAX_SWEEPS, TOLERANCE, hildreth
+from shoal.controllers.safety_kernels import hildreth_batch
 
 
 def numpy_hildreth(u_nom, g, c, max_sweeps=MAX_SWEEPS):
@@ -40,6 +43,13 @@ def numpy_hildreth(u_nom, g, c, max_sweeps=MAX_SWEEPS):
     return u, ok
 
 
+def sweeps(u_nom, g, c, max_sweeps=MAX_SWEEPS):
+    """The compiled sweeps alone: ``(u, ok, converged)``."""
+    u, ok, conv = np.empty_like(u_nom), np.empty(len(u_nom), bool), np.empty(len(u_nom), bool)
+    hildreth_batch(*(np.ascontiguousarray(a, dtype=float) for a in (u_nom, g, c)), max_sweeps, TOLERANCE, u, ok, conv)
+    return u, ok, conv
+
+
 def _problems(rng, k, m, d=6, feasible=True):
     g = rng.standard_normal((k, m, d)) * 10 ** rng.uniform(-3, 2, (k, m, 1))
     g[:, 0] *= rng.random((k, 1)) < 0.8  # some all-zero rows (the norm's floor)
@@ -48,18 +58,22 @@ def _problems(rng, k, m, d=6, feasible=True):
     return rng.standard_normal((k, d)) * 3, g, c
 
 
-@pytest.mark.parametrize("sweeps", [1, 7, MAX_SWEEPS, 2000])
+@pytest.mark.parametrize("n_sweeps", [1, 7, MAX_SWEEPS, 2000])
 @pytest.mark.parametrize("feasible", [True, False])
-def test_bit_for_bit_on_random_problems(sweeps, feasible):
-    rng = np.random.default_rng(sweeps + 10 * feasible)
+def test_bit_for_bit_on_random_problems(n_sweeps, feasible):
+    rng = np.random.default_rng(n_sweeps + 10 * feasible)
     for m in (1, 4, 14):
         u_nom, g, c = _problems(rng, 300, m, feasible=feasible)
-        u, ok = hildreth(u_nom, g, c, max_sweeps=sweeps)
-        u_ref, ok_ref = numpy_hildreth(u_nom, g, c, max_sweeps=sweeps)
+        u, ok, conv = sweeps(u_nom, g, c, max_sweeps=n_sweeps)
+        u_ref, ok_ref = numpy_hildreth(u_nom, g, c, max_sweeps=n_sweeps)
         np.testing.assert_array_equal(u, u_ref)
         np.testing.assert_array_equal(ok, ok_ref)
-        if feasible and sweeps > 1:
+        if feasible and n_sweeps > 1:
             assert ok.any()
+        u_pub, ok_pub = hildreth(u_nom, g, c, max_sweeps=n_sweeps)  # the kernel where it converged
+        np.testing.assert_array_equal(u_pub[conv], u_ref[conv])
+        if feasible:  # and feasible everywhere: the rest solved exactly
+            assert ok_pub.all()
 
 
 def test_bit_for_bit_on_the_problems_of_a_filtered_rollout(monkeypatch):
@@ -75,7 +89,7 @@ def test_bit_for_bit_on_the_problems_of_a_filtered_rollout(monkeypatch):
             overrides={"duration": 8.0, "safety_filter": "cbf"})  # fmt: skip
     assert sum(p[0].shape[0] for p in posed) > 50  # the transit poses many problems
     for u_nom, g, c in posed:
-        u, ok = original(u_nom, g, c)
+        u, ok, _ = sweeps(u_nom, g, c)
         u_ref, ok_ref = numpy_hildreth(u_nom, g, c)
         np.testing.assert_array_equal(u, u_ref)
         np.testing.assert_array_equal(ok, ok_ref)
