@@ -84,6 +84,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import nnls
 
 from shoal.envs.physics.integrator import acceleration
 from shoal.envs.physics.kernel_arrays import kernel_array
@@ -343,8 +344,6 @@ def least_distance(u_nom: Array, g: Array, c: Array) -> tuple[Array, bool]:
     ``h = c - g u_nom``, ``E = [g^T; h^T]`` and ``z = argmin_{z >= 0} |E z - e_{d+1}|``, the residual ``r`` is
     zero exactly when the rows are infeasible, and otherwise ``x = -r_{1:d} / r_{d+1}``. Returns ``u`` and whether
     it satisfies every row within :data:`TOLERANCE` (infeasible: ``u_nom`` and ``False``)."""
-    from scipy.optimize import nnls
-
     rows = c > _INACTIVE / 10  # the padding rows of unknown neighbours, 0 >= -1e30
     gg, h = g[rows], c[rows] - g[rows] @ u_nom
     if not rows.any():
