@@ -98,12 +98,16 @@ def tuple_lists(spec: Any) -> None:
     for f in fields(spec):
         value = getattr(spec, f.name)
         if isinstance(value, list | np.ndarray):
-            object.__setattr__(spec, f.name, _as_tuple(value))
+            object.__setattr__(spec, f.name, tupled(value))
 
 
-def _as_tuple(value: Any) -> Any:
+def tupled(value: Any) -> Any:
+    """``value`` with every list, tuple and array (nested, also inside dicts) as a tuple: the form of a
+    frozen dataclass's vector fields, from JSON lists or numpy arrays."""
+    if isinstance(value, dict):
+        return {k: tupled(x) for k, x in value.items()}
     if isinstance(value, list | tuple | np.ndarray):
-        return tuple(_as_tuple(v) for v in value)
+        return tuple(tupled(v) for v in value)
     return value
 
 

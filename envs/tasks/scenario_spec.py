@@ -17,7 +17,7 @@ import numpy as np
 
 from ..physics.validation import reject_unknown
 from .bands import band_form
-from .field_types import check_episode_steps, check_field_types, check_whole_steps, parse_bool, tuple_lists
+from .field_types import check_episode_steps, check_field_types, check_whole_steps, parse_bool, tuple_lists, tupled
 from .obstacles import ObstacleSpec
 from .potentials import AttitudeRegion, Boundary, EdgeSlots, UnionPotential
 from .randomization import PlantRandomization
@@ -280,7 +280,7 @@ class Scenario:
                 if not isinstance(data[key], list | tuple):
                     raise ValueError(f"scenario.{key}: expected a list, got {type(data[key]).__name__}")
                 data[key] = tuple(_spec(spec, key, k, b) for k, b in enumerate(data[key]))
-        return cls(**{k: (v if k in ("boundaries", "obstacles") else _tupled(v)) for k, v in data.items()})
+        return cls(**{k: (v if k in ("boundaries", "obstacles") else tupled(v)) for k, v in data.items()})
 
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A validated copy with fields replaced; string values (``--set key=value``) are
@@ -302,17 +302,9 @@ def _spec(cls: type, key: str, k: int, value: Any) -> Any:
     if not isinstance(value, dict):
         raise ValueError(f"scenario.{key}[{k}]: expected a mapping of {cls.__name__} fields, got {value!r}")
     try:
-        return cls(**_tupled(value))
+        return cls(**tupled(value))
     except (TypeError, ValueError) as exc:
         raise ValueError(f"scenario.{key}[{k}]: {exc}") from None
-
-
-def _tupled(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _tupled(x) for k, x in v.items()}
-    if isinstance(v, list | tuple | np.ndarray):  # an array as a list: k_v=np.array([...])
-        return tuple(_tupled(x) for x in v)
-    return v
 
 
 def _parse_value(key: str, value: Any, current: Any) -> Any:
